@@ -1,0 +1,1 @@
+"""Baseline grasp planners shipped with ddgc-bench (GraspIt! simulated annealing, Multi-FinGAN)."""

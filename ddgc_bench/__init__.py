@@ -1,0 +1,16 @@
+"""ddgc-bench: cluttered-scene grasp datasets and a benchmark harness for multi-finger grasping.
+
+Conventions (stated once, kept everywhere):
+
+* Units are metres, radians and seconds. Volumes are reported in cm³ only at the report edge.
+* Poses are 4×4 homogeneous matrices named ``a_T_b`` (the pose of frame b in frame a), e.g.
+  ``world_T_object``, ``object_T_hand``, ``world_T_camera``. Batched poses are ``(n, 4, 4)``.
+* Quaternions appear only at the PyBullet boundary, in PyBullet's ``(x, y, z, w)`` order;
+  :mod:`ddgc_bench.geometry.se3` converts them.
+* A hand configuration is the 4 DOFs ``(spread, f1, f2, f3)``; the 8 joint values are derived
+  from it by the coupling in :mod:`ddgc_bench.hand.model`.
+* Batch dimension first; array shapes are written in docstrings, e.g. ``(n, 4, 4) float64``.
+* Every random draw comes from a ``numpy.random.Generator`` passed in.
+"""
+
+__version__ = "0.1.0"

@@ -1,0 +1,54 @@
+"""Typed, frozen configuration: the one place where tolerances and metric conventions live."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class Tolerances:
+    """Geometric tolerances, in metres unless stated.
+
+    contact_distance: a hand surface point within this distance of an object surface is in
+        contact (GraspIt!'s threshold is 0.2 mm on its meshes).
+    autograsp_step: flexion DOF increment per autograsp cycle, radians (GraspIt!: 0.01 rad).
+    rigid_atol: tolerance when checking that a 4×4 pose is a rigid transform.
+    """
+
+    contact_distance: float = 2.0e-4
+    autograsp_step: float = 0.01
+    rigid_atol: float = 1.0e-6
+
+
+DEFAULT_TOLERANCES = Tolerances()
+
+
+@dataclass(frozen=True)
+class QualityConfig:
+    """Conventions of the epsilon / volume grasp qualities (see :mod:`ddgc_bench.metrics.quality`).
+
+    mu: static friction coefficient; GraspIt!'s rubber (BH8-280 links) on its default wood = 1.0.
+    cone: ``"point8"`` (point contact with friction, 8 edges) or ``"soft20"`` (soft contact,
+        20 edges, needs per-contact torsion limits).
+    qhull_options: options passed to qhull for the 6-D hull. ``QJ`` (joggled input) as on the
+        reference sheet; ``Pp`` silences precision warnings. scipy always adds ``Qt``.
+    closure_tol: epsilon at or below this counts as "origin not strictly inside" (→ −1).
+    rank_rtol: wrench sets whose smallest/largest singular value (after centring) is below this
+        do not span 6-D and give −1 "degenerate" without calling qhull.
+    precheck_iterations: Gilbert (Frank–Wolfe) iterations used to certify cheaply that the
+        origin lies outside the hull; certified sets skip qhull. 0 disables the pre-check.
+    volume_when_outside: GraspIt! reports the hull volume even for non-force-closure grasps;
+        set True to reproduce that (costs one qhull per grasp). False: volume 0.0 for grasps
+        certified outside by the pre-check.
+    """
+
+    mu: float = 1.0
+    cone: str = "point8"
+    qhull_options: str = "QJ Pp"
+    closure_tol: float = 1.0e-9
+    rank_rtol: float = 1.0e-9
+    precheck_iterations: int = 24
+    volume_when_outside: bool = False
+
+
+DEFAULT_QUALITY = QualityConfig()

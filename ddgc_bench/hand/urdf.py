@@ -1,0 +1,212 @@
+"""Write the BH8-280 URDF from the data in :mod:`ddgc_bench.hand.model`.
+
+Each DH joint ``Rz(theta)·Tz(d)·Tx(a)·Rx(alpha)`` becomes
+
+* a revolute joint ``<name>_joint`` (axis z, origin ``rpy = (0, 0, offset)``) from the previous
+  link to a massless link ``<name>_rot``, then
+* a fixed joint ``<name>_dh`` (origin ``xyz = (a, 0, d)``, ``rpy = (alpha, 0, 0)``) to the
+  GraspIt! link,
+
+so every URDF link frame of a hand link equals the GraspIt! link frame (and our FK frame). Chain
+bases are fixed joints from the palm to massless ``c<k>_base`` links. ``<mimic>`` tags record the
+coupling for readers; PyBullet and pytorch-kinematics ignore them, so callers drive all 8 joints.
+Inertials: GraspIt! masses (kg) and CoGs; the inertia tensor is that of a uniform box with the
+link mesh's bounding-box extents (an approximation; GraspIt! does not publish one).
+
+``python -m ddgc_bench.hand.urdf`` regenerates ``assets/bh8_280.urdf`` deterministically.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ddgc_bench.errors import DataError
+from ddgc_bench.hand.model import BARRETT, HandModel
+from ddgc_bench.io import atomic_write_text
+
+__all__ = ["ASSETS_DIR", "URDF_NAME", "urdf_path", "urdf_text", "write_urdf", "revolute_joint_name", "matrix_to_rpy"]
+
+log = logging.getLogger(__name__)
+
+ASSETS_DIR = Path(__file__).resolve().parent / "assets"
+URDF_NAME = "bh8_280.urdf"
+MESH_NAMES = ("palm", "knuckle", "proximal", "distal")
+
+# bounding-box extents of each link mesh (m), fact sheet §8 table; used only for box inertia
+_BOX_EXTENTS = {
+    "palm": (0.0890, 0.1095, 0.0904),
+    "knuckle": (0.0773, 0.0539, 0.0246),
+    "proximal": (0.0919, 0.0264, 0.0210),
+    "distal": (0.0685, 0.0206, 0.0230),
+}
+# informational actuator limits for the URDF <limit> tag (required by the format; unused)
+_EFFORT_NM = 5.0
+_VELOCITY = 1.0
+
+
+def revolute_joint_name(joint_name: str) -> str:
+    """URDF name of our joint ``joint_name`` (e.g. ``c0_proximal`` -> ``c0_proximal_joint``)."""
+    return f"{joint_name}_joint"
+
+
+def urdf_path() -> Path:
+    """Path of the packaged URDF (``ddgc_bench/hand/assets/bh8_280.urdf``); meshes beside it."""
+    path = ASSETS_DIR / URDF_NAME
+    if not path.is_file():
+        raise DataError(f"hand URDF {path} is missing; regenerate it with: python -m ddgc_bench.hand.urdf")
+    return path
+
+
+def _num(v: float) -> str:
+    v = float(v)
+    if abs(v) < 1e-15:
+        v = 0.0
+    return repr(v + 0.0)
+
+
+def _vec(v) -> str:
+    return " ".join(_num(x) for x in v)
+
+
+def matrix_to_rpy(R: np.ndarray) -> tuple[float, float, float]:
+    """URDF roll-pitch-yaw (``R = Rz(yaw)·Ry(pitch)·Rx(roll)``) of one rotation ``(3, 3)``."""
+    R = np.asarray(R, dtype=np.float64)
+    sp = -R[2, 0]
+    pitch = math.asin(max(-1.0, min(1.0, sp)))
+    if abs(sp) < 1.0 - 1e-12:
+        roll = math.atan2(R[2, 1], R[2, 2])
+        yaw = math.atan2(R[1, 0], R[0, 0])
+    else:  # gimbal lock: put everything into yaw (roll = 0)
+        roll = 0.0
+        yaw = math.atan2(-R[0, 1], R[1, 1])
+    return roll, pitch, yaw
+
+
+def _origin(xyz, rpy) -> str:
+    return f'<origin xyz="{_vec(xyz)}" rpy="{_vec(rpy)}"/>'
+
+
+def _massless(name: str) -> list[str]:
+    return [
+        f'  <link name="{name}">',
+        "    <inertial>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        '      <mass value="0"/>',
+        '      <inertia ixx="0" ixy="0" ixz="0" iyy="0" iyz="0" izz="0"/>',
+        "    </inertial>",
+        "  </link>",
+    ]
+
+
+def _hand_link(name: str, mesh: str, mass: float, cog) -> list[str]:
+    ex, ey, ez = _BOX_EXTENTS[mesh]
+    ixx, iyy, izz = (mass / 12.0 * (ey**2 + ez**2), mass / 12.0 * (ex**2 + ez**2), mass / 12.0 * (ex**2 + ey**2))
+    geom = f'<geometry><mesh filename="meshes/{mesh}.obj" scale="1 1 1"/></geometry>'
+    return [
+        f'  <link name="{name}">',
+        "    <inertial>",
+        f"      {_origin(cog, (0, 0, 0))}",
+        f'      <mass value="{_num(mass)}"/>',
+        f'      <inertia ixx="{_num(ixx)}" ixy="0" ixz="0" iyy="{_num(iyy)}" iyz="0" izz="{_num(izz)}"/>',
+        "    </inertial>",
+        "    <visual>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f"      {geom}",
+        "    </visual>",
+        "    <collision>",
+        '      <origin xyz="0 0 0" rpy="0 0 0"/>',
+        f"      {geom}",
+        "    </collision>",
+        "  </link>",
+    ]
+
+
+def _fixed(name: str, parent: str, child: str, xyz, rpy) -> list[str]:
+    return [
+        f'  <joint name="{name}" type="fixed">',
+        f'    <parent link="{parent}"/>',
+        f'    <child link="{child}"/>',
+        f"    {_origin(xyz, rpy)}",
+        "  </joint>",
+    ]
+
+
+def urdf_text(hand: HandModel = BARRETT) -> str:
+    """The URDF document (str) for ``hand``; deterministic (same model -> same bytes)."""
+    out = [
+        '<?xml version="1.0"?>',
+        "<!-- Generated by `python -m ddgc_bench.hand.urdf` from ddgc_bench/hand/model.py; do not edit. -->",
+        "<!-- Barrett BH8-280 as GraspIt! evaluates it (proximal offset dropped). Metres, radians. -->",
+        "<!-- URDF link frames of the hand links = GraspIt! link frames. <mimic> is informational. -->",
+        f'<robot name="{hand.name}">',
+    ]
+    palm = hand.links[hand.palm_link]
+    out += _hand_link(palm.name, palm.mesh, palm.mass, palm.cog)
+    link_of_joint = {link.joint: link for link in hand.links if link.joint >= 0}
+    # the joint a coupled joint mimics: the first joint driven by the same DOF
+    leader: dict[int, int] = {}
+    for j, joint in enumerate(hand.joints):
+        leader.setdefault(joint.dof, j)
+    for c, chain in enumerate(hand.chains):
+        base = np.array(chain.base)
+        base_link = f"{chain.name}_base"
+        out += _massless(base_link)
+        out += _fixed(f"palm_to_{base_link}", palm.name, base_link, base[:3, 3], matrix_to_rpy(base[:3, :3]))
+        parent = base_link
+        for j in chain.joints:
+            joint = hand.joints[j]
+            link = link_of_joint[j]
+            rot = f"{joint.name}_rot"
+            lead = hand.joints[leader[joint.dof]]
+            # the mimic multiplier relates joint values: q_j = (ratio_j / ratio_lead) * q_lead
+            mult = joint.ratio / lead.ratio
+            out += [
+                f'  <joint name="{revolute_joint_name(joint.name)}" type="revolute">',
+                f'    <parent link="{parent}"/>',
+                f'    <child link="{rot}"/>',
+                f"    {_origin((0, 0, 0), (0, 0, joint.offset))}",
+                '    <axis xyz="0 0 1"/>',
+                f'    <limit lower="{_num(joint.lower)}" upper="{_num(joint.upper)}" '
+                f'effort="{_num(_EFFORT_NM)}" velocity="{_num(_VELOCITY)}"/>',
+            ]
+            if leader[joint.dof] != j:
+                out.append(
+                    f'    <mimic joint="{revolute_joint_name(lead.name)}" multiplier="{_num(mult)}" offset="0"/>'
+                )
+            out.append("  </joint>")
+            out += _massless(rot)
+            out += _fixed(f"{joint.name}_dh", rot, link.name, (joint.a, 0.0, joint.d), (joint.alpha, 0.0, 0.0))
+            out += _hand_link(link.name, link.mesh, link.mass, link.cog)
+            parent = link.name
+    out.append("</robot>")
+    return "\n".join(out) + "\n"
+
+
+def write_urdf(path: str | Path | None = None, hand: HandModel = BARRETT) -> Path:
+    """Write the URDF (atomically) to ``path`` (default: the packaged asset); return the path.
+
+    Mesh filenames are relative (``meshes/<name>.obj``), so the meshes must lie beside it.
+    """
+    target = Path(path) if path is not None else ASSETS_DIR / URDF_NAME
+    atomic_write_text(target, urdf_text(hand))
+    missing = [m for m in MESH_NAMES if not (target.parent / "meshes" / f"{m}.obj").is_file()]
+    if missing:
+        log.warning("URDF %s written, but meshes are missing beside it: %s", target, ", ".join(missing))
+    return target
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(message)s")
+    args = sys.argv[1:] if argv is None else argv
+    path = write_urdf(args[0] if args else None)
+    log.info("wrote %s", path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

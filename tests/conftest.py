@@ -1,0 +1,53 @@
+"""Shared fixtures: isolated library/cache folders, a seeded RNG, the GraspIt! reference data."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _isolated_dirs(tmp_path_factory):
+    """Point the object library and cache at temporary folders for the whole test session."""
+    home = tmp_path_factory.mktemp("ddgc_home")
+    cache = tmp_path_factory.mktemp("ddgc_cache")
+    old = {k: os.environ.get(k) for k in ("DDGC_BENCH_HOME", "DDGC_BENCH_CACHE")}
+    os.environ["DDGC_BENCH_HOME"] = str(home)
+    os.environ["DDGC_BENCH_CACHE"] = str(cache)
+    yield
+    for k, v in old.items():
+        if v is None:
+            os.environ.pop(k, None)
+        else:
+            os.environ[k] = v
+
+
+@pytest.fixture
+def rng():
+    """A seeded numpy Generator."""
+    return np.random.default_rng(12345)
+
+
+def graspit_reference_dir() -> Path | None:
+    """GraspIt!'s BH8-280 meshes and objects (reference data for tests only; never shipped)."""
+    env = os.environ.get("DDGC_BENCH_GRASPIT_REF")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared" / "reference-data" / "graspit-meshes")
+    for c in candidates:
+        if (c / "meshes.json").is_file():
+            return c
+    return None
+
+
+@pytest.fixture(scope="session")
+def graspit_ref() -> Path:
+    """Path of the GraspIt! reference data; skips the test when it is absent."""
+    d = graspit_reference_dir()
+    if d is None:
+        pytest.skip("GraspIt! reference data (shared/reference-data/graspit-meshes) not present")
+    return d
