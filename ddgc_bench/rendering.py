@@ -87,7 +87,7 @@ def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_m
                                      indices=np.asarray(F, int).ravel().tolist(),
                                      rgbaColor=list(rgba), physicsClientId=cid)
             T = np.asarray(T, float)
-            p.createMultiBody(0, -1, vs, T[:3, 3].tolist(), matrix_to_quat_xyzw(T[:3, :3]).tolist(),
+            p.createMultiBody(0, -1, vs, T[:3, 3].tolist(), matrix_to_quat_xyzw(T[:3, :3]).ravel().tolist(),
                               physicsClientId=cid)
         view, proj = _gl_matrices(cam)
         _, _, rgba, zbuf, seg = p.getCameraImage(
