@@ -1,0 +1,71 @@
+"""The ``ddgc-bench`` command line: argument parsing only; the work happens in the library."""
+
+from __future__ import annotations
+
+import logging
+import sys
+
+import click
+from rich.console import Console
+from rich.logging import RichHandler
+
+from ddgc_bench import __version__
+from ddgc_bench.errors import DdgcBenchError
+
+err_console = Console(stderr=True)
+
+
+@click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.version_option(__version__, prog_name="ddgc-bench")
+@click.option("-v", "--verbose", count=True, help="More log output (-v info, -vv debug).")
+def cli(verbose: int) -> None:
+    """ddgc-bench: cluttered-scene datasets with Barrett BH8-280 grasps, and a grasp-planner benchmark.
+
+    \b
+    Typical use:
+      ddgc-bench objects list --set egad-val     # the 49 evaluation objects
+      ddgc-bench objects show egad-gen:val:A0 --out obj.png
+      ddgc-bench objects import egad /data/egad  # use real meshes where you have them
+    """
+    level = logging.WARNING - 10 * min(verbose, 2)
+    logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
+                        handlers=[RichHandler(console=err_console, show_path=False)], force=True)
+
+
+def _register() -> None:
+    from ddgc_bench.cli.objects import objects
+
+    cli.add_command(objects)
+
+
+_register()
+
+
+def main(argv: list[str] | None = None) -> None:
+    """Console-script entry: map toolkit errors to one line and an exit code, never a traceback."""
+    try:
+        cli.main(args=argv, prog_name="ddgc-bench", standalone_mode=False)
+    except click.exceptions.Exit as e:
+        sys.exit(e.exit_code)
+    except click.ClickException as e:
+        e.show()
+        sys.exit(e.exit_code)
+    except click.exceptions.Abort:
+        err_console.print("interrupted; finished work is kept, run the same command again to resume")
+        sys.exit(130)
+    except KeyboardInterrupt:
+        err_console.print("interrupted; finished work is kept, run the same command again to resume")
+        sys.exit(130)
+    except DdgcBenchError as e:
+        err_console.print(f"error: {e}", style="bold red", highlight=False, markup=False, soft_wrap=True)
+        sys.exit(e.exit_code)
+    except OSError as e:
+        if e.errno == 28:  # ENOSPC
+            err_console.print(f"error: disk full while writing {e.filename or ''}; free space and rerun "
+                              "the same command (finished work is kept)", markup=False)
+            sys.exit(5)
+        raise
+
+
+if __name__ == "__main__":  # pragma: no cover
+    main()

@@ -1,0 +1,225 @@
+"""Importers of the real object sets from a user's disk into the object library.
+
+Layouts recognised (searched recursively under the given folder):
+
+* EGAD: mesh files (``.obj``, ``.ply``, ``.stl``); stems ``A0`` .. ``G6`` are the evaluation set
+  (``egad:val:A0``), every other stem is a training object (``egad:train:<stem>``).
+  ``*_simplified`` copies are ignored. Metres (units checked: ``auto``).
+* KIT: ``<Name>_5k.obj`` / ``_25k`` / ``_800`` / ``_Orig`` per object (preferred in that order),
+  usually in ``<Name>/`` folders; millimetres (detected from the extent). Id ``kit:<Name>``.
+* YCB: ``<id>_<name>/google_16k/textured.obj`` with ``texture_map.png``; metres. Id
+  ``ycb:<id>_<name>``. The textured visual mesh is kept, moved into the sanitised frame.
+
+Each object is sanitised and written to ``<home>/objects/<source>/<name>/`` as ``mesh.obj`` and
+``provenance.json`` (atomically, provenance last). A bad object is skipped with a warning and
+listed in the summary; re-running skips objects whose source file and settings are unchanged.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import re
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import trimesh
+
+import ddgc_bench
+from ddgc_bench.errors import DdgcBenchError, InputError, MeshError, unknown_name_error
+from ddgc_bench.io import atomic_write_bytes, atomic_write_text
+
+from . import cache
+from .sanitize import SANITIZE_VERSION, load_and_sanitize
+from .sources import MESH_FILE, PROVENANCE_FILE, library_root
+
+log = logging.getLogger(__name__)
+
+PROVENANCE_SCHEMA = 1
+IMPORT_SOURCES = ("egad", "kit", "ycb")
+_EGAD_EVAL = re.compile(r"^[A-G][0-6]$")
+_KIT_MESH = re.compile(r"^(?P<name>.+)_(?P<res>5k|25k|800|Orig)\.obj$")
+_KIT_PREFERENCE = ("5k", "25k", "800", "Orig")
+_YCB_DIR = re.compile(r"^\d{3}_\w+$")
+
+
+@dataclass(frozen=True)
+class _Candidate:
+    object_id: str
+    rel_dir: str  # folder under <home>/objects/<source>/
+    mesh_file: Path
+    units: str
+    texture: Path | None = None
+
+
+@dataclass
+class ImportSummary:
+    """What an import did.
+
+    imported: ids written (new or changed). unchanged: ids already up to date.
+    skipped: ``(name, reason)`` for each object that could not be used.
+    """
+
+    source: str
+    path: Path
+    imported: list[str] = field(default_factory=list)
+    unchanged: list[str] = field(default_factory=list)
+    skipped: list[tuple[str, str]] = field(default_factory=list)
+
+    @property
+    def n_ok(self) -> int:
+        return len(self.imported) + len(self.unchanged)
+
+    def lines(self) -> list[str]:
+        out = [f"{self.source}: {len(self.imported)} imported, {len(self.unchanged)} unchanged, "
+               f"{len(self.skipped)} skipped (from {self.path})"]
+        out += [f"  skipped {name}: {reason}" for name, reason in self.skipped]
+        return out
+
+
+def _discover_egad(root: Path) -> list[_Candidate]:
+    by_stem: dict[str, Path] = {}
+    for p in sorted(root.rglob("*")):
+        if p.suffix.lower() not in (".obj", ".ply", ".stl") or not p.is_file():
+            continue
+        if p.stem.endswith("_simplified"):
+            continue
+        prev = by_stem.get(p.stem)
+        if prev is None or (p.suffix.lower() == ".obj" and prev.suffix.lower() != ".obj"):
+            by_stem[p.stem] = p
+    out = []
+    for stem, p in sorted(by_stem.items()):
+        split = "val" if _EGAD_EVAL.match(stem) else "train"
+        out.append(_Candidate(f"egad:{split}:{stem}", f"{split}/{stem}", p, "auto"))
+    return out
+
+
+def _discover_kit(root: Path) -> list[_Candidate]:
+    found: dict[str, dict[str, Path]] = {}
+    for p in sorted(root.rglob("*.obj")):
+        m = _KIT_MESH.match(p.name)
+        if m:
+            found.setdefault(m.group("name"), {}).setdefault(m.group("res"), p)
+    out = []
+    for name, variants in sorted(found.items()):
+        best = next(variants[r] for r in _KIT_PREFERENCE if r in variants)
+        out.append(_Candidate(f"kit:{name}", name, best, "auto"))
+    return out
+
+
+def _discover_ycb(root: Path) -> list[_Candidate]:
+    out = []
+    dirs = [root] if _YCB_DIR.match(root.name) else sorted(root.iterdir())
+    for d in dirs:
+        if not d.is_dir() or not _YCB_DIR.match(d.name):
+            continue
+        mesh = d / "google_16k" / "textured.obj"
+        if not mesh.is_file():
+            alt = d / "google_16k" / "textured_simplified.obj"
+            mesh = alt if alt.is_file() else mesh
+        tex = d / "google_16k" / "texture_map.png"
+        out.append(_Candidate(f"ycb:{d.name}", d.name, mesh, "auto",
+                              tex if tex.is_file() else None))
+    return out
+
+
+_DISCOVER = {"egad": _discover_egad, "kit": _discover_kit, "ycb": _discover_ycb}
+
+
+def _source_digest(c: _Candidate) -> str:
+    parts = {"mesh": cache.file_digest(c.mesh_file), "units": c.units,
+             "sanitize": SANITIZE_VERSION, "schema": PROVENANCE_SCHEMA,
+             "texture": cache.file_digest(c.texture) if c.texture else None}
+    return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
+
+
+def _up_to_date(folder: Path, digest: str) -> bool:
+    prov = folder / PROVENANCE_FILE
+    if not (prov.is_file() and (folder / MESH_FILE).is_file()):
+        return False
+    try:
+        return json.loads(prov.read_text(encoding="utf-8")).get("source_digest") == digest
+    except (OSError, ValueError):
+        return False
+
+
+def _write_visual(c: _Candidate, folder: Path, factor: list[float], offset: list[float]) -> str | None:
+    """Keep the textured visual mesh, moved into the sanitised frame; None when there is none."""
+    try:
+        visual = trimesh.load(str(c.mesh_file), force="mesh", process=False)
+        if not isinstance(visual.visual, trimesh.visual.TextureVisuals):
+            return None
+        visual.vertices = np.asarray(visual.vertices) * np.asarray(factor) + np.asarray(offset)
+        text, files = trimesh.exchange.obj.export_obj(
+            visual, include_texture=True, return_texture=True, mtl_name="visual.mtl")
+    except Exception as exc:  # noqa: BLE001 - the visual is optional
+        log.warning("%s: textured visual mesh not kept (%s)", c.mesh_file, exc)
+        return None
+    vis_dir = folder / "visual"
+    for fname, data in files.items():
+        atomic_write_bytes(vis_dir / fname, data)
+    atomic_write_text(vis_dir / "visual.obj", text)
+    return "visual/visual.obj"
+
+
+def _import_one(source: str, c: _Candidate, folder: Path, digest: str) -> None:
+    mesh = load_and_sanitize(c.mesh_file, units=c.units)
+    atomic_write_text(folder / MESH_FILE, trimesh.exchange.obj.export_obj(
+        mesh, include_normals=False, include_texture=False, digits=10))
+    prov = {
+        "schema": PROVENANCE_SCHEMA, "id": c.object_id, "source": source, "real": True,
+        "original_file": str(c.mesh_file), "units_given": c.units,
+        "scale_applied": mesh.metadata.get("scale"), "com_offset": mesh.metadata.get("com_offset"),
+        "sanitize": mesh.metadata.get("sanitize", []), "n_vertices": len(mesh.vertices),
+        "n_faces": len(mesh.faces), "extents_m": [float(x) for x in mesh.extents],
+        "source_digest": digest, "package_version": ddgc_bench.__version__,
+    }
+    if c.texture is not None:
+        shutil.copyfile(c.texture, folder / ".texture.tmp")
+        (folder / ".texture.tmp").replace(folder / c.texture.name)
+        prov["texture"] = c.texture.name
+        visual = _write_visual(c, folder, mesh.metadata["scale"], mesh.metadata["com_offset"])
+        if visual:
+            prov["visual_mesh"] = visual
+    atomic_write_text(folder / PROVENANCE_FILE, json.dumps(prov, indent=1, sort_keys=True))
+
+
+def import_objects(source: str, path: str | Path, *, overwrite: bool = False) -> ImportSummary:
+    """Import the real objects of ``source`` (``egad``, ``kit``, ``ycb``) found under ``path``.
+
+    Returns an :class:`ImportSummary`. Raises InputError for an unknown source, a missing folder
+    or a folder with no object of that layout; a bad object is skipped and reported instead.
+    """
+    if source not in _DISCOVER:
+        raise unknown_name_error("object source", source, IMPORT_SOURCES)
+    root = Path(path)
+    if not root.is_dir():
+        raise InputError(f"{root}: not a folder; give the folder that holds the {source} meshes")
+    candidates = _DISCOVER[source](root)
+    if not candidates:
+        raise InputError(f"{root}: no {source} objects found in the expected layout "
+                         f"(see 'ddgc-bench objects import --help')")
+    summary = ImportSummary(source=source, path=root)
+    lib = library_root(source)
+    for c in candidates:
+        name = c.object_id.split(":", 1)[1]
+        folder = lib / c.rel_dir
+        try:
+            if not c.mesh_file.is_file():
+                raise MeshError(f"{c.mesh_file}: file not found")
+            digest = _source_digest(c)
+            if not overwrite and _up_to_date(folder, digest):
+                summary.unchanged.append(c.object_id)
+                continue
+            _import_one(source, c, folder, digest)
+        except (DdgcBenchError, OSError) as exc:
+            reason = str(exc) if isinstance(exc, DdgcBenchError) else f"{c.mesh_file}: {exc}"
+            log.warning("skipping %s: %s", name, reason)
+            summary.skipped.append((name, reason))
+            continue
+        summary.imported.append(c.object_id)
+    log.info("%s", summary.lines()[0])
+    return summary
