@@ -13,11 +13,27 @@ class Tolerances:
         contact (GraspIt!'s threshold is 0.2 mm on its meshes).
     autograsp_step: flexion DOF increment per autograsp cycle, radians (GraspIt!: 0.01 rad).
     rigid_atol: tolerance when checking that a 4×4 pose is a rigid transform.
+    autograsp_bisect: a link that collides during an autograsp step is moved back by bisection
+        until it is within ``(0, autograsp_bisect]`` of the surface (GraspIt!: 0.1 mm, half the
+        contact threshold).
+    autograsp_max_cycles: failsafe on autograsp cycles (GraspIt!: 500).
+    hand_point_spacing: largest spacing of the lattice of points that stands in for the hand
+        link surfaces in contacts and autograsp (every mesh vertex and edge is on the lattice;
+        see :mod:`ddgc_bench.metrics.contacts` for how it relates to ``contact_distance``).
+    contact_merge_distance: contact points of one link closer than this (same cubic cell) are
+        merged into one contact, the nearest to the surface (bounds the number of wrenches).
+    max_contacts_per_link: at most this many contacts are kept per link and grasp (farthest-point
+        selection over the merged contacts); 0 keeps all.
     """
 
     contact_distance: float = 2.0e-4
     autograsp_step: float = 0.01
     rigid_atol: float = 1.0e-6
+    autograsp_bisect: float = 1.0e-4
+    autograsp_max_cycles: int = 500
+    hand_point_spacing: float = 1.5e-3
+    contact_merge_distance: float = 5.0e-3
+    max_contacts_per_link: int = 2
 
 
 DEFAULT_TOLERANCES = Tolerances()
@@ -47,7 +63,7 @@ class QualityConfig:
     qhull_options: str = "QJ Pp"
     closure_tol: float = 1.0e-9
     rank_rtol: float = 1.0e-9
-    precheck_iterations: int = 24
+    precheck_iterations: int = 200
     volume_when_outside: bool = False
 
 

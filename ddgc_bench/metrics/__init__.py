@@ -1,0 +1,24 @@
+"""Grasp metrics: epsilon / volume quality (quality), interpenetration volumes (interpenetration)."""
+
+from ddgc_bench.metrics.interpenetration import (
+    Interpenetration,
+    hand_interpenetration,
+    intersection_volume,
+    volume_below_plane,
+)
+from ddgc_bench.metrics.quality import (
+    BatchQuality,
+    QualityResult,
+    Reason,
+    epsilon_batch,
+    epsilon_quality,
+    friction_coefficient,
+    object_reference,
+    primitive_wrenches,
+)
+
+__all__ = [
+    "BatchQuality", "Interpenetration", "QualityResult", "Reason", "epsilon_batch",
+    "epsilon_quality", "friction_coefficient", "hand_interpenetration", "intersection_volume",
+    "object_reference", "primitive_wrenches", "volume_below_plane",
+]

@@ -1,0 +1,100 @@
+"""Exact interpenetration volumes between watertight meshes (manifold3d booleans).
+
+Volumes are exact up to floating point: manifold3d computes the boolean intersection of the two
+closed triangle meshes exactly on their float64 vertices (``Mesh64``) and the volume of the
+resulting closed mesh by the divergence theorem. No voxels, no sampling. Results are in m³ for
+inputs in metres; the report edge converts to cm³ (× 1e6).
+
+Inputs must be watertight, consistently oriented triangle meshes (``trimesh.Trimesh``); anything
+manifold3d rejects raises :class:`~ddgc_bench.errors.MeshError` naming the argument.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+from typing import Sequence
+
+import manifold3d
+import numpy as np
+import trimesh
+
+from ddgc_bench.errors import MeshError
+
+log = logging.getLogger(__name__)
+
+
+def to_manifold(mesh: trimesh.Trimesh, name: str = "mesh") -> manifold3d.Manifold:
+    """Convert a watertight trimesh to a manifold3d solid (float64 vertices)."""
+    if isinstance(mesh, manifold3d.Manifold):
+        return mesh
+    v = np.ascontiguousarray(np.asarray(mesh.vertices, dtype=np.float64))
+    f = np.ascontiguousarray(np.asarray(mesh.faces, dtype=np.uint64))
+    if len(f) == 0:
+        return manifold3d.Manifold()
+    if not np.isfinite(v).all():
+        raise MeshError(f"{name}: vertices contain NaN or inf")
+    solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=v, tri_verts=f))
+    status = solid.status()
+    if status != manifold3d.Error.NoError:
+        raise MeshError(f"{name}: not a watertight, oriented triangle mesh ({status.name}); "
+                        "repair it (e.g. trimesh.repair / manifold) first")
+    return solid
+
+
+def from_manifold(solid: manifold3d.Manifold) -> trimesh.Trimesh:
+    """Convert a manifold3d solid back to a trimesh (empty mesh for an empty solid)."""
+    m = solid.to_mesh64()
+    v = np.asarray(m.vert_properties, dtype=np.float64)[:, :3]
+    f = np.asarray(m.tri_verts, dtype=np.int64).reshape(-1, 3)
+    return trimesh.Trimesh(v, f, process=False)
+
+
+def _volume(solid: manifold3d.Manifold) -> float:
+    return 0.0 if solid.is_empty() else max(float(solid.volume()), 0.0)
+
+
+def intersection_volume(mesh_a, mesh_b) -> float:
+    """Volume (m³) of the intersection of two watertight meshes; 0.0 when they do not overlap."""
+    a = to_manifold(mesh_a, "mesh_a")
+    b = to_manifold(mesh_b, "mesh_b")
+    return _volume(a ^ b)
+
+
+def volume_below_plane(mesh, height: float = 0.0) -> float:
+    """Volume (m³) of the part of a watertight mesh below the plane z = height (half-space clip)."""
+    solid = to_manifold(mesh, "mesh")
+    return _volume(solid.trim_by_plane((0.0, 0.0, -1.0), -float(height)))
+
+
+@dataclass(frozen=True)
+class Interpenetration:
+    """Hand interpenetration volumes in m³: ``objects (n_obj,) float64`` and ``table`` (float,
+    0.0 when no table was given)."""
+
+    objects: np.ndarray
+    table: float
+
+
+def hand_interpenetration(link_meshes_posed: Sequence[trimesh.Trimesh],
+                          object_meshes: Sequence[trimesh.Trimesh],
+                          table_height: float | None = 0.0) -> Interpenetration:
+    """Intersection volume between the posed hand and each object, and below the table.
+
+    link_meshes_posed: watertight link meshes already in the world frame. They are united first,
+    so regions where links overlap each other are counted once.
+    object_meshes: watertight object meshes in the world frame.
+    table_height: the table is the half-space z <= table_height; None for no table.
+    """
+    links = [to_manifold(m, f"link_meshes_posed[{i}]") for i, m in enumerate(link_meshes_posed)]
+    if links:
+        hand = manifold3d.Manifold.batch_boolean(links, manifold3d.OpType.Add)
+    else:
+        hand = manifold3d.Manifold()
+    vols = np.zeros(len(object_meshes))
+    for i, m in enumerate(object_meshes):
+        vols[i] = _volume(hand ^ to_manifold(m, f"object_meshes[{i}]"))
+    table = 0.0
+    if table_height is not None and not hand.is_empty():
+        table = _volume(hand.trim_by_plane((0.0, 0.0, -1.0), -float(table_height)))
+    return Interpenetration(objects=vols, table=table)
