@@ -1,0 +1,243 @@
+"""Point lattices standing in for the hand link surfaces, with a sphere tree for fast queries.
+
+Each packaged link mesh (:mod:`ddgc_bench.hand.meshgen`) is covered by a lattice: every triangle is
+subdivided into ``k = ceil(longest edge / spacing)`` segments per edge and its barycentric lattice
+points are kept (vertices and edge points included, duplicates removed), so no surface point is
+farther than ``spacing`` from a lattice point and every mesh vertex is one. Deterministic, no RNG.
+
+The points of a link are ordered by recursive median splits into a balanced binary tree with
+equal-size leaves; every node stores a bounding sphere (centre, radius). :meth:`PointTree.query`
+walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.contacts.DistanceField`:
+a node whose lower bound ``f(centre) − L·radius`` is at least ``band`` is not opened, so only the
+points near the object are evaluated. The result is each pose's minimum signed distance, exact
+where it is below ``band`` and a valid lower bound otherwise. With a two-stage field (one that
+offers ``coarse_distance``, ``coarse_error`` and ``refine``, e.g.
+:class:`~ddgc_bench.metrics.contacts.RefinedGridField`) only the points that can be a pose's
+minimum, or that must be reported, are refined.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+import trimesh
+
+from ddgc_bench.config import DEFAULT_TOLERANCES
+from ddgc_bench.errors import InputError
+from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
+from ddgc_bench.hand.model import BARRETT, HandModel
+
+__all__ = ["lattice_points", "PointTree", "HandPoints", "hand_points", "hand_asset_hash"]
+
+_LEAF = 16
+
+
+def lattice_points(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:
+    """Points covering ``mesh``'s surface at ``spacing`` -> unique points ``(P, 3) float64``.
+
+    Every vertex; points along every edge at most ``spacing`` apart; per triangle, the nodes of a
+    square grid of ``spacing`` in its plane (aligned with its longest edge) that fall inside it.
+    """
+    if not spacing > 0:
+        raise InputError(f"spacing: lattice spacing must be > 0 m, got {spacing}")
+    tri = np.asarray(mesh.triangles, dtype=np.float64)
+    parts = [np.asarray(mesh.vertices, dtype=np.float64)]
+    for a, b in ((0, 1), (1, 2), (2, 0)):
+        e = tri[:, b] - tri[:, a]
+        k = np.maximum(np.ceil(np.linalg.norm(e, axis=1) / spacing).astype(int), 1)
+        for kk in np.unique(k):
+            sel = k == kk
+            t = np.arange(1, kk) / kk
+            parts.append((tri[sel, a][:, None] + t[None, :, None] * e[sel][:, None]).reshape(-1, 3))
+    for p0, p1, p2 in tri:
+        edges = [(p0, p1, p2), (p1, p2, p0), (p2, p0, p1)]
+        a, b, c = max(edges, key=lambda x: float(np.linalg.norm(x[1] - x[0])))
+        u = b - a
+        lu = float(np.linalg.norm(u))
+        if lu < 1e-12:
+            continue
+        u = u / lu
+        w = c - a
+        v = w - (w @ u) * u
+        lv = float(np.linalg.norm(v))
+        if lv < 1e-12:
+            continue
+        v = v / lv
+        cu = float(w @ u)
+        gu = np.arange(spacing, lu, spacing)
+        gv = np.arange(spacing, lv, spacing)
+        if len(gu) == 0 or len(gv) == 0:
+            continue
+        U, V = np.meshgrid(gu, gv, indexing="ij")
+        U, V = U.ravel(), V.ravel()
+        # inside the triangle (0,0), (lu,0), (cu,lv): left of both slanted edges
+        inside = (V * cu - U * lv < 0) & ((U - lu) * lv - V * (cu - lu) < 0)
+        if inside.any():
+            parts.append(a + U[inside, None] * u + V[inside, None] * v)
+    pts = np.concatenate(parts)
+    _, first = np.unique(np.round(pts / 1e-9).astype(np.int64), axis=0, return_index=True)
+    return pts[np.sort(first)]
+
+
+@dataclass(frozen=True)
+class PointTree:
+    """Balanced sphere tree over the points of one link (link frame).
+
+    points: ``(2**depth * leaf, 3)`` in tree order (padded by repeating points); real:
+    ``(2**depth * leaf,) bool``, False for the padding copies; levels: the depths at which nodes are tested (0 first, ``depth`` = leaves);
+    centres[i] ``(2**levels[i], 3)`` and radii[i] ``(2**levels[i],)`` per tested level.
+    """
+
+    points: np.ndarray
+    real: np.ndarray
+    depth: int
+    leaf: int
+    levels: tuple[int, ...]
+    centres: tuple[np.ndarray, ...]
+    radii: tuple[np.ndarray, ...]
+
+    @classmethod
+    def build(cls, points: np.ndarray, leaf: int = _LEAF, level_step: int = 2) -> "PointTree":
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        n = len(pts)
+        depth = max(0, int(math.floor(math.log2(max(n, 1) / leaf))))
+        leaf = math.ceil(n / 2**depth)  # in [leaf, 2 * leaf): little padding
+        total = leaf * 2**depth
+        pts = np.concatenate([pts, pts[np.arange(total - n) % n]]) if total > n else pts
+        segs = [np.arange(total)]
+        for _ in range(depth):
+            nxt = []
+            for s in segs:
+                p = pts[s]
+                ax = int(np.argmax(np.ptp(p, axis=0)))
+                half = len(s) // 2
+                part = np.argpartition(p[:, ax], half)
+                nxt += [s[part[:half]], s[part[half:]]]
+            segs = nxt
+        perm = np.concatenate(segs)
+        pts, real = pts[perm], perm < n
+        levels = tuple(sorted(set(range(0, depth, level_step)) | {depth}))
+        centres, radii = [], []
+        for lv in levels:
+            blocks = pts.reshape(2**lv, -1, 3)
+            c = 0.5 * (blocks.min(axis=1) + blocks.max(axis=1))
+            centres.append(c)
+            radii.append(np.linalg.norm(blocks - c[:, None], axis=-1).max(axis=1))
+        return cls(pts, real, depth, leaf, levels, tuple(centres), tuple(radii))
+
+    def query(self, poses: np.ndarray, field, band: float, collect_below: float | None = None):
+        """Minimum signed distance of the posed points per pose.
+
+        poses: ``(R, 4, 4)`` frame_T_link (frame of ``field``); band: nodes whose lower bound is
+        ``>= band`` are not opened. Returns ``minimum (R,)`` (exact where ``< band``, else a lower
+        bound) and, when ``collect_below`` is given (must be ``<= band``), a tuple ``(pose index
+        (N,), point (N, 3) frame coordinates, signed distance (N,))`` of every point below it.
+        """
+        R = len(poses)
+        lower = np.full(R, np.inf)
+        rot = poses[:, :3, :3]
+        tr = poses[:, :3, 3]
+        L = float(field.lipschitz)
+        r_idx = np.arange(R)
+        nodes = np.zeros(R, dtype=np.int64)
+        for li, lv in enumerate(self.levels):
+            if lv == self.depth:
+                break
+            if len(r_idx) == 0:
+                break
+            c = np.einsum("nij,nj->ni", rot[r_idx], self.centres[li][nodes]) + tr[r_idx]
+            lb = field.signed_distance(c) - L * self.radii[li][nodes]
+            far = lb >= band
+            if far.any():
+                np.minimum.at(lower, r_idx[far], lb[far])
+                keep = ~far
+                r_idx, nodes = r_idx[keep], nodes[keep]
+            f = 2 ** (self.levels[li + 1] - lv)
+            nodes = (nodes[:, None] * f + np.arange(f)).reshape(-1)
+            r_idx = np.repeat(r_idx, f)
+        empty = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
+        if len(r_idx) == 0:
+            return lower, (empty if collect_below is not None else None)
+        blocks = self.points.reshape(-1, self.leaf, 3)[nodes]  # (N, leaf, 3)
+        w = np.matmul(blocks, np.swapaxes(rot[r_idx], 1, 2)) + tr[r_idx, None, :]
+        flat = w.reshape(-1, 3)
+        coarse = getattr(field, "coarse_distance", None)
+        if coarse is None:
+            sd = field.signed_distance(flat).reshape(len(r_idx), self.leaf)
+        else:
+            # two-stage field (RefinedGridField): refine only the points that can be a pose's
+            # minimum (within 2 errors of the coarse minimum) or must be reported
+            err = float(field.coarse_error)
+            sd = coarse(flat).reshape(len(r_idx), self.leaf)
+            req = np.full(R, np.inf)
+            np.minimum.at(req, r_idx, sd.min(axis=1))
+            cut = req[r_idx][:, None] + 2.0 * err
+            if collect_below is not None:
+                cut = np.maximum(cut, collect_below + err)
+            need = np.flatnonzero(sd <= cut)
+            if len(need):
+                sd.flat[need] = field.refine(flat[need], sd.flat[need])
+        np.minimum.at(lower, r_idx, sd.min(axis=1))
+        if collect_below is None:
+            return lower, None
+        rows, cols = np.nonzero(sd < collect_below)
+        real = self.real[nodes[rows] * self.leaf + cols]  # drop the padding copies
+        rows, cols = rows[real], cols[real]
+        return lower, (r_idx[rows], w[rows, cols], sd[rows, cols])
+
+
+@dataclass(frozen=True)
+class HandPoints:
+    """Point trees of the four link meshes and the per-link speed bounds used by the autograsp.
+
+    trees: ``{mesh name: PointTree}``; link_mesh: mesh name per hand link (L = 9);
+    spacing: lattice spacing, m.
+    speed_proximal: max distance of a proximal-link point from the proximal joint axis (m/rad);
+    speed_distal: max distance of a distal-link point from the distal joint axis (m/rad);
+    proximal_length: distance between the proximal and distal joint axes (m).
+    """
+
+    trees: dict
+    link_mesh: tuple[str, ...]
+    spacing: float
+    speed_proximal: float
+    speed_distal: float
+    proximal_length: float
+
+    def tree(self, link: int) -> PointTree:
+        return self.trees[self.link_mesh[link]]
+
+    def link_points(self) -> list[np.ndarray]:
+        """Per hand link, its lattice points ``(P_l, 3)`` in the link frame (no padding)."""
+        out = []
+        for name in self.link_mesh:
+            t = self.trees[name]
+            out.append(t.points[t.real])
+        return out
+
+
+@lru_cache(maxsize=4)
+def hand_points(spacing: float = DEFAULT_TOLERANCES.hand_point_spacing, hand: HandModel = BARRETT) -> HandPoints:
+    """The :class:`HandPoints` of the packaged link meshes at ``spacing`` (built once, cached)."""
+    trees = {name: PointTree.build(lattice_points(load_link_mesh(name), spacing)) for name in LINK_NAMES}
+    prox_joint = hand.joints[hand.links[2].joint]
+    a = abs(prox_joint.a)
+    pp = trees["proximal"].points
+    dp = trees["distal"].points
+    # proximal link frame sits on the distal axis; the proximal axis is the parallel line through (-a, 0)
+    sp = float(np.hypot(pp[:, 0] + a, pp[:, 1]).max())
+    sd = float(np.hypot(dp[:, 0], dp[:, 1]).max())
+    return HandPoints(trees, tuple(link.mesh for link in hand.links), float(spacing), sp, sd, a)
+
+
+def hand_asset_hash() -> str:
+    """sha256 of the packaged link OBJ files (part of every cache key that depends on the hand)."""
+    h = hashlib.sha256()
+    for name in LINK_NAMES:
+        h.update(name.encode())
+        h.update((MESH_DIR / f"{name}.obj").read_bytes())
+    return h.hexdigest()
