@@ -21,7 +21,7 @@ the object's canonical pose and later transferred into scenes. Here, per object:
 
 Default size: 64 directions × 8 rolls × 2 standoffs × 3 spreads = **3072** candidates per object.
 Grasps whose hand penetrates the object at the start pose are kept, flagged
-``collision_free = False`` and ``extra["start_collision"]``.
+``collision_free = False`` and ``extra["start_collision"]``, with epsilon −1 and volume 0.
 
 Cache: ``<cache_dir>/grasps/<key[:2]>/<key>.npz`` with key = sha256 of the mesh content key, the
 sampling parameters, the hand asset hash (link OBJ bytes), the tolerances, the quality settings and
@@ -57,7 +57,10 @@ __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_
 log = logging.getLogger(__name__)
 
 #: Bump when the meaning of cached canonical grasps changes.
-CANONICAL_SCHEMA = 1
+CANONICAL_SCHEMA = 2
+
+#: The epsilon reason of a candidate whose start pose already penetrates the object.
+START_COLLISION = "start_collision"
 
 
 @dataclass(frozen=True)
@@ -171,7 +174,9 @@ def evaluate_grasps(world_T_hand, spread, field, com, max_radius, obstacles=(), 
                     quality: QualityConfig = DEFAULT_QUALITY, batch: int = 512):
     """Autograsp + contacts + epsilon for many start poses, in chunks of ``batch``.
 
-    Returns ``(autograsp results list, epsilon (n,), volume (n,), reasons (n,))``.
+    Returns ``(autograsp results list, epsilon (n,), volume (n,), reasons (n,))``. A hand that
+    starts in collision with the object is not closed and scores epsilon −1, volume 0, reason
+    ``"start_collision"``.
     """
     from ddgc_bench.metrics.quality import epsilon_batch
 
@@ -181,11 +186,14 @@ def evaluate_grasps(world_T_hand, spread, field, com, max_radius, obstacles=(), 
     for i in range(0, len(W), batch):
         r = autograsp(W[i:i + batch], spread[i:i + batch], field, obstacles, tolerances=tolerances)
         p, n, m = r.contacts.padded(len(r.dofs))
+        m = m & ~r.start_collision[:, None]  # a hand that starts inside the object is no grasp
         q = epsilon_batch(p, n, com, max_radius, m, config=quality)
+        reasons = q.reasons.copy()
+        reasons[r.start_collision] = START_COLLISION
         results.append(r)
         eps.append(q.epsilon)
         vol.append(q.volume)
-        why.append(q.reasons)
+        why.append(reasons)
     if not results:
         return [], np.zeros(0), np.zeros(0), np.zeros(0, object)
     return results, np.concatenate(eps), np.concatenate(vol), np.concatenate(why)

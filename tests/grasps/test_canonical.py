@@ -67,3 +67,18 @@ def test_cache_hit_then_miss_after_mesh_change(generated, box):
     _, hit2 = load_or_generate(changed, small)
     assert (hit1, hit2) == (False, True)
     assert canonical_cache_path(changed, small) != canonical_cache_path(box, small)
+
+
+def test_start_collision_candidates_score_minus_one():
+    """A cup's opening lets the ray reach the inner bottom, so some palms start inside the walls."""
+    outer = trimesh.creation.cylinder(radius=0.04, height=0.08, sections=32)
+    inner = trimesh.creation.cylinder(radius=0.034, height=0.08, sections=32)
+    inner.apply_translation((0, 0, 0.01))
+    cup = outer.difference(inner, engine="manifold")
+    cup.apply_translation(-cup.center_mass)
+    gs, _ = load_or_generate(cup, CanonicalParams(n_directions=16, n_rolls=2, sdf_resolution=40))
+    start = gs.extra["start_collision"]
+    assert start.any()
+    assert (gs.epsilon[start] == -1).all() and (gs.volume[start] == 0).all()
+    assert set(gs.extra["reason"][start]) == {"start_collision"}
+    assert (gs.epsilon[~start] > 0).any()
