@@ -62,13 +62,79 @@ def orbit_camera(target, distance: float, elevation_deg: float, azimuth_deg: flo
                   far=max(5.0, 4 * distance))
 
 
-def _gl_matrices(cam: Camera) -> tuple[list, list]:
+def gl_matrices(cam: Camera) -> tuple[list, list]:
     """PyBullet's column-major view and projection matrices for ``cam``."""
     T = cam.world_T_camera
     eye = T[:3, 3]
     view = p.computeViewMatrix(eye.tolist(), (eye + T[:3, 2]).tolist(), (-T[:3, 1]).tolist())
     proj = p.computeProjectionMatrixFOV(cam.fov_deg, cam.width / cam.height, cam.near, cam.far)
     return view, proj
+
+
+_gl_matrices = gl_matrices
+
+
+def image_intrinsics(cam: Camera, hardware: bool = False) -> np.ndarray:
+    """``(3, 3)`` intrinsics of the images PyBullet actually renders for ``cam``, in the OpenCV
+    convention (pixel (u, v) has its centre at integer coordinates; ray = K⁻¹ [u, v, 1]).
+
+    TinyRenderer samples pixel (u, v) at (u, v + 1) of the ideal pinhole with principal point
+    (W/2, H/2) (measured: back-projecting a rendered plane fits it to 1e-6 m only with that
+    shift), so its principal point is (W/2, H/2 - 1). The OpenGL (EGL) renderer samples pixel
+    centres, principal point ((W - 1)/2, (H - 1)/2) (not verified here: no GPU).
+    """
+    K = cam.intrinsics.copy()
+    if hardware:
+        K[0, 2] -= 0.5
+        K[1, 2] -= 0.5
+    else:
+        K[1, 2] -= 1.0
+    return K
+
+
+def depth_from_zbuffer(zbuf: np.ndarray, cam: Camera) -> np.ndarray:
+    """PyBullet's non-linear depth buffer ``(H, W)`` in [0, 1] -> ``(H, W) float32`` metres along
+    the optical axis."""
+    z = np.asarray(zbuf, np.float64)
+    return (cam.far * cam.near / (cam.far - (cam.far - cam.near) * z)).astype(np.float32)
+
+
+_HW_PROBE = """
+import pkgutil, sys
+import pybullet as p
+egl = pkgutil.get_loader("eglRenderer")
+if egl is None:
+    sys.exit(3)
+c = p.connect(p.DIRECT)
+if p.loadPlugin(egl.get_filename(), "_eglRendererPlugin", physicsClientId=c) < 0:
+    sys.exit(4)
+v = p.createVisualShape(p.GEOM_BOX, halfExtents=[0.1, 0.1, 0.1], physicsClientId=c)
+p.createMultiBody(0, -1, v, [0, 0, 0], physicsClientId=c)
+view = p.computeViewMatrix([0.5, 0, 0.5], [0, 0, 0], [0, 0, 1])
+proj = p.computeProjectionMatrixFOV(45, 1, 0.01, 5)
+img = p.getCameraImage(16, 16, view, proj, renderer=p.ER_BULLET_HARDWARE_OPENGL, physicsClientId=c)
+seg = list(img[4])
+sys.exit(0 if max(seg) >= 0 else 5)
+"""
+_HW_AVAILABLE: bool | None = None
+
+
+def hardware_renderer_available(timeout: float = 30.0) -> bool:
+    """Whether PyBullet's EGL hardware renderer works here (probed once per process, in a
+    subprocess, so a crashing driver cannot take this process down)."""
+    global _HW_AVAILABLE
+    if _HW_AVAILABLE is None:
+        import subprocess
+        import sys
+
+        try:
+            r = subprocess.run([sys.executable, "-c", _HW_PROBE], capture_output=True,
+                               timeout=timeout, check=False)
+            _HW_AVAILABLE = r.returncode == 0
+        except (OSError, subprocess.TimeoutExpired):
+            _HW_AVAILABLE = False
+        log.info("PyBullet EGL hardware renderer %s", "available" if _HW_AVAILABLE else "not available")
+    return _HW_AVAILABLE
 
 
 def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_mesh: list[np.ndarray],
@@ -94,8 +160,7 @@ def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_m
             cam.width, cam.height, view, proj, renderer=p.ER_TINY_RENDERER,
             lightDirection=list(light_direction), shadow=1, physicsClientId=cid)
     rgb = np.asarray(rgba, np.uint8).reshape(cam.height, cam.width, 4)[..., :3].copy()
-    z = np.asarray(zbuf, np.float64).reshape(cam.height, cam.width)
-    depth = (cam.far * cam.near / (cam.far - (cam.far - cam.near) * z)).astype(np.float32)
+    depth = depth_from_zbuffer(np.asarray(zbuf, np.float64).reshape(cam.height, cam.width), cam)
     seg = np.asarray(seg, np.int32).reshape(cam.height, cam.width)
     depth[seg < 0] = np.float32(cam.far)
     return rgb, depth, seg
