@@ -1,0 +1,152 @@
+"""The ``graspit`` method: GraspIt!'s simulated-annealing planner on one target of a scene.
+
+Thin on purpose (the harness owns timing, autograsp, filtering and scoring): it builds the SDF
+grids of the scene's objects (cached by content), plans with :func:`~.planner.plan` and returns
+the best-list states in order of energy, hand as the eigengrasp amplitudes put it. The search
+frame is :func:`upright_reference` of the target (GraspIt! uses the object's own pose).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, replace
+from typing import ClassVar
+
+import numpy as np
+
+from ddgc_bench.errors import InputError
+from ddgc_bench.methods.contract import MethodOutput, SceneInput
+from ddgc_bench.metrics.contacts import GridDistanceField, PlaneField, TransformedField, UnionField
+
+from .planner import PlannerConfig, plan
+
+__all__ = ["GraspItConfig", "GraspItMethod", "scene_fields", "upright_reference"]
+
+
+def upright_reference(world_T_object) -> np.ndarray:
+    """The search frame for an object resting in a scene: at its centre of mass, z = world up,
+    x = the object's x (or y) axis projected on the table -> ``(4, 4)``.
+
+    GraspIt! searches relative to the object's pose and starts 0.35 m along its +z; objects loaded
+    upright in GraspIt! have +z up, but a settled scene object's frame can point anywhere (the
+    start state would then lie under the table and every neighbour be illegal)."""
+    T = np.asarray(world_T_object, dtype=np.float64)
+    z = np.array([0.0, 0.0, 1.0])
+    x = T[:3, 0] - (T[:3, 0] @ z) * z
+    if np.linalg.norm(x) < 1e-6:
+        x = T[:3, 1] - (T[:3, 1] @ z) * z
+    x /= np.linalg.norm(x)
+    out = np.eye(4)
+    out[:3, :3] = np.column_stack([x, np.cross(z, x), z])
+    out[:3, 3] = T[:3, 3]
+    return out
+
+
+@dataclass(frozen=True)
+class GraspItConfig:
+    """steps: GraspIt!'s max_steps (counter from K0 = 30000); chains: parallel runs (raised to
+    ``ceil(n_grasps / 20)`` when more grasps are asked for); energy: ``contact``,
+    ``potential_quality`` or ``guided_potential_quality``; strong: the stronger configuration
+    (:meth:`PlannerConfig.strong`); seed: used when ``sample`` gets no rng; sdf_resolution: grid
+    nodes per axis of the objects' fields; block: neighbours per chain and iteration."""
+
+    steps: int = 75000
+    chains: int = 4
+    energy: str = "guided_potential_quality"
+    strong: bool = False
+    seed: int = 0
+    sdf_resolution: int = 64
+    block: int = 8
+
+
+def _get(scene_input, name, default=None):
+    if isinstance(scene_input, dict):
+        return scene_input.get(name, default)
+    return getattr(scene_input, name, default)
+
+
+def scene_fields(objects, world_T_object, target_index: int, table_height: float | None = 0.0,
+                 resolution: int = 64):
+    """Fields for :func:`plan`: ``(target_field, obstacle_field, max_radius)``.
+
+    objects: K ObjectRecords (or watertight meshes, centre of mass at the origin);
+    world_T_object ``(K, 4, 4)``; table_height: the table plane z (``None``: no table)."""
+    from ddgc_bench.objects import cache as obj_cache
+
+    W = np.asarray(world_T_object, dtype=np.float64)
+    if W.ndim != 3 or W.shape[1:] != (4, 4) or len(W) != len(objects):
+        raise InputError(f"world_T_object: expected shape ({len(objects)}, 4, 4), got {W.shape}")
+    if not 0 <= int(target_index) < len(objects):
+        raise InputError(f"target_index: {target_index} is not an object of the scene (0..{len(objects) - 1})")
+    fields, radius = [], 0.0
+    for i, obj in enumerate(objects):
+        mesh = obj.mesh() if hasattr(obj, "mesh") and callable(obj.mesh) else obj
+        key = getattr(obj, "content_key", None)
+        grid = obj_cache.sdf_grid(mesh, resolution=resolution, content_key=key)
+        fields.append(GridDistanceField.from_sdf_grid(grid))
+        if i == int(target_index):
+            radius = float(np.linalg.norm(np.asarray(mesh.vertices), axis=1).max())
+    others = [TransformedField(f, W[i]) for i, f in enumerate(fields) if i != int(target_index)]
+    if table_height is not None:
+        others.append(PlaneField(float(table_height)))
+    obstacle = UnionField(others) if others else None
+    return fields[int(target_index)], obstacle, radius
+
+
+class GraspItMethod:
+    """GraspIt!'s SA eigengrasp planner as a grasp method (``name = "graspit"``)."""
+
+    name = "graspit"
+
+    def __init__(self, config: GraspItConfig | None = None, **overrides):
+        self.config = replace(config or GraspItConfig(), **overrides)
+
+    def planner_config(self, n_grasps: int) -> PlannerConfig:
+        c = self.config
+        pc = PlannerConfig(steps=c.steps, chains=max(c.chains, math.ceil(n_grasps / 20)),
+                           energy=c.energy, block=c.block)
+        return pc.strong() if c.strong else pc
+
+    #: small enough for the conformance check's tiny scene
+    conformance_options: ClassVar[dict] = {"steps": 31000, "chains": 2, "block": 4}
+    needs_meshes: ClassVar[bool] = True
+
+    def config_dict(self) -> dict:
+        return asdict(self.config)
+
+    def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
+        """The method contract (:mod:`ddgc_bench.methods.contract`): plan on ``scene.target``
+        with the scene's meshes as obstacles; fingers are left for the harness to close."""
+        out = self.plan_grasps({"objects": list(scene.meshes), "world_T_object": scene.world_T_object,
+                                "table_height": scene.table_height}, scene.target, n, rng)
+        info = {"energy": [float(e) for e in out["info"]["energy"]],
+                "potential_quality": [float(g) for g in out["info"]["potential_quality"]],
+                "steps_per_second": float(out["info"]["stats"].get("steps_per_second", 0.0)),
+                "strong": bool(self.config.strong)}
+        return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info)
+
+    def plan_grasps(self, scene_input, target_index: int, n_grasps: int, rng: np.random.Generator | None = None) -> dict:
+        """Grasps for object ``target_index`` of ``scene_input`` (a dict or object with
+        ``objects`` (K ObjectRecords or meshes), ``world_T_object (K, 4, 4)`` and optionally
+        ``table_height`` (default 0)). Returns ``world_T_hand (n, 4, 4)``, ``dofs (n, 4)`` with
+        n ≤ ``n_grasps`` (fewer when the best lists hold fewer unique states) and ``info``."""
+        if n_grasps < 1:
+            raise InputError(f"n_grasps: must be >= 1, got {n_grasps}")
+        objects = _get(scene_input, "objects")
+        if objects is None:
+            raise InputError("scene_input: the graspit method needs the object meshes ('objects') and poses")
+        W = _get(scene_input, "world_T_object")
+        target, obstacle, radius = scene_fields(objects, W, target_index, _get(scene_input, "table_height", 0.0),
+                                                self.config.sdf_resolution)
+        rng = rng if rng is not None else np.random.default_rng(self.config.seed)
+        pc = self.planner_config(n_grasps)
+        Wt = np.asarray(W, dtype=np.float64)[int(target_index)]
+        res = plan(target, obstacle, Wt, config=pc, rng=rng, max_radius=radius,
+                   world_T_reference=upright_reference(Wt))
+        from .planner import merge_best
+
+        keep = merge_best(res.states, res.energy, radius, pc.unique_distance)[:n_grasps]
+        return {"world_T_hand": res.world_T_hand[keep], "dofs": res.dofs[keep],
+                "info": {"energy": res.energy[keep], "potential_quality": res.gq[keep],
+                         "chain": res.chain[keep], "states": res.states[keep],
+                         "stats": res.stats, "strong": self.config.strong}}

@@ -1,0 +1,120 @@
+"""The grasp-method contract: what a method is given and what it must return.
+
+A method sees one scene and one target object and returns N candidate grasps. It never scores
+them: the harness times the call, closes the fingers where the method leaves clearance
+(autograsp), removes grasps that collide with the table or the other objects, and computes every
+metric itself.
+
+Conventions: metres and radians; ``world_T_hand`` is the palm frame of the BH8-280 (approach
+direction = palm +z) in the world; DOFs are ``(spread, f1, f2, f3)``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import numpy as np
+
+from ddgc_bench.errors import DdgcBenchError
+
+
+@dataclass(frozen=True)
+class SceneInput:
+    """What a method may look at for one target.
+
+    rgb ``(H, W, 3) uint8``; depth ``(H, W) float32`` metres; masks ``(H, W) int16`` (k for object
+    k, -1 background, -2 table); intrinsics ``(3, 3)``; world_T_camera ``(4, 4)`` (OpenCV frame).
+    object_ids ``(K,)``; world_T_object ``(K, 4, 4)``; meshes: the K object meshes in their own
+    frames (``trimesh.Trimesh``), for methods that plan on geometry as the paper's simulation
+    experiments do; table_height: the table top is the plane z = table_height; target: index of
+    the object to grasp.
+    """
+
+    rgb: np.ndarray
+    depth: np.ndarray
+    masks: np.ndarray
+    intrinsics: np.ndarray
+    world_T_camera: np.ndarray
+    object_ids: tuple[str, ...]
+    world_T_object: np.ndarray
+    meshes: tuple
+    table_height: float
+    target: int
+    scene_index: int = 0
+    object_set: str = ""
+
+    @property
+    def target_mask(self) -> np.ndarray:
+        """``(H, W) bool`` pixels of the target object."""
+        return self.masks == self.target
+
+
+@dataclass
+class MethodOutput:
+    """The grasps a method returns for a request of N (at most N).
+
+    world_T_hand ``(m, 4, 4) float64``; dofs ``(m, 4) float64`` (m ≤ N); closed: True when the fingers are
+    already closed onto the object (the harness then does not autograsp), False when the method
+    leaves clearance (the harness closes the fingers from ``dofs``' spread); info: anything
+    method-specific (JSON-able), recorded with the results.
+    """
+
+    world_T_hand: np.ndarray
+    dofs: np.ndarray
+    closed: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+
+
+class MethodError(DdgcBenchError):
+    """A method failed or returned something malformed for one target (recorded, run goes on)."""
+
+
+class GraspMethod:
+    """Base class of grasp methods (subclassing is optional: the contract is duck-typed).
+
+    A method class has a ``name``, is built from keyword options (``Method(**options)``; every
+    option has a default so ``Method()`` works), and implements :meth:`sample`.
+    """
+
+    name: ClassVar[str] = "base"
+    #: whether the method reads the object meshes and poses (the harness loads them only then)
+    needs_meshes: ClassVar[bool] = False
+
+    def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
+        """Return ``n`` grasps for ``scene.target``; draw all randomness from ``rng``."""
+        raise NotImplementedError
+
+    def config_dict(self) -> dict[str, Any]:
+        """The method's options, JSON-able, recorded with the results."""
+        return {}
+
+
+def check_output(out: Any, n: int, method: str) -> MethodOutput:
+    """Validate a method's return value for a request of ``n`` grasps; raise
+    :class:`MethodError` saying what is wrong. A method may return fewer than ``n`` (a planner
+    whose best list holds fewer unique grasps); the harness charges the missing ones as 0."""
+    from ddgc_bench.geometry.se3 import is_rigid
+    from ddgc_bench.hand.model import BARRETT
+
+    if not isinstance(out, MethodOutput):
+        raise MethodError(f"method '{method}' returned {type(out).__name__}, expected MethodOutput")
+    T = np.asarray(out.world_T_hand, dtype=np.float64)
+    d = np.asarray(out.dofs, dtype=np.float64)
+    if T.ndim != 3 or T.shape[1:] != (4, 4) or len(T) > n:
+        raise MethodError(f"method '{method}': world_T_hand has shape {T.shape}, expected (m, 4, 4) "
+                          f"with m <= {n}")
+    if d.shape != (len(T), 4):
+        raise MethodError(f"method '{method}': dofs has shape {d.shape}, expected ({len(T)}, 4)")
+    n = len(T)
+    if not (np.isfinite(T).all() and np.isfinite(d).all()):
+        raise MethodError(f"method '{method}': grasps contain NaN or infinite values")
+    if n and not is_rigid(T).all():
+        raise MethodError(f"method '{method}': world_T_hand holds {int((~is_rigid(T)).sum())} "
+                          "non-rigid transforms")
+    lo, hi = BARRETT.dof_lower - 1e-6, BARRETT.dof_upper + 1e-6
+    if ((d < lo) | (d > hi)).any():
+        raise MethodError(f"method '{method}': dofs outside the BH8-280 limits {lo.round(4).tolist()}.."
+                          f"{hi.round(4).tolist()}")
+    return MethodOutput(T, np.clip(d, BARRETT.dof_lower, BARRETT.dof_upper), bool(out.closed),
+                        dict(out.info))
