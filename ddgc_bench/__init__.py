@@ -14,3 +14,12 @@ Conventions (stated once, kept everywhere):
 """
 
 __version__ = "0.1.0"
+
+
+def __getattr__(name: str):
+    # the public API loads lazily so that `import ddgc_bench` stays light
+    if name == "open_dataset":
+        from ddgc_bench.data.reader import open_dataset
+
+        return open_dataset
+    raise AttributeError(f"module 'ddgc_bench' has no attribute {name!r}")

@@ -6,13 +6,12 @@ import logging
 import sys
 
 import click
-from rich.console import Console
 from rich.logging import RichHandler
 
 from ddgc_bench import __version__
+from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError
 
-err_console = Console(stderr=True)
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
@@ -33,9 +32,14 @@ def cli(verbose: int) -> None:
 
 
 def _register() -> None:
+    from ddgc_bench.cli.data import info, show, verify
+    from ddgc_bench.cli.gen import gen
     from ddgc_bench.cli.objects import objects
+    from ddgc_bench.cli.run import run
 
     cli.add_command(objects)
+    for command in (gen, info, verify, show, run):
+        cli.add_command(command)
 
 
 _register()

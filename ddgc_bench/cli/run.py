@@ -1,0 +1,97 @@
+"""``ddgc-bench run``: benchmark a grasp method on every target of a dataset."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import click
+from rich.console import Console
+from rich.table import Table
+
+from ddgc_bench.cli.progress import Counter
+
+out = Console(soft_wrap=True, highlight=False)
+
+
+def _options(pairs: tuple[str, ...]) -> dict:
+    """``("steps=2000", "strong=true")`` → ``{"steps": 2000, "strong": True}`` (values parsed as JSON)."""
+    from ddgc_bench.errors import InputError
+
+    opts = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key:
+            raise InputError(f"--option {pair!r}: expected KEY=VALUE, e.g. --option steps=2000")
+        try:
+            opts[key] = json.loads(value)
+        except ValueError:
+            opts[key] = value
+    return opts
+
+
+@click.command("run")
+@click.option("--method", required=True, metavar="NAME",
+              help="Grasp method (built-in: graspit, random; plug-ins via the ddgc_bench.methods entry points).")
+@click.option("--set", "set_name", default="egad-val", metavar="NAME",
+              help="Object set; the dataset defaults to datasets/<set>.")
+@click.option("--data", type=click.Path(path_type=Path), default=None,
+              help="Dataset folder made by `ddgc-bench gen`.  [default: datasets/<set>]")
+@click.option("--grasps", "n_grasps", default=100, type=click.IntRange(1), help="Grasps per target (paper: 100).")
+@click.option("--limit", default=None, type=click.IntRange(1), help="Only the first K targets.")
+@click.option("--seed", default=0, type=click.IntRange(0), help="Run seed; each target's stream derives from it.")
+@click.option("--top-k", default=10, type=click.IntRange(1), help="Grasps averaged in the top-k figures.")
+@click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
+@click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
+              help="Method option (repeatable), e.g. --option steps=20000.")
+@click.option("--workers", type=click.IntRange(1), default=1, help="Local worker processes.")
+@click.option("--scheduler", metavar="ADDRESS", default=None, help="Run the shards on this Dask scheduler instead.")
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Results folder.  [default: results/<method>-<set>]")
+def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None, seed: int,
+        top_k: int, targets_per_shard: int, options: tuple[str, ...], workers: int,
+        scheduler: str | None, out_dir: Path | None) -> None:
+    """Generate N grasps per target with METHOD, close, filter, score and rank them.
+
+    Results (per target: top-k epsilon, top-k interpenetration, timing for 10 and N grasps,
+    fraction below the table and collision-free, spreads) go to --out with the config, seeds,
+    package versions and git commit. Running the same command again resumes.
+    """
+    from ddgc_bench.errors import InputError
+    from ddgc_bench.methods import load_method_class
+    from ddgc_bench.runner.executors import make_executor
+    from ddgc_bench.runner.run import RunConfig, aggregate, load_records, run_benchmark
+
+    if workers > 1 and scheduler:
+        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+    load_method_class(method)
+    data = data or Path("datasets") / set_name
+    if not data.exists():
+        raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set "
+                         f"{set_name} --out {data}`")
+    out_dir = out_dir or Path("results") / f"{method}-{set_name}"
+    config = RunConfig(method=method, data=str(data), method_options=_options(options),
+                       n_grasps=n_grasps, limit=limit, seed=seed, top_k=top_k,
+                       targets_per_shard=targets_per_shard)
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.runner.run import plan_targets
+
+    with open_dataset(data) as ds:
+        total = len(plan_targets(ds, limit))
+    with Counter(f"{method}:", units={"targets": "targets"}) as bar:
+        bar.start("targets", total)
+        summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance)
+    agg = aggregate(load_records(out_dir))
+    table = Table("figure", "value", title=f"{method} on {set_name}: {agg['ok']} targets scored, "
+                                           f"{agg['failures']} failed")
+    for key in ("top_k_epsilon", "top_k_interpenetration_cm3", "time_n_timing_s", "time_n_grasps_s",
+                "fraction_collision_free", "fraction_below_table"):
+        if key in agg:
+            table.add_row(key.replace("top_k", f"top-{top_k}").replace("n_timing", "10")
+                          .replace("n_grasps", str(n_grasps)), f"{agg[key]:.4g}")
+    out.print(table)
+    for f in summary.failures[:10]:
+        out.print(f"failed: scene {f['scene']} target {f['target']} ({f['object_id']}): {f['failure']}",
+                  markup=False)
+    out.print(f"{out_dir}: {summary.shards_done_now} shards run now, {summary.shards_done_before} "
+              f"kept from before, {summary.seconds:.1f} s", markup=False)

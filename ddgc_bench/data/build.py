@@ -1,0 +1,302 @@
+"""Make (or resume) a dataset: plan the shards, run the missing ones on an executor, write each
+finished shard atomically and record it in the manifest.
+
+Only this process writes to the output folder. The manifest is rewritten (atomically) after every
+finished shard, so after a crash, Ctrl-C or ``kill -9`` it lists exactly the shards that are
+complete on disk, and running the same command again makes only the rest.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import errno
+import logging
+import os
+import signal
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from ddgc_bench.errors import DataError, InputError
+
+from . import schema
+from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
+                       scene_level, scene_seed, set_digest)
+from .shards import ShardJob, make_shard, merge_stats, sha256_bytes, sha256_file, write_shard
+
+log = logging.getLogger(__name__)
+
+#: modules a fork-server worker imports once, before any job
+WORKER_PRELOAD = ("ddgc_bench.data.shards", "ddgc_bench.objects", "h5py", "trimesh")
+
+
+@dataclass
+class BuildSummary:
+    """What :func:`generate_dataset` did.
+
+    made / skipped: shard indices made now / kept from an earlier run; regenerated: files found
+    corrupt, missing or unrecorded, with the reason; seconds: the whole call, of which
+    grasp_seconds the canonical grasps of grasp_objects objects and scene_seconds the shards;
+    stats: generation counters summed over all finished shards (placement retries, redraws, ...).
+    """
+
+    path: Path
+    n_scenes: int
+    made: list[int] = field(default_factory=list)
+    skipped: list[int] = field(default_factory=list)
+    regenerated: list[str] = field(default_factory=list)
+    scenes_made: int = 0
+    seconds: float = 0.0
+    scene_seconds: float = 0.0
+    grasp_objects: int = 0
+    grasp_seconds: float = 0.0
+    stats: dict = field(default_factory=dict)
+    executor: str = ""
+
+    @property
+    def scenes_per_second(self) -> float:
+        """Scenes made per second of the scene phase (after the canonical grasps)."""
+        return self.scenes_made / self.scene_seconds if self.scene_seconds > 0 else 0.0
+
+
+def scene_config_for(config: GenConfig) -> Any:
+    """The scene generator's ``SceneConfig`` for ``config`` (None when the generator takes none)."""
+    try:
+        from ddgc_bench.scenes.generate import SceneConfig
+    except ImportError:
+        return None
+    names = {f.name for f in dataclasses.fields(SceneConfig)}
+    values = {k: v for k, v in config.scene.items() if k in names}
+    if "image_size" in names:
+        values["image_size"] = config.image_size
+    unknown = sorted(set(config.scene) - names)
+    if unknown:
+        raise InputError(f"unknown scene settings {', '.join(unknown)}; known: "
+                         f"{', '.join(sorted(names))}")
+    return SceneConfig(**values)
+
+
+def _fill_settings(config: GenConfig, scene_fn: Callable | None) -> GenConfig:
+    """``config`` with every scene-generator setting and grasp parameter filled in (so that a
+    changed default shows up as a configuration change on resume)."""
+    from .grasping import canonical_params
+
+    if config.grasps:
+        config = dataclasses.replace(config, grasp_params=canonical_params(config.grasp_params))
+    if scene_fn is not None:
+        return config
+    sc = scene_config_for(config)
+    if sc is None:
+        return config
+    full = {k: v for k, v in dataclasses.asdict(sc).items() if k != "image_size"}
+    return dataclasses.replace(config, scene=_jsonable(full))
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if hasattr(value, "tolist"):
+        return value.tolist()
+    return value
+
+
+def check_writable(directory: Path) -> None:
+    """Create ``directory`` if needed and prove a file can be made in it; InputError naming it."""
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"output folder {directory} is a file; choose another --out")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(directory)) from None
+        raise InputError(f"output folder {directory} is not writable ({exc.strerror or exc}); "
+                         "choose another --out") from None
+
+
+def _remove_own_files(directory: Path) -> None:
+    """Delete what ``gen`` writes in ``directory`` (manifest, shards, temporary files) only."""
+    for pattern in (schema.MANIFEST_FILE, schema.SHARD_GLOB, f".{schema.SHARD_GLOB}.*.tmp",
+                    f".{schema.MANIFEST_FILE}.*.tmp"):
+        for p in directory.glob(pattern):
+            p.unlink()
+
+
+def _remove_temp_files(directory: Path) -> None:
+    for pattern in (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp"):
+        for p in directory.glob(pattern):
+            with contextlib.suppress(OSError):
+                p.unlink()
+                log.info("removed %s left by an interrupted run", p)
+
+
+def _check_shard_files(manifest: Manifest, directory: Path) -> tuple[list[int], list[str]]:
+    """Shards whose file is present with the recorded checksum; reset the rest. Returns (kept,
+    warnings naming each file that is regenerated and why)."""
+    kept, notes = [], []
+    for entry in manifest.shards:
+        path = directory / entry["file"]
+        if entry["sha256"]:
+            if not path.is_file():
+                notes.append(f"{path}: missing, regenerating it")
+            elif sha256_file(path) != entry["sha256"]:
+                notes.append(f"{path}: corrupt (sha256 differs from the manifest), "
+                             "regenerating it")
+            else:
+                kept.append(entry["index"])
+                continue
+        elif path.exists():
+            notes.append(f"{path}: not recorded in the manifest (foreign or left by an "
+                         "interrupted run), regenerating it")
+        entry.update(sha256=None, bytes=None, stats=None, finished=None)
+    return kept, notes
+
+
+def _open_manifest(directory: Path, config: GenConfig, set_name: str, set_manifest: list[dict],
+                   overwrite: bool) -> Manifest:
+    new = Manifest.new(config, set_name, set_manifest)
+    if overwrite:
+        _remove_own_files(directory)
+        return new
+    if not (directory / schema.MANIFEST_FILE).exists():
+        return new
+    try:
+        old = load_manifest(directory)
+    except DataError as exc:
+        raise DataError(f"{exc} (or pick another --out)") from None
+    diff = describe_mismatch(old.identity(), new.identity())
+    if diff:
+        raise InputError(f"{directory} already holds a dataset with another configuration "
+                         f"({diff}); pick another --out or pass --overwrite")
+    old.package_version, old.git_commit = new.package_version, new.git_commit
+    return old
+
+
+def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
+              scene_fn: Callable | None = None) -> list[ShardJob]:
+    """The jobs that make shards ``todo`` of ``manifest``."""
+    cfg = manifest.config
+    attrs = {schema.A_PACKAGE_VERSION: manifest.package_version,
+             schema.A_GIT_COMMIT: manifest.git_commit, schema.A_CREATED: now_iso(),
+             schema.A_CONFIG: cfg.to_json(), schema.A_OBJECT_SET: manifest.set_name,
+             schema.A_OBJECT_SET_MANIFEST: manifest.set_manifest}
+    digest = set_digest(manifest.set_manifest)
+    jobs = []
+    for i in todo:
+        start, stop = manifest.shards[i]["scenes"]
+        scenes = tuple((k, scene_level(cfg, k), scene_seed(cfg.seed, k)) for k in range(start, stop))
+        jobs.append(ShardJob(i, scenes, cfg.object_set, digest, attrs, scene_config, scene_fn,
+                             cfg.grasps, cfg.grasp_params))
+    return jobs
+
+
+@contextlib.contextmanager
+def _sigint_deferred():
+    """Hold Ctrl-C (SIGINT) back until the block ends, so a shard file is never left on disk
+    without its manifest entry. Only in the main thread (signals go nowhere else)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int) -> list[tuple[str, str, int]]:
+    """One job per object of the set, when the remaining scenes will use most of the set (a
+    large set with few scenes makes its objects' grasps on demand in the shard jobs instead)."""
+    placements = todo_scenes * sum(manifest.config.levels) / len(manifest.config.levels)
+    if not manifest.config.grasps or len(objset) > placements:
+        return []
+    digest = set_digest(manifest.set_manifest)
+    params = manifest.config.grasp_params
+    return [(manifest.config.object_set, digest, i, params) for i in range(len(objset))]
+
+
+def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *,
+                     overwrite: bool = False, scene_fn: Callable | None = None,
+                     on_start: Callable[[str, int, int], None] | None = None,
+                     on_advance: Callable[[int], None] | None = None) -> BuildSummary:
+    """Make the dataset ``config`` describes in folder ``out``, or finish an interrupted one.
+
+    executor: from :func:`ddgc_bench.runner.executors.make_executor` (default: this process).
+    overwrite: delete an existing dataset in ``out`` first (only the files ``gen`` writes).
+    scene_fn: the scene generator ``(object_set, level, seed, index=...) -> Scene`` (default
+    :func:`ddgc_bench.scenes.generate.generate_scene`; another must be a module-level function).
+    Progress: ``on_start(phase, total, done)`` when a phase starts (``"grasps"``: canonical grasps
+    per object, ``"scenes"``), ``on_advance(n)`` as work finishes (objects, then scenes).
+    With ``config.grasps`` but no grasps package installed, scenes are made without grasps (a
+    warning says so).
+
+    Raises InputError (unknown set, a configuration that differs from the dataset already in
+    ``out``, output not writable), DataError (unreadable manifest), OSError ENOSPC (disk full).
+    """
+    from ddgc_bench.objects import get_object_set
+    from ddgc_bench.runner.executors import SerialExecutor
+
+    from .grasping import canonical_job, grasps_available
+
+    t0 = time.perf_counter()
+    directory = Path(out)
+    objset = get_object_set(config.object_set)
+    if config.grasps and not grasps_available():
+        log.warning("grasps are not available in this installation; making scenes without them")
+        config = dataclasses.replace(config, grasps=False)
+    config = _fill_settings(config, scene_fn)
+    scene_config = scene_config_for(config) if scene_fn is None else None
+    with executor or SerialExecutor() as ex:  # connect (Dask) before touching the folder
+        check_writable(directory)
+        manifest = _open_manifest(directory, config, objset.name, objset.manifest(), overwrite)
+        _remove_temp_files(directory)
+        kept, notes = _check_shard_files(manifest, directory)
+        for note in notes:
+            log.warning("%s", note)
+        todo = [e["index"] for e in manifest.shards if e["index"] not in set(kept)]
+        manifest.save(directory)
+        summary = BuildSummary(directory, manifest.n_scenes, skipped=kept, regenerated=notes,
+                               executor=getattr(ex, "description", type(ex).__name__))
+        done = sum(manifest.shards[i]["scenes"][1] - manifest.shards[i]["scenes"][0] for i in kept)
+        jobs = plan_jobs(manifest, todo, scene_config, scene_fn)
+        grasp_jobs = _canonical_jobs(manifest, objset, manifest.n_scenes - done) if jobs else []
+        if grasp_jobs:
+            t1 = time.perf_counter()
+            if on_start is not None:
+                on_start("grasps", len(grasp_jobs), 0)
+            for _ in ex.run(canonical_job, grasp_jobs):
+                summary.grasp_objects += 1
+                if on_advance is not None:
+                    on_advance(1)
+            summary.grasp_seconds = time.perf_counter() - t1
+        t2 = time.perf_counter()
+        if on_start is not None:
+            on_start("scenes", manifest.n_scenes, done)
+        for job, result in ex.run(make_shard, jobs) if jobs else ():
+            entry = manifest.shards[job.index]
+            with _sigint_deferred():
+                write_shard(directory / entry["file"], result.data)
+                entry.update(sha256=sha256_bytes(result.data), bytes=len(result.data),
+                             stats=result.stats, finished=now_iso())
+                manifest.save(directory)
+            summary.made.append(job.index)
+            summary.scenes_made += result.n_scenes
+            if on_advance is not None:
+                on_advance(result.n_scenes)
+        summary.scene_seconds = time.perf_counter() - t2
+    for entry in manifest.finished():
+        merge_stats(summary.stats, entry["stats"] or {})
+    summary.seconds = time.perf_counter() - t0
+    return summary

@@ -1,0 +1,98 @@
+"""Grasps for dataset scenes: each object's canonical grasps (cached per object), transferred into
+the scene and labelled collision-free against the table and the other objects
+(:mod:`ddgc_bench.grasps`), and the conversion between stored fields and a ``GraspSet``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import time
+from typing import Any
+
+import numpy as np
+
+from ddgc_bench.scenes.scene import Scene
+
+log = logging.getLogger(__name__)
+
+_CANONICAL: dict[tuple, Any] = {}  # per process: (object id, params) -> canonical GraspSet
+
+
+def grasps_available() -> bool:
+    """Whether this installation can make grasps (the grasps package is present)."""
+    try:
+        from ddgc_bench.grasps.canonical import canonical_grasps  # noqa: F401
+        from ddgc_bench.grasps.transfer import transfer_grasps  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def canonical_params(params: dict | None = None) -> dict:
+    """Every field of ``CanonicalParams`` with ``params`` applied, JSON-able (for the config)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams
+
+    p = CanonicalParams(**{k: (tuple(v) if isinstance(v, list) else v)
+                           for k, v in (params or {}).items()})
+    p.check()
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(p).items()}
+
+
+def canonical_for(rec, params: dict | None = None) -> Any:
+    """The canonical ``GraspSet`` of object record ``rec`` made with ``params`` (CanonicalParams
+    fields; content-keyed disk cache, then memory)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams, canonical_grasps
+
+    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (params or {}).items()}
+    key = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())))
+    if key not in _CANONICAL:
+        _CANONICAL[key] = canonical_grasps(rec, CanonicalParams(**kw))
+    return _CANONICAL[key]
+
+
+def canonical_job(job: tuple[str, str, int, dict]) -> tuple[int, int, float]:
+    """Executor job ``(set name, set digest, object index, grasp params)``: make (and cache)
+    that object's canonical grasps; returns ``(object index, number of grasps, seconds)``."""
+    from .shards import _object_set
+
+    t0 = time.perf_counter()
+    name, digest, i, params = job
+    rec = _object_set(name, digest)[i]
+    n = len(canonical_for(rec, params))
+    return i, n, time.perf_counter() - t0
+
+
+def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Scene:
+    """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled
+    collision-free when the hand touches neither the table nor another object; the canonical
+    poses are kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
+    from ddgc_bench.grasps.transfer import scene_of, transfer_grasps
+
+    recs = [object_set.get(oid) for oid in scene.object_ids]
+    meshes = [r.mesh() for r in recs]
+    grasps = {}
+    for k, rec in enumerate(recs):
+        canon = canonical_for(rec, params)
+        others = {str(j): (meshes[j], scene.world_T_object[j])
+                  for j in range(len(recs)) if j != k}
+        world = transfer_grasps(canon, scene.world_T_object[k],
+                                scene_of(others, table_height=scene.table.height))
+        extra = {key: v for key, v in world.extra.items() if key != "object_collision"}
+        extra["object_T_hand"] = canon.poses
+        grasps[k] = dataclasses.replace(world, extra=extra)
+    return dataclasses.replace(scene, grasps=grasps)
+
+
+def grasp_set_from_fields(d: dict[str, Any]) -> Any:
+    """A world-frame ``GraspSet`` from the stored fields of one object (see
+    :func:`ddgc_bench.data.schema.read_grasp_arrays`); ``extra["object_T_hand"]`` holds the
+    object-frame poses."""
+    from ddgc_bench.grasps import GraspSet
+
+    extra = {"object_T_hand": d["object_T_hand"], **d.get("extra", {})}
+    return GraspSet(poses=d["world_T_hand"], dofs=d["dofs"], joints=d["joints"],
+                    epsilon=d["epsilon"], volume=d["volume"],
+                    collision_free=np.asarray(d["collision_free"], bool), approach=d["approach"],
+                    roll=d["roll"], standoff=d["standoff"], spread=d["spread"], frame="world",
+                    extra=extra, meta={"object_id": d.get("object_id", "")})

@@ -1,0 +1,217 @@
+"""A dataset's configuration, its fixed layout of scenes into shards, scene seeds, and the
+``manifest.json`` that records which shards are finished (with their sha256).
+
+The layout is a pure function of the configuration: scene ``i`` has level
+``levels[i // scenes_per_level]`` and seed :func:`scene_seed` ``(seed, i)``; shard ``s`` holds
+scenes ``[s * scenes_per_shard, min((s + 1) * scenes_per_shard, n))``. Which worker makes a
+shard, or in which order, changes nothing in the content.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import datetime as _dt
+import functools
+import hashlib
+import json
+import logging
+import subprocess
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from ddgc_bench import __version__
+from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.io import atomic_write_text
+
+from .schema import MANIFEST_FILE, MANIFEST_SCHEMA_NAME, SCHEMA_VERSION, shard_name
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class GenConfig:
+    """What defines a dataset's content (the manifest's ``config``; two runs with equal configs
+    make identical scenes).
+
+    object_set: a named set or a TOML set file path; levels: objects per scene, one level after the
+    other; scene: the scene generator's own settings (``SceneConfig`` fields), JSON-able;
+    grasp_params: the canonical grasp sampling (``CanonicalParams`` fields; {} = its defaults).
+    """
+
+    object_set: str = "egad-val"
+    levels: tuple[int, ...] = (1, 2, 3, 4)
+    scenes_per_level: int = 100
+    seed: int = 0
+    image_size: int = 256
+    scenes_per_shard: int = 10
+    grasps: bool = True
+    scene: dict = field(default_factory=dict)
+    grasp_params: dict = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if not self.levels or any(int(k) < 1 for k in self.levels):
+            raise InputError(f"--levels {','.join(map(str, self.levels))}: give positive object "
+                             "counts, e.g. --levels 1,2,3,4")
+        for name in ("scenes_per_level", "scenes_per_shard", "image_size"):
+            if int(getattr(self, name)) < 1:
+                raise InputError(f"--{name.replace('_', '-')} {getattr(self, name)}: must be at "
+                                 "least 1")
+        if int(self.seed) < 0:
+            raise InputError(f"--seed {self.seed}: must be a non-negative integer")
+        object.__setattr__(self, "levels", tuple(int(k) for k in self.levels))
+
+    @property
+    def n_scenes(self) -> int:
+        return len(self.levels) * self.scenes_per_level
+
+    def to_json(self) -> dict[str, Any]:
+        d = dataclasses.asdict(self)
+        d["levels"] = list(self.levels)
+        return d
+
+    @classmethod
+    def from_json(cls, d: dict[str, Any]) -> GenConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        return cls(**{k: (tuple(v) if k == "levels" else v) for k, v in d.items() if k in known})
+
+
+def scene_seed(root_seed: int, index: int) -> int:
+    """The seed of scene ``index``: a 64-bit draw of ``SeedSequence(root_seed, spawn_key=(index,))``
+    (the ``index``-th child of the root), independent of workers and order."""
+    ss = np.random.SeedSequence(int(root_seed), spawn_key=(int(index),))
+    return int(ss.generate_state(1, dtype=np.uint64)[0])
+
+
+def scene_level(config: GenConfig, index: int) -> int:
+    """The number of objects in scene ``index``."""
+    return config.levels[index // config.scenes_per_level]
+
+
+def shard_ranges(config: GenConfig) -> list[tuple[int, int]]:
+    """``[(start, stop)]`` scene-index range of each shard."""
+    n, per = config.n_scenes, config.scenes_per_shard
+    return [(s, min(s + per, n)) for s in range(0, n, per)]
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str:
+    """The git commit of the package's checkout, or ``""`` when it is not in one."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        res = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
+                             text=True, timeout=5, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return ""
+    return res.stdout.strip() if res.returncode == 0 else ""
+
+
+def now_iso() -> str:
+    return _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def set_digest(set_manifest: list[dict]) -> str:
+    """sha256 of an object-set manifest (ids and real/stand-in), to detect a changed set."""
+    return hashlib.sha256(json.dumps(set_manifest, sort_keys=True).encode()).hexdigest()
+
+
+@dataclass
+class Manifest:
+    """The contents of ``manifest.json``.
+
+    shards: per shard ``{"index", "file", "scenes": [start, stop], "sha256": str | None,
+    "bytes": int | None, "stats": dict | None, "finished": iso time | None}``; a shard is
+    finished when its ``sha256`` is set.
+    """
+
+    config: GenConfig
+    set_name: str
+    set_manifest: list[dict]
+    shards: list[dict]
+    created: str = field(default_factory=now_iso)
+    updated: str = ""
+    package_version: str = __version__
+    git_commit: str = ""
+    schema_version: int = SCHEMA_VERSION
+
+    @classmethod
+    def new(cls, config: GenConfig, set_name: str, set_manifest: list[dict]) -> Manifest:
+        shards = [{"index": i, "file": shard_name(i), "scenes": [a, b], "sha256": None,
+                   "bytes": None, "stats": None, "finished": None}
+                  for i, (a, b) in enumerate(shard_ranges(config))]
+        return cls(config, set_name, set_manifest, shards, git_commit=git_commit())
+
+    @property
+    def n_scenes(self) -> int:
+        return self.config.n_scenes
+
+    def finished(self) -> list[dict]:
+        return [s for s in self.shards if s["sha256"]]
+
+    def identity(self) -> dict[str, Any]:
+        """What must match for a rerun to resume this dataset."""
+        d = {k: v for k, v in self.config.to_json().items()}
+        d["object_set"] = self.set_name
+        d["objects"] = set_digest(self.set_manifest)
+        return d
+
+    def to_json(self) -> dict[str, Any]:
+        return {"schema": MANIFEST_SCHEMA_NAME, "schema_version": self.schema_version,
+                "package_version": self.package_version, "git_commit": self.git_commit,
+                "created": self.created, "updated": self.updated,
+                "config": self.config.to_json(),
+                "object_set": {"name": self.set_name, "objects": self.set_manifest},
+                "n_scenes": self.n_scenes, "shards": self.shards}
+
+    def save(self, directory: Path) -> None:
+        """Write ``directory/manifest.json`` atomically."""
+        self.updated = now_iso()
+        atomic_write_text(Path(directory) / MANIFEST_FILE,
+                          json.dumps(self.to_json(), indent=1, sort_keys=False) + "\n")
+
+
+def load_manifest(directory: Path) -> Manifest:
+    """Read ``directory/manifest.json``; DataError naming it when it is not a dataset manifest."""
+    path = Path(directory) / MANIFEST_FILE
+    try:
+        d = json.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise DataError(f"{directory}: no {MANIFEST_FILE}; not a ddgc-bench dataset folder "
+                        "(make one with `ddgc-bench gen`)") from None
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+        raise DataError(f"{path}: unreadable manifest ({exc}); regenerate with `ddgc-bench gen "
+                        "--overwrite`") from None
+    if not isinstance(d, dict) or d.get("schema") != MANIFEST_SCHEMA_NAME:
+        raise DataError(f"{path}: not a ddgc-bench dataset manifest; pick another folder or "
+                        "regenerate with `ddgc-bench gen --overwrite`")
+    if d.get("schema_version") != SCHEMA_VERSION:
+        raise DataError(f"{path}: schema version {d.get('schema_version')}, this ddgc-bench reads "
+                        f"version {SCHEMA_VERSION}; regenerate the dataset")
+    try:
+        return Manifest(config=GenConfig.from_json(d["config"]), set_name=d["object_set"]["name"],
+                        set_manifest=d["object_set"]["objects"], shards=list(d["shards"]),
+                        created=d.get("created", ""), updated=d.get("updated", ""),
+                        package_version=d.get("package_version", ""),
+                        git_commit=d.get("git_commit", ""), schema_version=d["schema_version"])
+    except (KeyError, TypeError, ValueError, InputError) as exc:
+        raise DataError(f"{path}: malformed manifest ({exc}); regenerate with `ddgc-bench gen "
+                        "--overwrite`") from None
+
+
+def describe_mismatch(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """``"seed 0 ≠ 1, image_size 64 ≠ 128"`` for the keys that differ."""
+    parts = []
+    for key in sorted(set(old) | set(new)):
+        a, b = old.get(key), new.get(key)
+        if a != b:
+            if key == "objects":
+                parts.append("object set contents differ")
+            elif key in ("scene", "grasp_params"):
+                diff = sorted(k for k in set(a or {}) | set(b or {}) if (a or {}).get(k) != (b or {}).get(k))
+                parts.append(f"{key.replace('_', ' ')} {', '.join(diff)} differ")
+            else:
+                fmt = lambda v: ",".join(map(str, v)) if isinstance(v, (list, tuple)) else str(v)  # noqa: E731
+                parts.append(f"{key} {fmt(a)} ≠ {fmt(b)}")
+    return ", ".join(parts)

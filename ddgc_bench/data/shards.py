@@ -1,0 +1,177 @@
+"""One shard as a job: make its scenes (and grasps), encode them as one HDF5 file image, and
+write that image atomically.
+
+:func:`make_shard` runs in a worker (any process, any machine); it returns the file's bytes, so
+the parent process alone touches the output folder. :func:`write_shard` is the parent's side:
+temporary file, full write, fsync, rename — a reader never sees a half-written shard, and a full
+disk leaves no file behind.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import io
+import logging
+import os
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import h5py
+
+from ddgc_bench.io import atomic_path
+
+from . import schema
+
+log = logging.getLogger(__name__)
+
+_CHUNK = 1 << 22
+_os_write = os.write  # the one write call of shard files (tests simulate a full disk here)
+
+
+@dataclass(frozen=True)
+class ShardJob:
+    """Everything a worker needs to make shard ``index`` (picklable, self-contained).
+
+    scenes: ``((scene index, level, seed), ...)``; set_name: the object set to load (a name or a
+    TOML path); set_digest: sha256 of the set's manifest, checked in the worker; file_attrs: the
+    shard's file attributes (config, versions, set manifest); scene_config: the scene generator's
+    settings; scene_fn: the scene generator (None: :func:`ddgc_bench.scenes.generate.generate_scene`);
+    grasps: also make each object's grasps, sampled with grasp_params (CanonicalParams fields).
+    """
+
+    index: int
+    scenes: tuple[tuple[int, int, int], ...]
+    set_name: str
+    set_digest: str
+    file_attrs: dict
+    scene_config: Any = None
+    scene_fn: Callable | None = None
+    grasps: bool = False
+    grasp_params: dict = field(default_factory=dict)
+
+    @property
+    def start(self) -> int:
+        return self.scenes[0][0]
+
+    @property
+    def stop(self) -> int:
+        return self.scenes[-1][0] + 1
+
+
+@dataclass
+class ShardResult:
+    """A made shard: the HDF5 file image and what generation counted."""
+
+    index: int
+    data: bytes
+    n_scenes: int
+    stats: dict = field(default_factory=dict)
+    seconds: float = 0.0
+
+
+_SETS: dict[str, Any] = {}
+
+
+def _object_set(name: str, digest: str):
+    """The object set, loaded once per process, checked against the parent's manifest."""
+    from ddgc_bench.data.manifest import set_digest
+    from ddgc_bench.errors import DataError
+    from ddgc_bench.objects import get_object_set
+
+    if name not in _SETS:
+        _SETS[name] = get_object_set(name)
+    objset = _SETS[name]
+    if set_digest(objset.manifest()) != digest:
+        raise DataError(f"object set '{name}' differs in this worker from the one in the "
+                        "manifest (other imported meshes or another ddgc-bench version); make the "
+                        "workers' object libraries match")
+    return objset
+
+
+def merge_stats(total: dict, stats: dict) -> dict:
+    """Add the numeric counters of ``stats`` into ``total`` (``max_*`` keys keep the maximum)."""
+    for key, value in stats.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            continue
+        if key.startswith("max"):
+            total[key] = max(total.get(key, value), value)
+        else:
+            total[key] = total.get(key, 0) + value
+    return total
+
+
+def _default_scene_fn() -> Callable:
+    from ddgc_bench.scenes.generate import generate_scene
+
+    return generate_scene
+
+
+def make_shard(job: ShardJob) -> ShardResult:
+    """Make the scenes of ``job`` and return the shard file image (pure function of ``job``)."""
+    t0 = time.perf_counter()
+    objset = _object_set(job.set_name, job.set_digest)
+    scene_fn = job.scene_fn or _default_scene_fn()
+    kwargs = {} if job.scene_config is None else {"config": job.scene_config}
+    grasp_fn = _grasp_fn() if job.grasps else None
+    stats: dict = {}
+    buf = io.BytesIO()
+    with h5py.File(buf, "w", libver=("earliest", "v110")) as f:
+        schema.write_file_attrs(f, {**job.file_attrs, schema.A_SHARD_INDEX: job.index,
+                                    schema.A_SCENE_START: job.start,
+                                    schema.A_SCENE_STOP: job.stop})
+        f.create_group(schema.G_SCENES)
+        for index, level, seed in job.scenes:
+            scene = scene_fn(objset, level, seed, index=index, **kwargs)
+            if grasp_fn is not None:
+                scene = grasp_fn(scene, objset, job.grasp_params)
+            schema.write_scene(f, scene)
+            merge_stats(stats, scene.stats)
+    stats["scenes"] = len(job.scenes)
+    return ShardResult(job.index, buf.getvalue(), len(job.scenes), stats,
+                       time.perf_counter() - t0)
+
+
+def _grasp_fn() -> Callable:
+    """``(scene, object_set) -> scene`` with grasps added."""
+    from ddgc_bench.data.grasping import add_scene_grasps
+
+    return add_scene_grasps
+
+
+def sha256_bytes(data: bytes) -> str:
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(_CHUNK), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def write_shard(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` atomically (temporary file, full write, fsync, rename).
+
+    On a full disk the temporary file is removed and ``OSError(ENOSPC)`` naming ``path`` is
+    raised; ``path`` itself is never left half-written.
+    """
+    path = Path(path)
+    try:
+        with atomic_path(path) as tmp:
+            fd = os.open(tmp, os.O_WRONLY | os.O_TRUNC)
+            try:
+                view = memoryview(data)
+                while view:
+                    n = _os_write(fd, view[:_CHUNK])
+                    view = view[n:]
+            finally:
+                os.close(fd)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(path)) from None
+        raise

@@ -1,0 +1,1 @@
+"""Running jobs: executors (local processes | Dask), later the benchmark run loop."""

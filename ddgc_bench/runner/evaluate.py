@@ -1,0 +1,168 @@
+"""The harness side of a benchmark target: close, filter, score and rank a method's grasps.
+
+Given the N grasps a method returned for one target, in this order:
+
+1. everything is expressed in the **target object's frame** (the frame epsilon is defined in);
+2. fingers are closed with :func:`~ddgc_bench.metrics.autograsp.autograsp` unless the method says
+   its grasps are already closed; the other objects and the table stop fingers like the target;
+   a hand that starts inside the target is not closed and scores ε = −1;
+3. **collision-free** = the hand in its final configuration (python-fcl, link meshes) touches
+   neither the table nor any other object (the paper removes the others);
+4. ε and GWS volume of the target contacts (:func:`~ddgc_bench.metrics.quality.epsilon_batch`:
+   μ = 1, 8-edge cones, torques ÷ the target's max radius);
+5. **score** = ε for collision-free force-closure grasps, else 0; grasps are ranked by score
+   (ties keep the method's order); **top-k epsilon** = the mean score of the k best, so a method
+   with fewer than k usable grasps is charged 0 for each missing one;
+6. **interpenetration** of the top k = the exact volume (cm³) of the hand inside the target, the
+   other objects and below the table, averaged over the k;
+7. **below table** = the hand's lowest vertex is more than ``below_table_tolerance`` under the
+   table top; the fraction is over all N grasps.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from dataclasses import dataclass, field
+
+import numpy as np
+import trimesh
+
+from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
+from ddgc_bench.geometry.se3 import invert_pose
+from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
+from ddgc_bench.hand.meshgen import load_link_meshes
+from ddgc_bench.hand.model import BARRETT, dofs_to_joints
+from ddgc_bench.methods.contract import MethodOutput, SceneInput
+
+START_COLLISION = "start_collision"
+
+
+@dataclass
+class TargetScores:
+    """Per-grasp and aggregate scores of one target (arrays are ``(N,)`` unless noted)."""
+
+    epsilon: np.ndarray
+    volume: np.ndarray
+    collision_free: np.ndarray
+    below_table: np.ndarray
+    score: np.ndarray
+    rank: np.ndarray            # (N,) grasp indices, best first
+    spread: np.ndarray
+    dofs: np.ndarray            # (N, 4) final DOFs
+    top_k: int
+    top_k_epsilon: float
+    top_k_interpenetration_cm3: float
+    reasons: Counter = field(default_factory=Counter)
+
+    def summary(self) -> dict:
+        """JSON-able aggregates and per-grasp lists, as stored in run results."""
+        n = len(self.epsilon)
+        return {
+            "n_grasps": n,
+            "top_k": self.top_k,
+            "top_k_epsilon": float(self.top_k_epsilon),
+            "top_k_interpenetration_cm3": float(self.top_k_interpenetration_cm3),
+            "fraction_collision_free": float(self.collision_free.mean()) if n else 0.0,
+            "fraction_below_table": float(self.below_table.mean()) if n else 0.0,
+            "fraction_force_closure": float((self.epsilon > 0).mean()) if n else 0.0,
+            "epsilon": [round(float(e), 8) for e in self.epsilon],
+            "collision_free": [bool(c) for c in self.collision_free],
+            "spread": [round(float(s), 6) for s in self.spread],
+            "rank": [int(i) for i in self.rank],
+            "reasons": {str(k): int(v) for k, v in self.reasons.items()},
+        }
+
+
+@dataclass
+class ObjectGeometry:
+    """What the harness needs of one object: its mesh (object frame), distance field, max radius."""
+
+    mesh: trimesh.Trimesh
+    field: object
+    max_radius: float
+
+
+def object_geometry(mesh: trimesh.Trimesh, content_key: str | None = None) -> ObjectGeometry:
+    """Build the harness geometry of an object (distance field cached by content)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams, object_field
+
+    fld = object_field(mesh, CanonicalParams(), content_key)
+    return ObjectGeometry(mesh, fld, float(np.linalg.norm(mesh.vertices, axis=1).max()))
+
+
+def _hand_vertices(link_poses: np.ndarray) -> np.ndarray:
+    meshes = load_link_meshes()
+    return pose_link_points(link_poses, [meshes[link.mesh].vertices for link in BARRETT.links])
+
+
+def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeometry], *,
+                 top_k: int = 10, tolerances: Tolerances = DEFAULT_TOLERANCES,
+                 quality: QualityConfig = DEFAULT_QUALITY,
+                 below_table_tolerance: float = 1.0e-3) -> TargetScores:
+    """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
+    from ddgc_bench.grasps.transfer import label_collisions, scene_of
+    from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
+    from ddgc_bench.metrics.contacts import PlaneField, TransformedField
+    from ddgc_bench.metrics.hand_points import hand_points
+    from ddgc_bench.metrics.interpenetration import hand_interpenetration
+    from ddgc_bench.metrics.quality import epsilon_batch
+
+    k = scene.target
+    n = len(out.world_T_hand)
+    world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
+    obj_T_world = invert_pose(world_T_obj[k])
+    obj_T_hand = obj_T_world[None] @ out.world_T_hand
+    others = [j for j in range(len(geometry)) if j != k]
+    obstacles = [TransformedField(geometry[j].field, obj_T_world @ world_T_obj[j]) for j in others]
+    obstacles.append(TransformedField(PlaneField(scene.table_height), obj_T_world))
+    target = geometry[k]
+    if n == 0:
+        empty = np.zeros(0)
+        return TargetScores(empty, empty, empty.astype(bool), empty.astype(bool), empty,
+                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
+
+    if out.closed:
+        joints = dofs_to_joints(out.dofs)
+        dofs = out.dofs
+        links = obj_T_hand[:, None] @ forward_kinematics_joints(joints)
+        contacts = hand_contacts(links, target.field, hand_points(tolerances.hand_point_spacing),
+                                 threshold=tolerances.contact_distance,
+                                 merge_cell=tolerances.contact_merge_distance,
+                                 max_per_link=tolerances.max_contacts_per_link)
+        start = target.field.signed_distance(obj_T_hand[:, :3, 3]) < 0  # palm origin inside
+    else:
+        r = autograsp(obj_T_hand, out.dofs[:, 0], target.field, obstacles, tolerances=tolerances)
+        joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
+    p, nrm, m = contacts.padded(n)
+    m = m & ~start[:, None]
+    q = epsilon_batch(p, nrm, np.zeros(3), target.max_radius, m, config=quality)
+    eps, vol = q.epsilon.copy(), q.volume.copy()
+    why = np.array([str(x) for x in q.reasons], dtype=object)
+    eps[start], vol[start], why[start] = -1.0, 0.0, START_COLLISION
+    reasons = Counter(why.tolist())
+
+    world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
+    placed = {f"object{j}": (geometry[j].mesh, world_T_obj[j]) for j in others}
+    obj_flags, table_flags = label_collisions(world_T_hand, joints, scene_of(placed, scene.table_height))
+    collision_free = ~(obj_flags.any(axis=1) | table_flags) & ~start
+
+    world_links = world_T_hand[:, None] @ forward_kinematics_joints(joints)
+    lowest = _hand_vertices(world_links)[..., 2].min(axis=1)
+    below = lowest < scene.table_height - below_table_tolerance
+
+    score = np.where(collision_free & (eps > 0), eps, 0.0)
+    rank = np.argsort(-score, kind="stable")
+    top = rank[:top_k]
+    padded = np.concatenate([score[top], np.zeros(max(0, top_k - len(top)))])
+
+    meshes = load_link_meshes()
+    world_objs = [g.mesh.copy().apply_transform(world_T_obj[j]) for j, g in enumerate(geometry)]
+    volumes = []
+    for i in top:
+        posed = [meshes[link.mesh].copy().apply_transform(world_links[i, l])
+                 for l, link in enumerate(BARRETT.links)]
+        pen = hand_interpenetration(posed, world_objs, scene.table_height)
+        volumes.append(float(pen.objects.sum() + pen.table) * 1e6)  # m³ -> cm³
+    return TargetScores(eps, vol, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
+                        top_k, float(padded.mean()), float(np.mean(volumes)) if volumes else 0.0,
+                        reasons)

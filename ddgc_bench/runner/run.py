@@ -1,0 +1,328 @@
+"""``ddgc-bench run``: every target of a dataset through one method and the harness, resumably.
+
+A run folder holds ``run.json`` (config, versions, git commit, dataset provenance, the target
+shards with the sha256 of each finished shard file) and one ``targets-<i>.json`` per shard. Shards
+are independent jobs (local processes or Dask); each is written atomically and only then entered in
+``run.json``, so after Ctrl-C or kill -9 the same command redoes only unfinished shards. Every
+target's random stream derives from (run seed, scene index, target index), never from worker order.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import logging
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+
+from ddgc_bench import __version__
+from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.io import atomic_write_text
+
+log = logging.getLogger(__name__)
+
+RUN_SCHEMA = "ddgc-bench-run"
+RUN_SCHEMA_VERSION = 1
+RUN_FILE = "run.json"
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """What a run is a function of (any change needs a new output folder)."""
+
+    method: str
+    data: str
+    method_options: dict = field(default_factory=dict)
+    n_grasps: int = 100
+    n_timing: int = 10
+    limit: int | None = None
+    seed: int = 0
+    top_k: int = 10
+    targets_per_shard: int = 4
+
+    def check(self) -> None:
+        if self.n_grasps < 1:
+            raise InputError(f"--grasps {self.n_grasps}: must be at least 1")
+        if self.top_k < 1:
+            raise InputError(f"--top-k {self.top_k}: must be at least 1")
+        if self.limit is not None and self.limit < 1:
+            raise InputError(f"--limit {self.limit}: must be at least 1")
+        if self.targets_per_shard < 1:
+            raise InputError(f"--targets-per-shard {self.targets_per_shard}: must be at least 1")
+
+    def key(self) -> dict:
+        """The fields a resumed run must match."""
+        return {k: v for k, v in asdict(self).items()}
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of the packages behind the numbers."""
+    out = {"python": platform.python_version(), "ddgc-bench": __version__}
+    for dist in ("numpy", "scipy", "trimesh", "pybullet", "python-fcl", "manifold3d", "h5py", "torch"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+def target_seed(seed: int, scene_index: int, target: int) -> np.random.SeedSequence:
+    """The random stream of one target: a function of the run seed and the target's identity."""
+    return np.random.SeedSequence([int(seed), int(scene_index), int(target)])
+
+
+def plan_targets(dataset, limit: int | None = None) -> list[tuple[int, int]]:
+    """``(scene index, target object index)`` for every object of every available scene, in
+    dataset order, cut to the first ``limit``."""
+    from ddgc_bench.data.manifest import scene_level
+
+    targets = [(i, k) for i in dataset.indices for k in range(scene_level(dataset.config, i))]
+    return targets[:limit] if limit else targets
+
+
+# --------------------------------------------------------------------------- one shard (worker)
+
+_worker_cache: dict[str, Any] = {}
+
+
+def _method(config: RunConfig):
+    from ddgc_bench.methods import get_method
+
+    key = json.dumps([config.method, config.method_options], sort_keys=True)
+    if _worker_cache.get("method_key") != key:
+        _worker_cache["method"] = get_method(config.method, **config.method_options)
+        _worker_cache["method_key"] = key
+    return _worker_cache["method"]
+
+
+def _geometry(object_set, object_id: str):
+    from ddgc_bench.runner.evaluate import object_geometry
+
+    geo = _worker_cache.setdefault("geometry", {})
+    if object_id not in geo:
+        rec = object_set.get(object_id)
+        geo[object_id] = object_geometry(rec.mesh(), rec.content_key)
+    return geo[object_id]
+
+
+def _object_set(name: str):
+    from ddgc_bench.objects import get_object_set
+
+    sets = _worker_cache.setdefault("sets", {})
+    if name not in sets:
+        sets[name] = get_object_set(name)
+    return sets[name]
+
+
+def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
+    """Run the method on one target and score it; failures are returned as records, not raised."""
+    from ddgc_bench.methods.conformance import scene_input_from
+    from ddgc_bench.methods.contract import MethodError, check_output
+    from ddgc_bench.runner.evaluate import score_grasps
+
+    record: dict[str, Any] = {"scene": int(scene.index), "target": int(target), "level": int(scene.level),
+                              "object_id": scene.object_ids[target],
+                              "object_real": bool(scene.object_real[target])}
+    try:
+        objset = _object_set(dataset.object_set)
+        geometry = [_geometry(objset, oid) for oid in scene.object_ids]
+        inp = scene_input_from(scene, [g.mesh for g in geometry], target)
+        method = _method(config)
+        ss = target_seed(config.seed, scene.index, target)
+        timing_rng, main_rng = (np.random.default_rng(s) for s in ss.spawn(2))
+        t0 = time.perf_counter()
+        check_output(method.sample(inp, config.n_timing, timing_rng), config.n_timing, config.method)
+        t1 = time.perf_counter()
+        out = check_output(method.sample(inp, config.n_grasps, main_rng), config.n_grasps, config.method)
+        t2 = time.perf_counter()
+    except MethodError as exc:
+        return {**record, "ok": False, "failure": str(exc)}
+    except Exception as exc:  # noqa: BLE001 - a method's bug is this target's failure, not the run's
+        log.warning("method %s failed on scene %d target %d: %s", config.method, scene.index, target, exc)
+        return {**record, "ok": False, "failure": f"{type(exc).__name__}: {exc}"}
+    scores = score_grasps(inp, out, geometry, top_k=config.top_k)
+    return {**record, "ok": True, "time_n_timing_s": t1 - t0, "time_n_grasps_s": t2 - t1,
+            "harness_s": time.perf_counter() - t2, "info": out.info, **scores.summary()}
+
+
+@dataclass(frozen=True)
+class RunShardJob:
+    """One shard: a fixed list of targets of one dataset."""
+
+    index: int
+    config: RunConfig
+    targets: tuple[tuple[int, int], ...]
+
+
+def run_shard(job: RunShardJob) -> list[dict]:
+    """Evaluate every target of a shard (module level, so executors can pickle it)."""
+    from ddgc_bench.data.reader import open_dataset
+
+    records = []
+    with open_dataset(job.config.data) as ds:
+        for scene_index, target in job.targets:
+            scene = ds.scene(scene_index, grasps=False)
+            records.append(evaluate_target(job.config, ds, scene, target))
+    return records
+
+
+# --------------------------------------------------------------------------- the run (parent)
+
+def _shard_file(i: int) -> str:
+    return f"targets-{i:05d}.json"
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def _load_run(out: Path) -> dict | None:
+    path = out / RUN_FILE
+    if not path.exists():
+        return None
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: not a readable run file ({exc}); remove it or choose another --out") from None
+    if doc.get("schema") != RUN_SCHEMA:
+        raise DataError(f"{path}: not a ddgc-bench run file; choose another --out")
+    if doc.get("schema_version") != RUN_SCHEMA_VERSION:
+        raise DataError(f"{path}: run schema version {doc.get('schema_version')} is not "
+                        f"{RUN_SCHEMA_VERSION}; choose another --out")
+    return doc
+
+
+@dataclass
+class RunSummary:
+    """What a run did: shards done now and before, targets, failures, the output folder."""
+
+    out: Path
+    n_targets: int
+    shards_total: int
+    shards_done_before: int
+    shards_done_now: int
+    failures: list[dict]
+    seconds: float
+
+
+def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
+                  on_shard: Callable[[int], None] | None = None) -> RunSummary:
+    """Run (or resume) a benchmark into folder ``out``; see the module notes."""
+    from ddgc_bench.data.manifest import git_commit, now_iso
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.methods import load_method_class
+    from ddgc_bench.runner.executors import SerialExecutor
+
+    config.check()
+    load_method_class(config.method)  # unknown method -> did-you-mean before any work
+    out = Path(out)
+    t_start = time.perf_counter()
+    with open_dataset(config.data) as ds:
+        targets = plan_targets(ds, config.limit)
+        dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
+                        "scenes": len(ds), "object_set_manifest": ds.set_manifest}
+    if not targets:
+        raise DataError(f"{config.data}: the dataset holds no scenes yet; run `ddgc-bench gen` first")
+    per = config.targets_per_shard
+    shards = [{"index": i, "file": _shard_file(i), "targets": [list(t) for t in targets[s:s + per]],
+               "sha256": None} for i, s in enumerate(range(0, len(targets), per))]
+    doc = _load_run(out)
+    if doc is not None:
+        if doc["config"] != json.loads(json.dumps(config.key())):
+            raise InputError(f"{out}: holds a run with another configuration; choose another --out "
+                             "or delete the folder")
+        done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
+        for s in shards:
+            f = out / s["file"]
+            if s["index"] in done and f.is_file() and _sha256(f) == done[s["index"]]:
+                s["sha256"] = done[s["index"]]
+            elif s["index"] in done:
+                log.warning("%s is missing or corrupt; it will be recomputed", f)
+    else:
+        try:
+            out.mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+        if not os.access(out, os.W_OK):
+            raise InputError(f"--out {out}: folder is not writable; choose another --out")
+        doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
+               "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
+               "dataset": dataset_info, "method_config": _method_config(config)}
+    doc["shards"] = shards
+
+    def write_doc() -> None:
+        atomic_write_text(out / RUN_FILE, json.dumps(doc, indent=1, sort_keys=True))
+
+    write_doc()
+    before = sum(1 for s in shards if s["sha256"])
+    todo = [RunShardJob(s["index"], config, tuple(map(tuple, s["targets"]))) for s in shards if not s["sha256"]]
+    executor = executor or SerialExecutor()
+    now = 0
+    with executor:
+        for job, records in executor.run(run_shard, todo):
+            path = out / _shard_file(job.index)
+            atomic_write_text(path, json.dumps({"shard": job.index, "records": records}, sort_keys=True))
+            shards[job.index]["sha256"] = _sha256(path)
+            write_doc()
+            now += 1
+            if on_shard:
+                on_shard(len(job.targets))
+    records = load_records(out)
+    failures = [r for r in records if not r["ok"]]
+    return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
+
+
+def _method_config(config: RunConfig) -> dict:
+    from ddgc_bench.methods import get_method
+
+    try:
+        return get_method(config.method, **config.method_options).config_dict()
+    except Exception as exc:  # noqa: BLE001 - recorded, the run reports the failure per target
+        return {"error": str(exc)}
+
+
+def load_run(out: str | os.PathLike) -> dict:
+    """The ``run.json`` of a run folder (DataError when it is not one)."""
+    doc = _load_run(Path(out))
+    if doc is None:
+        raise DataError(f"{out}: no {RUN_FILE}; not a ddgc-bench run folder")
+    return doc
+
+
+def load_records(out: str | os.PathLike) -> list[dict]:
+    """All finished target records of a run, in target order."""
+    out = Path(out)
+    doc = load_run(out)
+    records = []
+    for s in doc["shards"]:
+        if not s.get("sha256"):
+            continue
+        path = out / s["file"]
+        if not path.is_file() or _sha256(path) != s["sha256"]:
+            raise DataError(f"{path}: missing or corrupt; rerun the same `ddgc-bench run` to redo it")
+        records.extend(json.loads(path.read_text())["records"])
+    return records
+
+
+def aggregate(records: list[dict]) -> dict:
+    """Mean figures over the successful targets (the Table I quantities)."""
+    ok = [r for r in records if r["ok"]]
+    if not ok:
+        return {"targets": len(records), "ok": 0, "failures": len(records)}
+
+    def mean(key):
+        return float(np.mean([r[key] for r in ok]))
+
+    return {"targets": len(records), "ok": len(ok), "failures": len(records) - len(ok),
+            "top_k_epsilon": mean("top_k_epsilon"),
+            "top_k_interpenetration_cm3": mean("top_k_interpenetration_cm3"),
+            "time_n_timing_s": mean("time_n_timing_s"), "time_n_grasps_s": mean("time_n_grasps_s"),
+            "fraction_collision_free": mean("fraction_collision_free"),
+            "fraction_below_table": mean("fraction_below_table")}

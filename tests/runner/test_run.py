@@ -1,0 +1,114 @@
+"""The benchmark runner and the harness scoring, on a tiny real dataset with the random method."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from ddgc_bench.data import GenConfig, generate_dataset
+from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.methods import MethodOutput, register, unregister
+from ddgc_bench.methods.random_approach import RandomApproach
+from ddgc_bench.runner.run import RunConfig, aggregate, load_records, run_benchmark
+
+
+def _content(records):
+    """Records without the wall-clock timings (they differ between equal runs)."""
+    return [{k: v for k, v in r.items() if not k.endswith("_s")} for r in records]
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    path = tmp_path_factory.mktemp("runner") / "ds"
+    cfg = GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1, seed=2,
+                    image_size=48, scenes_per_shard=1, grasps=False)
+    generate_dataset(path, cfg)
+    return path
+
+
+@pytest.fixture(scope="module")
+def finished(dataset, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runner") / "run"
+    cfg = RunConfig(method="random", data=str(dataset), n_grasps=12, n_timing=3, top_k=4,
+                    targets_per_shard=2)
+    return out, cfg, run_benchmark(out, cfg)
+
+
+def test_records_cover_every_target_and_match_a_direct_computation(finished):
+    out, cfg, summary = finished
+    assert summary.n_targets == 3 and summary.shards_done_now == 2 and not summary.failures
+    records = load_records(out)
+    assert [(r["scene"], r["target"]) for r in records] == [(0, 0), (1, 0), (1, 1)]
+    for r in records:
+        eps, free = np.array(r["epsilon"]), np.array(r["collision_free"])
+        assert len(eps) == len(free) == len(r["spread"]) == 12
+        score = np.where(free & (eps > 0), eps, 0.0)
+        best = np.sort(score)[::-1][:4]
+        assert r["top_k_epsilon"] == pytest.approx(best.mean())
+        assert r["fraction_collision_free"] == pytest.approx(free.mean())
+        assert r["time_n_grasps_s"] >= 0 and r["top_k_interpenetration_cm3"] >= 0
+        assert np.all((eps == -1) | (eps > 0))
+        assert all(0 <= s <= np.pi / 2 + 1e-9 for s in r["spread"])
+    agg = aggregate(records)
+    assert agg["ok"] == 3 and agg["top_k_epsilon"] == pytest.approx(np.mean([r["top_k_epsilon"] for r in records]))
+    doc = json.loads((out / "run.json").read_text())
+    assert doc["config"]["method"] == "random" and doc["versions"]["numpy"]
+    assert doc["dataset"]["object_set"] == "household" and "git_commit" in doc
+
+
+def test_resume_redoes_nothing_and_mismatch_is_refused(finished):
+    out, cfg, _ = finished
+    before = {p.name: p.read_bytes() for p in out.glob("targets-*.json")}
+    again = run_benchmark(out, cfg)
+    assert again.shards_done_now == 0 and again.shards_done_before == 2
+    assert {p.name: p.read_bytes() for p in out.glob("targets-*.json")} == before
+    with pytest.raises(InputError, match="another configuration"):
+        run_benchmark(out, RunConfig(method="random", data=cfg.data, n_grasps=5))
+
+
+def test_corrupt_shard_is_recomputed(finished, tmp_path):
+    out, cfg, _ = finished
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(out, copy)
+    (copy / "targets-00001.json").write_text("{garbage")
+    again = run_benchmark(copy, cfg)
+    assert again.shards_done_now == 1
+    assert _content(load_records(copy)) == _content(load_records(out))
+
+
+class _Failing(RandomApproach):
+    name = "failing"
+
+    def sample(self, scene, n, rng):
+        if scene.target == 1:
+            raise RuntimeError("boom")
+        if scene.scene_index == 0:
+            return MethodOutput(np.zeros((n, 4, 4)), np.zeros((n, 4)))  # malformed: not rigid
+        return super().sample(scene, n, rng)
+
+
+def test_failing_method_is_recorded_and_the_run_goes_on(dataset, tmp_path):
+    register("failing", f"{__name__}:_Failing")
+    try:
+        s = run_benchmark(tmp_path / "r", RunConfig(method="failing", data=str(dataset), n_grasps=4))
+    finally:
+        unregister("failing")
+    assert s.n_targets == 3 and len(s.failures) == 2
+    reasons = sorted(f["failure"] for f in s.failures)
+    assert "RuntimeError: boom" in reasons[0] and "non-rigid" in reasons[1]
+    assert sum(r["ok"] for r in load_records(tmp_path / "r")) == 1
+
+
+def test_bad_input(dataset, tmp_path):
+    with pytest.raises(InputError, match="did you mean 'random'"):
+        run_benchmark(tmp_path / "x", RunConfig(method="randon", data=str(dataset)))
+    with pytest.raises(DataError):
+        run_benchmark(tmp_path / "y", RunConfig(method="random", data=str(tmp_path / "nothing")))
+    (tmp_path / "foreign").mkdir()
+    (tmp_path / "foreign" / "run.json").write_text('{"schema": "something-else"}')
+    with pytest.raises(DataError, match="not a ddgc-bench run"):
+        run_benchmark(tmp_path / "foreign", RunConfig(method="random", data=str(dataset)))
