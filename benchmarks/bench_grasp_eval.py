@@ -27,6 +27,9 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 import trimesh  # noqa: E402
 
+# time this checkout, not whichever ddgc_bench an editable install points at
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+
 
 def _objects():
     from ddgc_bench.objects.sources import egad_val_records

@@ -57,7 +57,7 @@ __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_
 log = logging.getLogger(__name__)
 
 #: Bump when the meaning of cached canonical grasps changes.
-CANONICAL_SCHEMA = 2
+CANONICAL_SCHEMA = 3
 
 #: The epsilon reason of a candidate whose start pose already penetrates the object.
 START_COLLISION = "start_collision"

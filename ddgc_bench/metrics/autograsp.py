@@ -71,7 +71,8 @@ class AutograspResult:
     finger at the start), as opposed to reaching its joint limit;
     start_collision ``(B,) bool``: the hand penetrated the scene at the start pose;
     min_distance ``(B, 9)``: each link's smallest signed distance to the scene (target and
-    obstacles) at the end, exact below 1 mm, a lower bound above;
+    obstacles) at the end, exact below 0.5 mm (see :mod:`~ddgc_bench.metrics.hand_points`), a
+    lower bound above;
     cycles ``(B,) int64``: autograsp cycles evaluated (at most ``autograsp_max_cycles``);
     contacts: target contacts of the final configuration (:class:`Contacts`, grasp = batch index).
     """

@@ -12,7 +12,10 @@ uses to skip steps safely. Implementations:
   grid cell corners all see the same face; elsewhere (edges, corners, thin parts) the interpolant
   rounds the surface off by up to about a third of a grid spacing.
 * :class:`RefinedGridField`: the grid, made exact within half a cell (+0.5 mm) of the surface (exact
-  point-triangle distances to candidate faces); the default object field of the autograsp.
+  point-triangle distances, :func:`triangle_distances`, to candidate faces); the default object
+  field of the autograsp. Outside that band its values are trilinear and may over-estimate the
+  distance by up to :attr:`RefinedGridField.coarse_error`; :func:`field_lower_bound` gives a
+  guaranteed lower bound (used to cull hand points safely).
 * :class:`MeshDistanceField`: exact, through trimesh's closest-point and containment queries
   (slow; for tests and validation).
 * :class:`PlaneField` (the table, ``z = height``, normal +z), :class:`TransformedField` (a field
@@ -64,9 +67,12 @@ __all__ = [
     "MeshDistanceField",
     "RefinedGridField",
     "closest_point_on_triangles",
+    "face_table",
+    "triangle_distances",
     "PlaneField",
     "TransformedField",
     "UnionField",
+    "field_lower_bound",
     "Contacts",
     "find_contacts",
     "merge_contacts",
@@ -249,6 +255,73 @@ def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.
     return out
 
 
+#: Rows of a :func:`face_table`.
+_FT_ROWS = 20
+#: Pairs per chunk in :func:`triangle_distances` (temporaries stay in the CPU cache).
+_PAIR_CHUNK = 8192
+
+
+def face_table(triangles: np.ndarray) -> np.ndarray:
+    """Per-face constants of :func:`triangle_distances`: ``triangles (F, 3, 3)`` ->
+    ``(20, F) float64`` rows: vertex a (3), e0 = b − a (3), e1 = c − a (3), unit normal (3),
+    e0·e0, e0·e1, e1·e1, det = |e0|²|e1|² − (e0·e1)² (−1 for a degenerate face), 1/|e0|², 1/|e1|²,
+    1/|e2|² (e2 = c − b; 0 for a zero-length edge), |e2|²."""
+    t = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+    a, e0, e1 = t[:, 0], t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    n = np.cross(e0, e1)
+    ln = np.linalg.norm(n, axis=1)
+    n = n / np.where(ln > 0, ln, 1.0)[:, None]
+    g00, g01, g11 = (e0 * e0).sum(1), (e0 * e1).sum(1), (e1 * e1).sum(1)
+    g22 = g11 - 2.0 * g01 + g00
+    det = g00 * g11 - g01 * g01
+    det = np.where(det > 1e-30 * np.maximum(g00 * g11, 1e-300), det, -1.0)
+    inv = lambda g: np.divide(1.0, g, out=np.zeros_like(g), where=g > 0)  # noqa: E731
+    return np.ascontiguousarray(np.column_stack(
+        [a, e0, e1, n, g00, g01, g11, det, inv(g00), inv(g11), inv(g22), g22]).T)
+
+
+def _pair_distances(p: np.ndarray, T: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Squared distance and plane offset for pairs: ``p (3, m)``, ``T (20, m)`` face-table columns."""
+    wx, wy, wz = p[0] - T[0], p[1] - T[1], p[2] - T[2]
+    d1 = wx * T[3] + wy * T[4] + wz * T[5]
+    d2 = wx * T[6] + wy * T[7] + wz * T[8]
+    s = wx * T[9] + wy * T[10] + wz * T[11]
+    ww = wx * wx + wy * wy + wz * wz
+    g00, g01, g11, det = T[12], T[13], T[14], T[15]
+    u = g11 * d1 - g01 * d2
+    v = g00 * d2 - g01 * d1
+    inside = (u >= 0) & (v >= 0) & (u + v <= det)
+    # outside the triangle's prism the closest point is on one of the three edge segments
+    t0 = np.clip(d1 * T[16], 0.0, 1.0)
+    t1 = np.clip(d2 * T[17], 0.0, 1.0)
+    d3 = d2 - d1 - g01 + g00  # (p − b)·(c − b)
+    t2 = np.clip(d3 * T[18], 0.0, 1.0)
+    dd = np.minimum(ww - t0 * (2.0 * d1 - t0 * g00), ww - t1 * (2.0 * d2 - t1 * g11))
+    dd = np.minimum(dd, ww - 2.0 * d1 + g00 - t2 * (2.0 * d3 - t2 * T[19]))
+    dd = np.where(inside, s * s, dd)
+    return np.maximum(dd, 0.0), s
+
+
+def triangle_distances(points: np.ndarray, table: np.ndarray, faces: np.ndarray
+                       ) -> tuple[np.ndarray, np.ndarray]:
+    """Exact point–triangle distances for pairs, vectorised (float64 throughout).
+
+    points ``(m, 3)``; table: :func:`face_table` ``(20, F)``; faces ``(m,) int``: the face of
+    each pair. Returns ``squared distance (m,)`` and ``plane offset (m,)`` = (p − a)·n, the
+    signed distance to the face's plane (its sign is the side of the face the point is on).
+    The squared distance is the squared distance to the face plane inside the triangle's prism
+    and the smallest squared distance to the three edge segments outside it.
+    """
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    f = np.asarray(faces, dtype=np.int64).reshape(-1)
+    m = len(p)
+    dd, s = np.empty(m), np.empty(m)
+    for i in range(0, m, _PAIR_CHUNK):
+        j = min(i + _PAIR_CHUNK, m)
+        dd[i:j], s[i:j] = _pair_distances(np.ascontiguousarray(p[i:j].T), table[:, f[i:j]])
+    return dd, s
+
+
 class RefinedGridField(GridDistanceField):
     """A grid field made exact near the surface: where the grid value is within ``band`` of zero
     (default half a cell plus 0.5 mm), the distance is recomputed exactly against the mesh
@@ -269,6 +342,7 @@ class RefinedGridField(GridDistanceField):
         self.mesh = mesh
         self._tri = np.asarray(mesh.triangles, dtype=np.float64)
         self._fn = np.asarray(mesh.face_normals, dtype=np.float64)
+        self._table = face_table(self._tri)
         samples, face = trimesh.sample.sample_surface(mesh, n_samples, seed=seed)
         self._sface = np.concatenate([face, np.arange(len(mesh.faces))])
         self._kd = cKDTree(np.vstack([samples, mesh.triangles_center]))
@@ -290,24 +364,30 @@ class RefinedGridField(GridDistanceField):
         """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
         return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
 
-    def _exact(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _candidates(self, p: np.ndarray) -> np.ndarray:
+        """Candidate faces ``(n, K)`` of points ``p (n, 3)``."""
         _, nn = self._kd.query(p, k=self._k)
-        nn = nn.reshape(len(p), self._k)
-        base = self._sface[nn]  # (n, k) faces of the nearest samples, plus their edge neighbours
-        fi = np.concatenate([base, self._nb[base].reshape(len(p), -1)], axis=1)
+        base = self._sface[nn.reshape(len(p), self._k)]  # faces of the nearest samples
+        return np.concatenate([base, self._nb[base].reshape(len(p), -1)], axis=1)
+
+    def _exact(self, p: np.ndarray, need_point: bool = True):
+        """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` (None unless
+        ``need_point``) and nearest face ``(n,)`` of points ``p (n, 3)``."""
+        fi = self._candidates(p)
         n, k = fi.shape
-        pk = np.repeat(p, k, axis=0)
-        c = closest_point_on_triangles(pk, self._tri[fi.reshape(-1)])
-        d = np.linalg.norm(pk - c, axis=1).reshape(n, k)
-        dots = np.einsum("ij,ij->i", pk - c, self._fn[fi.reshape(-1)]).reshape(n, k)
+        dd, s = triangle_distances(np.repeat(p, k, axis=0), self._table, fi.reshape(-1))
+        d = np.sqrt(dd).reshape(n, k)
+        s = s.reshape(n, k)  # = (p − closest)·face normal, as the closest point is on the face
         best = d.min(axis=1, keepdims=True)
         # ties (closest point on a shared edge or vertex): the sign of the face that faces the
         # point most squarely is right (a cheap stand-in for the angle-weighted pseudo-normal)
         tie = d <= best * (1 + 1e-6) + 1e-12
-        j = np.argmax(np.where(tie, np.abs(dots), -1.0), axis=1)
+        j = np.argmax(np.where(tie, np.abs(s), -1.0), axis=1)
         rows = np.arange(n)
-        sign = np.where(dots[rows, j] < 0, -1.0, 1.0)
-        return sign * d[rows, j], c.reshape(n, k, 3)[rows, j], fi[rows, j]
+        face = fi[rows, j]
+        sign = np.where(s[rows, j] < 0, -1.0, 1.0)
+        c = closest_point_on_triangles(p, self._tri[face]) if need_point else None
+        return sign * d[rows, j], c, face
 
     @property
     def coarse_error(self) -> float:
@@ -325,12 +405,24 @@ class RefinedGridField(GridDistanceField):
         g = np.array(coarse, dtype=np.float64)
         near = np.flatnonzero(np.abs(g) < self.band)
         if len(near):
-            g[near] = self._exact(p[near])[0]
+            g[near] = self._exact(p[near], need_point=False)[0]
         return g
 
     def signed_distance(self, points) -> np.ndarray:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         return self.refine(p, GridDistanceField.signed_distance(self, p))
+
+    def lower_bound(self, points) -> np.ndarray:
+        """A guaranteed lower bound of the exact signed distance, ``(n,)``: exact within the
+        band, the trilinear value minus :attr:`coarse_error` outside it (where
+        :meth:`signed_distance` may over-estimate; used to cull far points safely)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        g = GridDistanceField.signed_distance(self, p)
+        near = np.abs(g) < self.band
+        out = g - self.coarse_error
+        if near.any():
+            out[near] = self._exact(p[near], need_point=False)[0]
+        return out
 
     def normals(self, points) -> np.ndarray:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
@@ -374,6 +466,14 @@ class MeshDistanceField:
         return self.evaluate(points)[1]
 
 
+def field_lower_bound(field: DistanceField, points) -> np.ndarray:
+    """A lower bound of ``field``'s exact signed distance at ``points (n, 3)`` -> ``(n,)``: its
+    ``lower_bound`` method where it has one (fields whose values far from the surface are
+    approximate, :class:`RefinedGridField`), else its signed distance."""
+    lb = getattr(field, "lower_bound", None)
+    return lb(points) if lb is not None else field.signed_distance(points)
+
+
 @dataclass(frozen=True)
 class PlaneField:
     """The half-space below ``z = height`` (a table top): signed distance ``z − height``."""
@@ -408,6 +508,10 @@ class TransformedField:
     def signed_distance(self, points) -> np.ndarray:
         return self.field.signed_distance(self._local(points))
 
+    def lower_bound(self, points) -> np.ndarray:
+        """The member field's :func:`field_lower_bound` at the points."""
+        return field_lower_bound(self.field, self._local(points))
+
     def normals(self, points) -> np.ndarray:
         return self.field.normals(self._local(points)) @ self.world_T_field[:3, :3].T
 
@@ -426,6 +530,14 @@ class UnionField:
         out = self.fields[0].signed_distance(p)
         for f in self.fields[1:]:
             out = np.minimum(out, f.signed_distance(p))
+        return out
+
+    def lower_bound(self, points) -> np.ndarray:
+        """The minimum of the members' :func:`field_lower_bound`."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = field_lower_bound(self.fields[0], p)
+        for f in self.fields[1:]:
+            out = np.minimum(out, field_lower_bound(f, p))
         return out
 
     def normals(self, points) -> np.ndarray:
@@ -544,7 +656,8 @@ def merge_contacts(contacts: Contacts, cell: float = DEFAULT_TOLERANCES.contact_
                    max_per_link: int = DEFAULT_TOLERANCES.max_contacts_per_link) -> Contacts:
     """Thin out contacts per (grasp, link).
 
-    First, of the contacts in one cubic cell of size ``cell`` (m) the one nearest the surface
+    First, of the contacts in one cubic cell of size ``cell`` (m; cells of a grid through the
+    origin, contact points snapped to 1 nm before binning) the one nearest the surface
     (smallest |distance|) is kept; then at most ``max_per_link`` are kept per link by farthest
     point selection, starting from the one nearest the surface (so a patch keeps its extremes).
     ``cell <= 0`` skips the first stage, ``max_per_link <= 0`` the second.
@@ -553,7 +666,9 @@ def merge_contacts(contacts: Contacts, cell: float = DEFAULT_TOLERANCES.contact_
         return contacts
     c = contacts
     if cell > 0:
-        key = np.floor(c.point / cell).astype(np.int64)
+        # integer nanometres: a contact exactly on a cell boundary (a box face at a round
+        # coordinate) is binned the same way whatever its last-bit rounding
+        key = np.floor_divide(np.round(c.point * 1e9).astype(np.int64), max(int(round(cell * 1e9)), 1))
         order = np.lexsort((np.abs(c.distance), key[:, 2], key[:, 1], key[:, 0], c.link, c.grasp))
         k = np.column_stack([c.grasp, c.link, key])[order]
         first = np.ones(len(order), bool)

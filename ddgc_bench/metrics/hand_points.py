@@ -8,12 +8,17 @@ farther than ``spacing`` from a lattice point and every mesh vertex is one. Dete
 The points of a link are ordered by recursive median splits into a balanced binary tree with
 equal-size leaves; every node stores a bounding sphere (centre, radius). :meth:`PointTree.query`
 walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.contacts.DistanceField`:
-a node whose lower bound ``f(centre) − L·radius`` is at least ``band`` is not opened, so only the
-points near the object are evaluated. The result is each pose's minimum signed distance, exact
-where it is below ``band`` and a valid lower bound otherwise. With a two-stage field (one that
-offers ``coarse_distance``, ``coarse_error`` and ``refine``, e.g.
+a node whose lower bound ``lb(centre) − L·radius`` is at least ``band`` is not opened, so only the
+points near the object are evaluated; ``lb`` is
+:func:`~ddgc_bench.metrics.contacts.field_lower_bound` (for a refined grid: the trilinear value
+minus its error bound away from the surface), so a node is never culled on an over-estimate.
+The result is each pose's minimum signed distance, exact where it is below ``band`` and a valid
+lower bound otherwise. With a two-stage field (one that offers ``coarse_distance``,
+``coarse_error``, ``band`` and ``refine``, e.g.
 :class:`~ddgc_bench.metrics.contacts.RefinedGridField`) only the points that can be a pose's
-minimum, or that must be reported, are refined.
+minimum, or that must be reported, are refined, and the minimum is exact only below
+``min(band, field.band − field.coarse_error)`` (0.5 mm: the field refines within its band, and a
+coarse value above it may over-estimate by the error, so it is reported less the error).
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
+from ddgc_bench.metrics.contacts import field_lower_bound
 
 __all__ = ["lattice_points", "PointTree", "HandPoints", "hand_points", "hand_asset_hash"]
 
@@ -150,7 +156,9 @@ class PointTree:
             if len(r_idx) == 0:
                 break
             c = np.einsum("nij,nj->ni", rot[r_idx], self.centres[li][nodes]) + tr[r_idx]
-            lb = field.signed_distance(c) - L * self.radii[li][nodes]
+            # a guaranteed lower bound (field_lower_bound): culling on an approximate value
+            # could drop the point that touches the surface
+            lb = field_lower_bound(field, c) - L * self.radii[li][nodes]
             far = lb >= band
             if far.any():
                 np.minimum.at(lower, r_idx[far], lb[far])
@@ -168,20 +176,37 @@ class PointTree:
         coarse = getattr(field, "coarse_distance", None)
         if coarse is None:
             sd = field.signed_distance(flat).reshape(len(r_idx), self.leaf)
+            np.minimum.at(lower, r_idx, sd.min(axis=1))
         else:
             # two-stage field (RefinedGridField): refine only the points that can be a pose's
-            # minimum (within 2 errors of the coarse minimum) or must be reported
+            # minimum or must be reported. The exact value differs from the coarse one by at most
+            # err, so first the coarse minimum of every candidate leaf is refined, which bounds
+            # each pose's exact minimum from above by U; then only points with coarse <= U + err
+            # can reach it (the same minimum as refining everything within 2 err of the coarse one)
             err = float(field.coarse_error)
             sd = coarse(flat).reshape(len(r_idx), self.leaf)
+            # what the field refines is exact; values above its band may over-estimate by up to
+            # err (deep penetrations stay coarse: any negative value is a collision)
+            slack = np.where(sd < field.band, 0.0, err)
+            col = sd.argmin(axis=1)
+            rowmin = sd[np.arange(len(r_idx)), col]
             req = np.full(R, np.inf)
-            np.minimum.at(req, r_idx, sd.min(axis=1))
-            cut = req[r_idx][:, None] + 2.0 * err
+            np.minimum.at(req, r_idx, rowmin)
+            lead = np.flatnonzero(rowmin <= req[r_idx] + 2.0 * err)
+            first = lead * self.leaf + col[lead]
+            sd.flat[first] = field.refine(flat[first], sd.flat[first])
+            upper = np.full(R, np.inf)
+            np.minimum.at(upper, r_idx[lead], sd.flat[first])
+            cut = upper[r_idx][:, None] + err
             if collect_below is not None:
                 cut = np.maximum(cut, collect_below + err)
-            need = np.flatnonzero(sd <= cut)
+            todo = sd <= cut
+            todo.flat[first] = False
+            need = np.flatnonzero(todo)
             if len(need):
                 sd.flat[need] = field.refine(flat[need], sd.flat[need])
-        np.minimum.at(lower, r_idx, sd.min(axis=1))
+            # (unrefined points inside the band are above U, so they never hold the minimum)
+            np.minimum.at(lower, r_idx, (sd - slack).min(axis=1))
         if collect_below is None:
             return lower, None
         rows, cols = np.nonzero(sd < collect_below)
