@@ -50,7 +50,6 @@ cost of the 6-D hull of the epsilon quality.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Protocol, Sequence, runtime_checkable
 

@@ -3,11 +3,8 @@
 from __future__ import annotations
 
 import json
-import os
 import shutil
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -16,28 +13,11 @@ import pytest
 from PIL import Image
 
 from ddgc_bench.cli.main import main
-from tests.conftest import REPO_ROOT
+from tests.cli._util import cli_process, run
 from tests.data._util import dataset_content, manifest_shards
 
 SMALL = ["--set", "household", "--levels", "1,2", "--scenes-per-level", "2", "--image-size", "64",
          "--scenes-per-shard", "2", "--no-grasps"]
-
-
-def run(argv, capsys):
-    """Run the CLI in this process; return (exit code, stdout, stderr)."""
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-        raise SystemExit(0)
-    captured = capsys.readouterr()
-    return exc.value.code or 0, captured.out, captured.err
-
-
-def cli_process(argv, **kw) -> subprocess.Popen:
-    """``ddgc-bench ARGV`` in a fresh process running this checkout."""
-    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
-    code = "import sys; from ddgc_bench.cli.main import main; sys.argv[0] = 'ddgc-bench'; main()"
-    return subprocess.Popen([sys.executable, "-c", code, *argv], env=env, cwd=REPO_ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
 
 
 @pytest.fixture(scope="module")

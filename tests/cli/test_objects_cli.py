@@ -8,17 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ddgc_bench.cli.main import main
+from tests.cli._util import run
 from tests.objects._fixtures import box, write_obj
-
-
-def run(argv, capsys):
-    """Run the CLI; return (exit code, stdout, stderr)."""
-    with pytest.raises(SystemExit) as exc:
-        main(argv)
-        raise SystemExit(0)
-    captured = capsys.readouterr()
-    return exc.value.code or 0, captured.out, captured.err
 
 
 def test_help_shows_defaults(capsys):

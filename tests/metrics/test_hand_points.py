@@ -5,7 +5,7 @@ import pytest
 import trimesh
 
 from ddgc_bench.metrics.contacts import RefinedGridField
-from ddgc_bench.metrics.hand_points import PointTree, hand_points
+from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.objects.sdf import compute_sdf_grid
 
 

@@ -1,0 +1,29 @@
+"""Running the CLI in tests: in this process, or as a fresh process on this checkout."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from ddgc_bench.cli.main import main
+from tests.conftest import REPO_ROOT
+
+
+def run(argv, capsys):
+    """Run the CLI in this process; return (exit code, stdout, stderr)."""
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+        raise SystemExit(0)
+    captured = capsys.readouterr()
+    return exc.value.code or 0, captured.out, captured.err
+
+
+def cli_process(argv, **kw) -> subprocess.Popen:
+    """``ddgc-bench ARGV`` in a fresh process running this checkout."""
+    env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
+    code = "import sys; from ddgc_bench.cli.main import main; sys.argv[0] = 'ddgc-bench'; main()"
+    return subprocess.Popen([sys.executable, "-c", code, *argv], env=env, cwd=REPO_ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
