@@ -112,3 +112,40 @@ def test_bad_input(dataset, tmp_path):
     (tmp_path / "foreign" / "run.json").write_text('{"schema": "something-else"}')
     with pytest.raises(DataError, match="not a ddgc-bench run"):
         run_benchmark(tmp_path / "foreign", RunConfig(method="random", data=str(dataset)))
+
+
+@pytest.mark.slow
+def test_sigkill_mid_run_then_rerun_redoes_only_unfinished_targets(dataset, finished, tmp_path):
+    """kill -9 a `ddgc-bench run` after its first shard, rerun: shard 0 is kept, the rest made."""
+    import signal
+    import time
+
+    from tests.cli._util import cli_process
+
+    out = tmp_path / "killed"
+    argv = ["run", "--method", "random", "--data", str(dataset), "--grasps", "12", "--top-k", "4",
+            "--targets-per-shard", "1", "--out", str(out)]
+    proc = cli_process(argv)
+    deadline = time.monotonic() + 60
+    first = None
+    while time.monotonic() < deadline and proc.poll() is None:
+        try:
+            shards = json.loads((out / "run.json").read_text())["shards"]
+        except (OSError, ValueError, KeyError):
+            shards = []
+        if shards and shards[0].get("sha256") and not all(s.get("sha256") for s in shards):
+            proc.send_signal(signal.SIGKILL)
+            first = (out / "targets-00000.json").read_bytes()
+            break
+        time.sleep(0.01)
+    proc.wait(timeout=30)
+    if first is None:
+        pytest.skip("the run finished before it could be killed part-way")
+    done_before = [s for s in json.loads((out / "run.json").read_text())["shards"] if s.get("sha256")]
+    assert 1 <= len(done_before) < 3
+    again = cli_process(argv)
+    stdout, stderr = again.communicate(timeout=120)
+    assert again.returncode == 0, stderr
+    assert (out / "targets-00000.json").read_bytes() == first  # finished work kept, not redone
+    assert f"{3 - len(done_before)} shards run now, {len(done_before)} kept" in stdout
+    assert _content(load_records(out)) == _content(load_records(finished[0]))
