@@ -16,10 +16,24 @@ Conventions (stated once, kept everywhere):
 __version__ = "0.1.0"
 
 
-def __getattr__(name: str):
-    # the public API loads lazily so that `import ddgc_bench` stays light
-    if name == "open_dataset":
-        from ddgc_bench.data.reader import open_dataset
+#: the small public API, ``name -> (module, attribute)``, loaded lazily so that
+#: ``import ddgc_bench`` stays light
+_API = {
+    "open_dataset": ("ddgc_bench.data.reader", "open_dataset"),
+    "get_object_set": ("ddgc_bench.objects.sets", "get_object_set"),
+    "load_hand": ("ddgc_bench.hand.model", "load_hand"),
+    "get_method": ("ddgc_bench.methods.registry", "get_method"),
+    "epsilon_quality": ("ddgc_bench.metrics.quality", "epsilon_quality"),
+    "generate_scene": ("ddgc_bench.scenes.generate", "generate_scene"),
+}
 
-        return open_dataset
+__all__ = ["__version__", *_API]
+
+
+def __getattr__(name: str):
+    if name in _API:
+        import importlib
+
+        module, attr = _API[name]
+        return getattr(importlib.import_module(module), attr)
     raise AttributeError(f"module 'ddgc_bench' has no attribute {name!r}")
