@@ -260,7 +260,9 @@ class HandCollider:
     stage_centre[s] ``(N_s, 3)`` / stage_radius[s] ``(N_s,)``: link-frame nodes of stage s;
     stage_link[s] ``(N_s,)`` their link; child_start[s], child_count[s] ``(N_s,)`` into stage s+1
     (the last stage's children are the rows of ``points (N_leaf, m, 3)``, leaf blocks padded
-    by repeating points, of link ``leaf_link (N_leaf,)``).
+    by repeating points, of link ``leaf_link (N_leaf,)``; ``leaf_count (N_leaf,)`` real points
+    per block, the first ones; ``leaf_centre (N_leaf, 3)`` / ``leaf_radius (N_leaf,)`` the
+    blocks' bounding spheres, classified like the tree nodes before their points are tested).
     """
 
     stage_centre: tuple
@@ -270,6 +272,9 @@ class HandCollider:
     child_count: tuple
     points: np.ndarray
     leaf_link: np.ndarray
+    leaf_count: np.ndarray
+    leaf_centre: np.ndarray
+    leaf_radius: np.ndarray
 
     def collides(self, object_T_link: np.ndarray, scene: SceneGeometry) -> np.ndarray:
         """``object_T_link (B, L, 4, 4)`` -> ``(B,) bool``: some hand point penetrates the scene."""
@@ -296,6 +301,13 @@ class HandCollider:
         if len(hand) == 0:
             return out
         link = self.leaf_link[node]
+        c = np.einsum("nij,nj->ni", R[hand, link], self.leaf_centre[node]) + t[hand, link]
+        free, inside = scene.classify(c, self.leaf_radius[node])
+        out[hand[inside]] = True
+        keep = ~free & ~inside
+        hand, node, link = hand[keep], node[keep], link[keep]
+        if len(hand) == 0:
+            return out
         pts = np.matmul(self.points[node], np.swapaxes(R[hand, link], 1, 2)) + t[hand, link][:, None, :]
         hit = scene.penetrating(pts)
         out[hand[hit]] = True
@@ -303,7 +315,7 @@ class HandCollider:
 
 
 @lru_cache(maxsize=4)
-def hand_collider(spacing: float = 3.0e-3, leaf: int = 4, stage_step: int = 3) -> HandCollider:
+def hand_collider(spacing: float = 3.0e-3, leaf: int = 4, stage_step: int = 2) -> HandCollider:
     """The :class:`HandCollider` of the BH8-280 lattice at ``spacing`` (cached): per link a sphere
     tree with ``leaf`` points per leaf, tested every ``stage_step`` levels from the root."""
     hp = hand_points(spacing)
@@ -330,13 +342,14 @@ def hand_collider(spacing: float = 3.0e-3, leaf: int = 4, stage_step: int = 3) -
         centres.append(np.concatenate(c_s))
         radii.append(np.concatenate(r_s))
         links.append(np.concatenate(l_s))
-    leaf_pts, leaf_link = [], []
+    leaf_pts, leaf_link, leaf_n = [], [], []
     for l in range(L):  # leaf blocks, padded to m_max by repeating points
         tree = trees[hp.link_mesh[l]]
         offsets[n_stages][l] = sum(len(x) for x in leaf_pts)
         blocks = tree.points.reshape(-1, tree.leaf, 3)
         leaf_pts.append(blocks[:, np.arange(m_max) % tree.leaf])
         leaf_link.append(np.full(len(blocks), l))
+        leaf_n.append(np.full(len(blocks), tree.leaf))
     for s in range(n_stages):
         st, ct = [], []
         for l in range(L):
@@ -348,8 +361,11 @@ def hand_collider(spacing: float = 3.0e-3, leaf: int = 4, stage_step: int = 3) -
             ct.append(np.full(2 ** lv, f))
         cstart.append(np.concatenate(st))
         ccount.append(np.concatenate(ct))
+    pts = np.concatenate(leaf_pts)
+    lc = pts.mean(axis=1)
+    lr = np.linalg.norm(pts - lc[:, None], axis=-1).max(axis=1)
     return HandCollider(tuple(centres), tuple(radii), tuple(links), tuple(cstart), tuple(ccount),
-                        np.concatenate(leaf_pts), np.concatenate(leaf_link))
+                        pts, np.concatenate(leaf_link), np.concatenate(leaf_n), lc, lr)
 
 
 def force_points(normals: np.ndarray, sf: np.ndarray, mu: float = VC_MU) -> np.ndarray:

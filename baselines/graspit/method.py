@@ -44,19 +44,26 @@ def upright_reference(world_T_object) -> np.ndarray:
 
 @dataclass(frozen=True)
 class GraspItConfig:
-    """steps: GraspIt!'s max_steps (counter from K0 = 30000); chains: parallel runs (raised to
-    ``ceil(n_grasps / 20)`` when more grasps are asked for); energy: ``contact``,
+    """steps: GraspIt!'s max_steps (counter from K0 = 30000); chains: independent GraspIt! runs
+    whose best lists are merged (default 2: one per core of a 2-core machine costs the wall time
+    of one; raised to ``ceil(n_grasps / 20)`` when more grasps are asked for); energy: ``contact``,
     ``potential_quality`` or ``guided_potential_quality``; strong: the stronger configuration
     (:meth:`PlannerConfig.strong`); seed: used when ``sample`` gets no rng; sdf_resolution: grid
-    nodes per axis of the objects' fields; block: neighbours per chain and iteration."""
+    nodes per axis of the objects' fields; block: neighbours per chain and iteration of the numpy
+    backend; backend: ``auto`` / ``numba`` / ``numpy`` (:class:`~.planner.PlannerConfig`);
+    approach: when > 0 (m), each returned hand is opened (flexions 0, spread kept) and moved
+    along its approach direction (palm +z) by up to this distance, in 1 mm steps, to the last
+    collision-free pose before contact (GraspIt!'s ``approachToContact``; not in SimAnnPlanner)."""
 
     steps: int = 75000
-    chains: int = 4
+    chains: int = 2
     energy: str = "guided_potential_quality"
     strong: bool = False
     seed: int = 0
     sdf_resolution: int = 64
     block: int = 8
+    backend: str = "auto"
+    approach: float = 0.0
 
 
 def _get(scene_input, name, default=None):
@@ -93,6 +100,50 @@ def scene_fields(objects, world_T_object, target_index: int, table_height: float
     return fields[int(target_index)], obstacle, radius
 
 
+def approach_to_contact(states, target, obstacle, world_T_object, world_T_reference, distance: float,
+                        step: float = 1.0e-3):
+    """Open each hand of ``states (n, 8)`` (flexions 0, spread kept) and slide it along its palm
+    +z: a hand that is collision-free open moves forward by the largest multiple of ``step`` up
+    to ``distance`` (m) with a collision-free path (``approachToContact``); one that collides
+    once opened backs off by the smallest multiple of ``step`` up to ``distance`` that frees it
+    (or stays). Returns ``world_T_hand (n, 4, 4)``, ``dofs (n, 4)``."""
+    from .energy import Evaluator, SceneGeometry
+    from .state import state_to_dofs, state_to_transform
+
+    scene = SceneGeometry(target, obstacle, world_T_object, world_T_reference)
+    ev = Evaluator(scene, "contact")
+    x = np.array(states, dtype=np.float64)
+    x[:, 7] = -4.0  # all flexions 0 (eigengrasp 1 at its reset value)
+    T = state_to_transform(x)
+    k = int(round(distance / step))
+    offs = np.arange(-k, k + 1) * step
+    n, m = len(x), len(offs)
+    # states of the slid hands (translation only changes; may leave the search box, which is fine here)
+    cand = np.repeat(x[:, None], m, axis=1)
+    cand[..., :3] += offs[None, :, None] * T[:, None, :3, 2]
+    legal = _legal(ev, cand.reshape(-1, 8)).reshape(n, m)
+    fwd = np.cumprod(legal[:, k:], axis=1).astype(bool)
+    back = legal[:, :k + 1][:, ::-1]  # offsets 0, -1, -2, ...
+    pick = np.where(legal[:, k], k + fwd.sum(axis=1) - 1, k - np.where(back.any(axis=1), back.argmax(axis=1), 0))
+    out = cand[np.arange(n), pick]
+    W = world_T_reference[None] @ state_to_transform(out)
+    return W, state_to_dofs(out)
+
+
+def _legal(ev, states):
+    from .jit import AVAILABLE
+
+    if AVAILABLE and not ev.scene.generic:
+        from ddgc_bench.hand.virtual_contacts import MU
+
+        from . import kernel_chain as KC
+        from . import kernel_eval as KE
+
+        packed = KE.pack(ev.scene, ev.collider, ev.vc_link, ev.vc_loc, ev.vc_normal, MU)
+        return KC.evaluate_batch(np.ascontiguousarray(states), 0, *packed, KE.workspace())[0]
+    return ev.evaluate(states)[0]
+
+
 class GraspItMethod:
     """GraspIt!'s SA eigengrasp planner as a grasp method (``name = "graspit"``)."""
 
@@ -104,7 +155,7 @@ class GraspItMethod:
     def planner_config(self, n_grasps: int) -> PlannerConfig:
         c = self.config
         pc = PlannerConfig(steps=c.steps, chains=max(c.chains, math.ceil(n_grasps / 20)),
-                           energy=c.energy, block=c.block)
+                           energy=c.energy, block=c.block, backend=c.backend)
         return pc.strong() if c.strong else pc
 
     #: small enough for the conformance check's tiny scene
@@ -123,7 +174,8 @@ class GraspItMethod:
                 "potential_quality": [float(g) for g in out["info"]["potential_quality"]],
                 "steps_per_second": float(out["info"]["stats"].get("steps_per_second", 0.0)),
                 "strong": bool(self.config.strong)}
-        return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info)
+        return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info,
+                            close_from_dofs=True)  # GraspIt! auto-grasps from the planned posture
 
     def plan_grasps(self, scene_input, target_index: int, n_grasps: int, rng: np.random.Generator | None = None) -> dict:
         """Grasps for object ``target_index`` of ``scene_input`` (a dict or object with
@@ -146,7 +198,11 @@ class GraspItMethod:
         from .planner import merge_best
 
         keep = merge_best(res.states, res.energy, radius, pc.unique_distance)[:n_grasps]
-        return {"world_T_hand": res.world_T_hand[keep], "dofs": res.dofs[keep],
+        world_T_hand, dofs = res.world_T_hand[keep], res.dofs[keep]
+        if self.config.approach > 0 and len(keep):
+            world_T_hand, dofs = approach_to_contact(res.states[keep], target, obstacle, Wt,
+                                                     upright_reference(Wt), self.config.approach)
+        return {"world_T_hand": world_T_hand, "dofs": dofs,
                 "info": {"energy": res.energy[keep], "potential_quality": res.gq[keep],
                          "chain": res.chain[keep], "states": res.states[keep],
                          "stats": res.stats, "strong": self.config.strong}}

@@ -5,7 +5,12 @@ in its frame) with energy 1e8 and step counter K0, and stops when the counter re
 ``steps``; the counter grows by one per legal evaluation, so 75000 steps are 45000 evaluations.
 Illegal neighbours (collisions) are rejected without an energy and do not advance the counter.
 
-Speculative blocks: per iteration every chain draws ``block`` neighbours of its current state at
+Backends: ``numba`` (default when installed) runs each chain sequentially and exactly in a
+compiled kernel (:mod:`.kernel_chain`), chains on parallel threads, one xoshiro stream per chain
+(a chain's result does not depend on how many run beside it); ``numpy`` is the vectorised
+reference below, kept for testing.
+
+Speculative blocks (numpy backend): per iteration every chain draws ``block`` neighbours of its current state at
 once and they are evaluated together; they are then taken in order as GraspIt! would try them —
 illegal ones skipped, each legal one tested for acceptance at its own step's temperature — up to
 the first jump, and the rest are discarded. Since a rejected neighbour leaves the state unchanged,
@@ -25,7 +30,9 @@ uniformly drawn states, and ``restarts`` further rounds in which every chain res
 from __future__ import annotations
 
 import logging
+import os
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -40,6 +47,7 @@ __all__ = ["PlannerConfig", "PlanResult", "plan", "BestList", "merge_best"]
 
 log = logging.getLogger(__name__)
 
+BACKENDS = ("auto", "numba", "numpy")
 _START_ENERGY = 1.0e8
 _OFFER_BELOW = 1.0e5
 
@@ -51,7 +59,10 @@ class PlannerConfig:
     ``best_size`` / ``unique_distance``: the best list; ``spacing``: hand lattice spacing (m) of
     the collision test; ``restarts``, ``random_start_fraction``: the stronger configuration;
     ``max_tries_factor``: a chain stops after this many × its evaluations in tries (stuck in
-    illegal states)."""
+    illegal states); ``backend``: ``"numba"`` (compiled sequential chains, :mod:`.kernel_chain`),
+    ``"numpy"`` (the vectorised reference with speculative blocks) or ``"auto"`` (numba when
+    installed and the scene has only grids and planes); ``threads``: worker threads for the
+    compiled chains (0: one per CPU core)."""
 
     steps: int = 75000
     chains: int = 4
@@ -64,6 +75,8 @@ class PlannerConfig:
     restarts: int = 0
     random_start_fraction: float = 0.0
     max_tries_factor: float = 4.0
+    backend: str = "auto"
+    threads: int = 0
 
     def check(self) -> None:
         if self.energy not in ENERGIES:
@@ -74,6 +87,10 @@ class PlannerConfig:
             raise InputError("PlannerConfig: steps, chains, block and best_size must be >= 1")
         if self.restarts < 0 or not 0.0 <= self.random_start_fraction <= 1.0:
             raise InputError("PlannerConfig: restarts >= 0 and random_start_fraction in [0, 1] needed")
+        if self.backend not in BACKENDS:
+            from ddgc_bench.errors import unknown_name_error
+
+            raise unknown_name_error("backend", self.backend, BACKENDS)
 
     def strong(self) -> "PlannerConfig":
         """The stronger configuration: 4× chains, half from random states, one restart round."""
@@ -215,6 +232,78 @@ def _run_round(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList,
     stats["stuck_chains"] = int(((k < cfg.steps) & (tries >= max_tries)).sum())
 
 
+def _use_kernel(cfg: PlannerConfig, scene: SceneGeometry) -> bool:
+    from .jit import AVAILABLE
+
+    if cfg.backend == "numpy":
+        return False
+    ok = AVAILABLE and not scene.generic
+    if cfg.backend == "numba" and not ok:
+        raise InputError("PlannerConfig.backend='numba' needs numba installed and a scene of SDF grids and "
+                         "planes only; use backend='auto' or 'numpy'")
+    return ok
+
+
+def _chain_rng_states(rng: np.random.Generator, chains: int) -> np.ndarray:
+    """``(chains, 4) uint64`` xoshiro states: chain c's depends only on one draw of ``rng`` and c."""
+    entropy = int(rng.integers(0, 2**63))
+    return np.stack([np.random.SeedSequence(entropy, spawn_key=(c,)).generate_state(4, np.uint64)
+                     for c in range(chains)])
+
+
+def _run_kernel(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList,
+                rng: np.random.Generator, stats: dict) -> None:
+    """All rounds of every chain with the compiled kernel, chains spread over threads."""
+    from . import kernel_chain as KC
+    from . import kernel_eval as KE
+    from ddgc_bench.hand.virtual_contacts import MU
+
+    P = cfg.params
+    fk, col, geo, vc = KE.pack(ev.scene, ev.collider, ev.vc_link, ev.vc_loc, ev.vc_normal, MU)
+    sched = np.array([P.t0, P.yc, P.ydims, P.hc, P.hdims, P.nbr_adj, P.err_adj], dtype=np.float64)
+    sp = AXIS_ANGLE
+    space = (sp.lower.copy(), sp.upper.copy(), sp.jump.copy(), sp.circular.copy())
+    code = KE.ENERGY_CODES[cfg.energy]
+    max_tries = int(cfg.max_tries_factor * max(evaluations(cfg.steps, P), 1)) + 1
+    seeds = _chain_rng_states(rng, len(x))
+    C = len(x)
+    chain_stats = np.zeros((C, len(KC.STAT_NAMES)), dtype=np.int64)
+    final_k = np.zeros(C, dtype=np.int64)
+    stuck = np.zeros(C, dtype=bool)
+
+    def one(c: int) -> None:
+        ws = KE.workspace()
+        lists = (best.states[c], best.energy[c], best.gq[c], best.pos[c], best.rot[c])
+        xc = x[c].copy()
+        for r in range(cfg.restarts + 1):
+            if r > 0 and np.isfinite(best.energy[c]).any():  # restart from the chain's best state
+                xc = best.states[c, int(np.argmin(best.energy[c]))].copy()
+            s0 = chain_stats[c, 0]
+            _, k = KC.run_chain(xc, _START_ENERGY, int(P.k0), int(cfg.steps), max_tries, sched, space, code,
+                                fk, col, geo, vc, ws, seeds[c], lists, float(best.max_radius),
+                                float(best.unique_distance), chain_stats[c])
+            final_k[c] = k
+            stuck[c] |= k < cfg.steps and chain_stats[c, 0] - s0 >= max_tries
+        x[c] = xc
+
+    threads = cfg.threads or (os.cpu_count() or 1)
+    if threads <= 1 or C == 1:
+        for c in range(C):
+            one(c)
+    else:
+        with ThreadPoolExecutor(max_workers=min(threads, C)) as pool:
+            list(pool.map(one, range(C)))
+    tot = dict(zip(KC.STAT_NAMES, chain_stats.sum(axis=0).tolist()))
+    best.offers += tot["offers"]
+    ev.n_evaluated += tot["tries"] - tot["illegal"]
+    for key in ("tries", "illegal", "jumps", "steps_counted"):
+        stats[key] += tot[key]
+    stats["iterations"] += tot["tries"]
+    stats.update(hull_calls=tot["hull_calls"], hull_failures=tot["hull_failures"],
+                 iterations_failed=tot["iterations_failed"], final_step=final_k.tolist(),
+                 stuck_chains=int(stuck.sum()))
+
+
 def plan(target_field, obstacle_field, world_T_object, n_chains: int | None = None,
          steps: int | None = None, energy: str | None = None, rng: np.random.Generator | None = None,
          config: PlannerConfig | None = None, max_radius: float | None = None,
@@ -245,7 +334,10 @@ def plan(target_field, obstacle_field, world_T_object, n_chains: int | None = No
         sp = AXIS_ANGLE
         x[cfg.chains - n_rand:] = sp.lower + rng.random((n_rand, 8)) * (sp.upper - sp.lower)
     stats = {"iterations": 0, "tries": 0, "illegal": 0, "jumps": 0, "steps_counted": 0}
-    for r in range(cfg.restarts + 1):
+    kernel = _use_kernel(cfg, scene)
+    if kernel:
+        _run_kernel(ev, x, cfg, best, rng, stats)
+    for r in range(0 if kernel else cfg.restarts + 1):
         if r > 0:  # restart every chain from the best state of its own list
             have = np.isfinite(best.energy).any(axis=1)
             b = np.argmin(best.energy, axis=1)
@@ -256,7 +348,7 @@ def plan(target_field, obstacle_field, world_T_object, n_chains: int | None = No
     stats.update(evaluations=ev.n_evaluated, offers=best.offers, seconds=seconds,
                  steps_per_second=stats["steps_counted"] / max(seconds, 1e-9), chains=cfg.chains,
                  steps=cfg.steps, energy=cfg.energy, block=cfg.block, restarts=cfg.restarts,
-                 max_radius=radius)
+                 max_radius=radius, backend="numba" if kernel else "numpy")
     log.debug("graspit plan: %s", stats)
     W = state_to_world(states, scene.world_T_object) if len(states) else np.zeros((0, 4, 4))
     return PlanResult(states, en, gq, chain, W, state_to_dofs(states), stats)

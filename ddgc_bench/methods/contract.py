@@ -56,14 +56,16 @@ class MethodOutput:
 
     world_T_hand ``(m, 4, 4) float64``; dofs ``(m, 4) float64`` (m ≤ N); closed: True when the fingers are
     already closed onto the object (the harness then does not autograsp), False when the method
-    leaves clearance (the harness closes the fingers from ``dofs``' spread); info: anything
-    method-specific (JSON-able), recorded with the results.
+    leaves clearance (the harness closes the fingers with ``dofs``' spread); close_from_dofs: the
+    harness closes from ``dofs``' flexions (GraspIt! auto-grasps from the planned posture) instead
+    of from fully open; info: anything method-specific (JSON-able), recorded with the results.
     """
 
     world_T_hand: np.ndarray
     dofs: np.ndarray
     closed: bool = False
     info: dict[str, Any] = field(default_factory=dict)
+    close_from_dofs: bool = False
 
 
 class MethodError(DdgcBenchError):
@@ -117,4 +119,4 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
         raise MethodError(f"method '{method}': dofs outside the BH8-280 limits {lo.round(4).tolist()}.."
                           f"{hi.round(4).tolist()}")
     return MethodOutput(T, np.clip(d, BARRETT.dof_lower, BARRETT.dof_upper), bool(out.closed),
-                        dict(out.info))
+                        dict(out.info), bool(out.close_from_dofs))

@@ -106,6 +106,20 @@ def check_spread(spread, n: int, hand: HandModel = BARRETT) -> np.ndarray:
     return np.clip(s, lo, hi)
 
 
+def _start_flexion(start, n: int, upper: np.ndarray) -> np.ndarray:
+    """Validate ``start_flexion`` (None, or ``(n, 3)`` rad within the DOF limits) -> ``(n, 3)``."""
+    if start is None:
+        return np.zeros((n, 3))
+    f = np.asarray(start, dtype=np.float64)
+    if f.shape != (n, 3):
+        raise InputError(f"start_flexion: expected shape ({n}, 3) to match world_T_hand, got {f.shape}")
+    if not np.isfinite(f).all():
+        raise InputError("start_flexion: contains NaN or inf; pass finite flexions in radians")
+    if ((f < -1e-9) | (f > upper + 1e-9)).any():
+        raise InputError(f"start_flexion: values must lie in [0, {upper[0]:.6g}] rad")
+    return np.clip(f, 0.0, upper)
+
+
 def _joints(spread: np.ndarray, qp: np.ndarray, qd: np.ndarray) -> np.ndarray:
     """``(n,)`` spread, ``(n, 3)`` proximal and distal joint values -> ``(n, 8)`` joints."""
     j = np.empty((len(spread), 8))
@@ -181,6 +195,7 @@ def autograsp(
     tolerances: Tolerances = DEFAULT_TOLERANCES,
     merge_cell: float | None = None,
     hand: HandModel = BARRETT,
+    start_flexion=None,
 ) -> AutograspResult:
     """Close the BH8-280 on ``target`` from many start poses at once (see the module notes).
 
@@ -189,8 +204,10 @@ def autograsp(
     reported on it); obstacles: other fields that stop fingers (the table as ``PlaneField``, other
     objects as posed grids); points: hand point lattice (default :func:`hand_points` at
     ``tolerances.hand_point_spacing``); merge_cell: contact merging (default
-    ``tolerances.contact_merge_distance``). Returns :class:`AutograspResult`.
-    Raises :class:`InputError` for NaN or non-rigid poses and bad spreads.
+    ``tolerances.contact_merge_distance``); start_flexion: ``(B, 3)`` flexion DOFs to start
+    closing from (default 0, fully open; GraspIt! closes from the current posture), distal joints
+    coupled at 1/3. Returns :class:`AutograspResult`.
+    Raises :class:`InputError` for NaN or non-rigid poses, bad spreads or start flexions.
     """
     W = check_rigid(world_T_hand, "world_T_hand")
     if W.ndim == 2:
@@ -205,9 +222,9 @@ def autograsp(
     ratio = float(hand.joint_ratio[DISTAL_JOINTS[0]])
     upper = hand.dof_upper[1:4]
 
-    theta = np.zeros((B, 3))
-    qp = np.zeros((B, 3))
-    qd = np.zeros((B, 3))
+    theta = _start_flexion(start_flexion, B, upper)
+    qp = theta.copy()
+    qd = theta * ratio
     prox_stop = np.zeros((B, 3), bool)
     done = np.zeros((B, 3), bool)
     stopped = np.zeros((B, 3), bool)

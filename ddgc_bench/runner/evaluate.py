@@ -4,7 +4,8 @@ Given the N grasps a method returned for one target, in this order:
 
 1. everything is expressed in the **target object's frame** (the frame epsilon is defined in);
 2. fingers are closed with :func:`~ddgc_bench.metrics.autograsp.autograsp` unless the method says
-   its grasps are already closed; the other objects and the table stop fingers like the target;
+   its grasps are already closed, from fully open or, where the method asks (GraspIt!), from its
+   returned flexions; the other objects and the table stop fingers like the target;
    a hand that starts inside the target is not closed and scores ε = −1;
 3. **collision-free** = the hand in its final configuration (python-fcl, link meshes) touches
    neither the table nor any other object (the paper removes the others);
@@ -131,7 +132,9 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
                                  max_per_link=tolerances.max_contacts_per_link)
         start = target.field.signed_distance(obj_T_hand[:, :3, 3]) < 0  # palm origin inside
     else:
-        r = autograsp(obj_T_hand, out.dofs[:, 0], target.field, obstacles, tolerances=tolerances)
+        start_flexion = out.dofs[:, 1:4] if out.close_from_dofs else None
+        r = autograsp(obj_T_hand, out.dofs[:, 0], target.field, obstacles, tolerances=tolerances,
+                      start_flexion=start_flexion)
         joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
     p, nrm, m = contacts.padded(n)
     m = m & ~start[:, None]

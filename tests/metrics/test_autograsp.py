@@ -125,3 +125,19 @@ def test_bad_input_rejected(box_field):
         autograsp(np.eye(4), np.nan, box_field)
     with pytest.raises(InputError, match="spread"):
         autograsp(np.stack([np.eye(4)] * 2), [0.0, 4.0], box_field)
+
+
+def test_closing_from_a_partly_closed_posture(box_field):
+    """Starting at flexions the open sweep passes through freely gives the same final grasp."""
+    W = np.stack([_down(0.05, 0.3), _down(0.09, 1.0)])
+    spread = np.array([0.2, 1.0])
+    opened = autograsp(W, spread, box_field)
+    start = np.full((2, 3), 0.3)
+    assert (opened.dofs[:, 1:] > start).all()  # the sweep from 0 passes 0.3 rad freely
+    resumed = autograsp(W, spread, box_field, start_flexion=start)
+    np.testing.assert_allclose(resumed.joints, opened.joints, atol=2 * DEFAULT_TOLERANCES.autograsp_step)
+    assert (resumed.dofs[:, 1:] >= start - 1e-12).all()
+    with pytest.raises(InputError, match="start_flexion"):
+        autograsp(W, spread, box_field, start_flexion=np.full((2, 3), 3.0))
+    with pytest.raises(InputError, match="start_flexion"):
+        autograsp(W, spread, box_field, start_flexion=np.zeros((3, 3)))
