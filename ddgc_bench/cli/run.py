@@ -70,7 +70,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
         raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set "
                          f"{set_name} --out {data}`")
     out_dir = out_dir or Path("results") / f"{method}-{set_name}"
-    config = RunConfig(method=method, data=str(data), method_options=_options(options),
+    config = RunConfig(method=method, data=str(data.resolve()), method_options=_options(options),
                        n_grasps=n_grasps, limit=limit, seed=seed, top_k=top_k,
                        targets_per_shard=targets_per_shard)
     from ddgc_bench.data.reader import open_dataset
@@ -84,11 +84,13 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     agg = aggregate(load_records(out_dir))
     table = Table("figure", "value", title=f"{method} on {set_name}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
-    for key in ("top_k_epsilon", "top_k_interpenetration_cm3", "time_n_timing_s", "time_n_grasps_s",
-                "fraction_collision_free", "fraction_below_table"):
+    labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
+              "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
+              "time_n_timing_s": "time for 10 grasps (s)", "time_n_grasps_s": f"time for {n_grasps} grasps (s)",
+              "fraction_collision_free": "fraction collision-free", "fraction_below_table": "fraction below the table"}
+    for key, label in labels.items():
         if key in agg:
-            table.add_row(key.replace("top_k", f"top-{top_k}").replace("n_timing", "10")
-                          .replace("n_grasps", str(n_grasps)), f"{agg[key]:.4g}")
+            table.add_row(label, f"{agg[key]:.4g}")
     out.print(table)
     for f in summary.failures[:10]:
         out.print(f"failed: scene {f['scene']} target {f['target']} ({f['object_id']}): {f['failure']}",

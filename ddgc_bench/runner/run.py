@@ -235,9 +235,12 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                "sha256": None} for i, s in enumerate(range(0, len(targets), per))]
     doc = _load_run(out)
     if doc is not None:
-        if doc["config"] != json.loads(json.dumps(config.key())):
-            raise InputError(f"{out}: holds a run with another configuration; choose another --out "
-                             "or delete the folder")
+        wanted = json.loads(json.dumps(config.key()))
+        if doc["config"] != wanted:
+            diff = ", ".join(f"{k}: {doc['config'].get(k)!r} there, {v!r} now"
+                             for k, v in wanted.items() if doc["config"].get(k) != v)
+            raise InputError(f"{out}: holds a run with another configuration ({diff}); choose "
+                             "another --out or delete the folder")
         done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
         for s in shards:
             f = out / s["file"]
