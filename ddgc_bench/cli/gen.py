@@ -55,11 +55,14 @@ def default_out(set_name: str) -> Path:
               help="Run the shard jobs on this Dask scheduler (tcp://host:8786) instead.")
 @click.option("--grasps/--no-grasps", default=True,
               help="Also store each object's grasps, transferred into the scene and labelled.")
+@click.option("--renderer", type=click.Choice(["tiny", "egl", "auto"]), default="tiny",
+              help="tiny: PyBullet's software renderer (same images on every machine); egl: the "
+                   "hardware renderer (error if absent); auto: egl where it works, else tiny.")
 @click.option("--overwrite", is_flag=True,
               help="Delete the dataset already in --out (its manifest and shards) first.")
 def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str, seed: int,
         image_size: int, scenes_per_shard: int, workers: int | None, scheduler: str | None,
-        grasps: bool, overwrite: bool) -> None:
+        grasps: bool, renderer: str, overwrite: bool) -> None:
     """Generate cluttered-scene shards (RGB, depth, masks, poses, grasps) into an HDF5 dataset.
 
     Running the same command again resumes an interrupted run: finished shards (checksums in
@@ -77,7 +80,8 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
     out_dir = out_dir or default_out(set_name)
     config = GenConfig(object_set=set_name, levels=parse_levels(levels),
                        scenes_per_level=scenes_per_level, seed=seed, image_size=image_size,
-                       scenes_per_shard=scenes_per_shard, grasps=grasps)
+                       scenes_per_shard=scenes_per_shard, grasps=grasps,
+                       scene={"renderer": renderer} if renderer != "tiny" else {})
     executor = make_executor(workers, scheduler, preload=WORKER_PRELOAD)
     with _terminate_as_interrupt(), \
             Counter(f"{out_dir}:", units={"grasps": "objects", "scenes": "scenes"}) as bar:
