@@ -53,7 +53,8 @@ from ddgc_bench.hand.kinematics import forward_kinematics
 from ddgc_bench.hand.model import BARRETT
 from ddgc_bench.hand.virtual_contacts import MU as VC_MU
 from ddgc_bench.hand.virtual_contacts import virtual_contacts
-from ddgc_bench.metrics.contacts import GridDistanceField, PlaneField, TransformedField, UnionField
+from ddgc_bench.metrics.contacts import (GridDistanceField, PlaneField, TransformedField, UnionField,
+                                        trilinear_blend)
 from ddgc_bench.metrics.hand_points import PointTree, hand_points
 
 from .state import state_to_dofs, state_to_transform
@@ -177,16 +178,12 @@ class SceneGeometry:
         c000, c001, c010, c011 = v[base], v[base + sz], v[base + sy], v[base + sy + sz]
         b1 = base + sx
         c100, c101, c110, c111 = v[b1], v[b1 + sz], v[b1 + sy], v[b1 + sy + sz]
-        tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
-        c00 = c000 + (c001 - c000) * tz
-        c01 = c010 + (c011 - c010) * tz
-        c10 = c100 + (c101 - c100) * tz
-        c11 = c110 + (c111 - c110) * tz
-        c0 = c00 + (c01 - c00) * ty
-        c1 = c10 + (c11 - c10) * ty
+        tx, ty = t[:, 0], t[:, 1]
+        inner, (c00, c01, c10, c11, c0, c1) = trilinear_blend(
+            (c000, c001, c010, c011, c100, c101, c110, c111), t)
         d = p - q
         out_d = np.sqrt(np.einsum("ij,ij->i", d, d))
-        val = c0 + (c1 - c0) * tx + out_d
+        val = inner + out_d
         if not gradient:
             return val
         g = np.empty_like(p)

@@ -116,6 +116,25 @@ def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
     return np.where(n > 1e-12, v / np.where(n > 1e-12, n, 1.0), np.asarray(fallback, float))
 
 
+def trilinear_blend(corners, t: np.ndarray):
+    """Trilinear interpolation in a grid cell.
+
+    corners: the 8 corner values ``(c000, c001, c010, c011, c100, c101, c110, c111)``, each
+    ``(n,)`` (index order x, y, z); t: ``(n, 3)`` position in the cell, each in [0, 1].
+    Returns ``value (n,)`` and the partial blends ``(c00, c01, c10, c11, c0, c1)`` (z first, then
+    y), from which the gradient follows.
+    """
+    c000, c001, c010, c011, c100, c101, c110, c111 = corners
+    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
+    c00 = c000 + (c001 - c000) * tz
+    c01 = c010 + (c011 - c010) * tz
+    c10 = c100 + (c101 - c100) * tz
+    c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx, (c00, c01, c10, c11, c0, c1)
+
+
 class GridDistanceField:
     """Trilinear interpolation of a signed-distance grid (object frame, metres).
 
@@ -178,15 +197,7 @@ class GridDistanceField:
     def signed_distance(self, points) -> np.ndarray:
         """Trilinear value at ``points (n, 3)`` -> ``(n,) float64``."""
         p, q, t, base = self._locate(points)
-        c000, c001, c010, c011, c100, c101, c110, c111 = self._corners(base)
-        tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
-        c00 = c000 + (c001 - c000) * tz
-        c01 = c010 + (c011 - c010) * tz
-        c10 = c100 + (c101 - c100) * tz
-        c11 = c110 + (c111 - c110) * tz
-        c0 = c00 + (c01 - c00) * ty
-        c1 = c10 + (c11 - c10) * ty
-        out = c0 + (c1 - c0) * tx
+        out, _ = trilinear_blend(self._corners(base), t)
         d = p - q
         if d.any():
             out = out + np.sqrt(np.einsum("ij,ij->i", d, d))
