@@ -71,9 +71,6 @@ def gl_matrices(cam: Camera) -> tuple[list, list]:
     return view, proj
 
 
-_gl_matrices = gl_matrices
-
-
 def image_intrinsics(cam: Camera, hardware: bool = False) -> np.ndarray:
     """``(3, 3)`` intrinsics of the images PyBullet actually renders for ``cam``, in the OpenCV
     convention (pixel (u, v) has its centre at integer coordinates; ray = K⁻¹ [u, v, 1]).
@@ -155,7 +152,7 @@ def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_m
             T = np.asarray(T, float)
             p.createMultiBody(0, -1, vs, T[:3, 3].tolist(), matrix_to_quat_xyzw(T[:3, :3]).ravel().tolist(),
                               physicsClientId=cid)
-        view, proj = _gl_matrices(cam)
+        view, proj = gl_matrices(cam)
         _, _, rgba, zbuf, seg = p.getCameraImage(
             cam.width, cam.height, view, proj, renderer=p.ER_TINY_RENDERER,
             lightDirection=list(light_direction), shadow=1, physicsClientId=cid)
