@@ -16,7 +16,7 @@ import numpy as np
 
 from ddgc_bench.errors import InputError
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
-from ddgc_bench.metrics.contacts import GridDistanceField, PlaneField, TransformedField, UnionField
+from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
 
 from .planner import PlannerConfig, plan
 

@@ -46,7 +46,7 @@ from ddgc_bench.errors import InputError
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.autograsp import autograsp
-from ddgc_bench.metrics.contacts import RefinedGridField
+from ddgc_bench.metrics.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_asset_hash
 from ddgc_bench.paths import cache_dir
 

@@ -7,15 +7,15 @@ farther than ``spacing`` from a lattice point and every mesh vertex is one. Dete
 
 The points of a link are ordered by recursive median splits into a balanced binary tree with
 equal-size leaves; every node stores a bounding sphere (centre, radius). :meth:`PointTree.query`
-walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.contacts.DistanceField`:
+walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.fields.DistanceField`:
 a node whose lower bound ``lb(centre) − L·radius`` is at least ``band`` is not opened, so only the
 points near the object are evaluated; ``lb`` is
-:func:`~ddgc_bench.metrics.contacts.field_lower_bound` (for a refined grid: the trilinear value
+:func:`~ddgc_bench.metrics.fields.field_lower_bound` (for a refined grid: the trilinear value
 minus its error bound away from the surface), so a node is never culled on an over-estimate.
 The result is each pose's minimum signed distance, exact where it is below ``band`` and a valid
 lower bound otherwise. With a two-stage field (one that offers ``coarse_distance``,
 ``coarse_error``, ``band`` and ``refine``, e.g.
-:class:`~ddgc_bench.metrics.contacts.RefinedGridField`) only the points that can be a pose's
+:class:`~ddgc_bench.metrics.fields.RefinedGridField`) only the points that can be a pose's
 minimum, or that must be reported, are refined, and the minimum is exact only below
 ``min(band, field.band − field.coarse_error)`` (0.5 mm: the field refines within its band, and a
 coarse value above it may over-estimate by the error, so it is reported less the error).
@@ -35,7 +35,7 @@ from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.metrics.contacts import field_lower_bound
+from ddgc_bench.metrics.fields import field_lower_bound
 
 __all__ = ["lattice_points", "PointTree", "HandPoints", "hand_points", "hand_asset_hash"]
 

@@ -103,7 +103,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
     from ddgc_bench.grasps.transfer import label_collisions, scene_of
     from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
-    from ddgc_bench.metrics.contacts import PlaneField, TransformedField
+    from ddgc_bench.metrics.fields import PlaneField, TransformedField
     from ddgc_bench.metrics.hand_points import hand_points
     from ddgc_bench.metrics.interpenetration import hand_interpenetration
     from ddgc_bench.metrics.quality import epsilon_batch

@@ -6,9 +6,13 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.metrics.contacts import (
-    Contacts, GridDistanceField, MeshDistanceField, PlaneField, RefinedGridField,
-    TransformedField, UnionField, find_contacts, merge_contacts)
+from ddgc_bench.metrics.fields import (GridDistanceField,
+    MeshDistanceField,
+    PlaneField,
+    RefinedGridField,
+    TransformedField,
+    UnionField)
+from ddgc_bench.metrics.contacts import Contacts, find_contacts, merge_contacts
 
 HALF = 0.03
 
@@ -103,7 +107,9 @@ def test_plane_transformed_union():
 
 
 def test_triangle_distances_match_closest_points(rng):
-    from ddgc_bench.metrics.contacts import closest_point_on_triangles, face_table, triangle_distances
+    from ddgc_bench.geometry.triangles import (closest_point_on_triangles,
+        face_table,
+        triangle_distances)
 
     tri = rng.normal(size=(300, 3, 3)) * 0.01
     tri[0, 2] = tri[0, 1]  # a zero-length edge

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from ddgc_bench.metrics.contacts import RefinedGridField
+from ddgc_bench.metrics.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.objects.sdf import compute_sdf_grid
 

@@ -1,0 +1,427 @@
+"""Signed-distance fields of objects (and the table) for contacts, autograsp and planners.
+
+A :class:`DistanceField` answers ``signed_distance(points (n, 3)) -> (n,)`` (metres, negative
+inside) and ``normals(points) -> (n, 3)`` (outward unit normals, from the gradient). It also states
+``lipschitz``, a bound on how fast its value can change per metre of motion, which the autograsp
+uses to skip steps safely. Implementations:
+
+* :class:`GridDistanceField`: trilinear interpolation of a precomputed SDF grid (fast; wraps the
+  objects' :class:`~ddgc_bench.objects.sdf.SdfGrid`). Exact on the flat parts of an object whose
+  grid cell corners all see the same face; elsewhere (edges, corners, thin parts) the interpolant
+  rounds the surface off by up to about a third of a grid spacing.
+* :class:`RefinedGridField`: the grid, made exact within half a cell (+0.5 mm) of the surface (exact
+  point-triangle distances, :func:`triangle_distances`, to candidate faces); the default object
+  field of the autograsp. Outside that band its values are trilinear and may over-estimate the
+  distance by up to :attr:`RefinedGridField.coarse_error`; :func:`field_lower_bound` gives a
+  guaranteed lower bound (used to cull hand points safely).
+* :class:`MeshDistanceField`: exact, through trimesh's closest-point and containment queries
+  (slow; for tests and validation).
+* :class:`PlaneField` (the table, ``z = height``, normal +z), :class:`TransformedField` (a field
+  posed in the world by ``world_T_field``) and :class:`UnionField` (the minimum of several).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Protocol, Sequence, runtime_checkable
+
+import numpy as np
+import trimesh
+
+from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.se3 import check_rigid, invert_pose
+from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, triangle_distances
+
+__all__ = [
+    "DistanceField",
+    "GridDistanceField",
+    "MeshDistanceField",
+    "RefinedGridField",
+    "PlaneField",
+    "TransformedField",
+    "UnionField",
+    "field_lower_bound",
+    "check_points",
+    "trilinear_blend",
+]
+
+
+def check_points(points, name: str = "points") -> np.ndarray:
+    """Validate ``(..., 3)`` finite points; return them as float64 ``(n, 3)``."""
+    try:
+        p = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a numeric array of shape (n, 3)") from None
+    if p.size == 0:
+        return p.reshape(0, 3)
+    if p.shape[-1] != 3:
+        raise InputError(f"{name}: expected shape (n, 3), got {p.shape}")
+    if not np.isfinite(p).all():
+        raise InputError(f"{name}: contains NaN or inf; pass finite points in metres")
+    return p.reshape(-1, 3)
+
+
+@runtime_checkable
+class DistanceField(Protocol):
+    """A signed-distance field (metres, negative inside) with outward normals."""
+
+    #: Bound on |f(p) − f(q)| / |p − q| (1 for an exact distance).
+    lipschitz: float
+
+    def signed_distance(self, points: np.ndarray) -> np.ndarray:
+        """``points (n, 3)`` -> ``(n,) float64``, negative inside."""
+        ...
+
+    def normals(self, points: np.ndarray) -> np.ndarray:
+        """``points (n, 3)`` -> outward unit normals ``(n, 3) float64`` (gradient direction)."""
+        ...
+
+
+def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
+    n = np.linalg.norm(v, axis=-1, keepdims=True)
+    return np.where(n > 1e-12, v / np.where(n > 1e-12, n, 1.0), np.asarray(fallback, float))
+
+
+def trilinear_blend(corners, t: np.ndarray):
+    """Trilinear interpolation in a grid cell.
+
+    corners: the 8 corner values ``(c000, c001, c010, c011, c100, c101, c110, c111)``, each
+    ``(n,)`` (index order x, y, z); t: ``(n, 3)`` position in the cell, each in [0, 1].
+    Returns ``value (n,)`` and the partial blends ``(c00, c01, c10, c11, c0, c1)`` (z first, then
+    y), from which the gradient follows.
+    """
+    c000, c001, c010, c011, c100, c101, c110, c111 = corners
+    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
+    c00 = c000 + (c001 - c000) * tz
+    c01 = c010 + (c011 - c010) * tz
+    c10 = c100 + (c101 - c100) * tz
+    c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx, (c00, c01, c10, c11, c0, c1)
+
+
+class GridDistanceField:
+    """Trilinear interpolation of a signed-distance grid (object frame, metres).
+
+    origin ``(3,)``: position of node (0, 0, 0); spacing ``(3,)``; values ``(nx, ny, nz)``.
+    Outside the grid box the value is the value at the nearest box point plus the distance to
+    it (as :class:`~ddgc_bench.objects.sdf.SdfGrid`), so it keeps growing with distance.
+    """
+
+    #: The true signed distance is 1-Lipschitz and the interpolant follows it up to its
+    #: interpolation error (a worst-case bound for trilinear interpolation of node values would be
+    #: √3). The autograsp uses this only to cull points and skip steps; a step skipped wrongly
+    #: ends in a collision that is then bisected, so 1.0 is used.
+    lipschitz = 1.0
+
+    def __init__(self, origin, spacing, values):
+        self.origin = np.asarray(origin, dtype=np.float64).reshape(3)
+        self.spacing = np.asarray(spacing, dtype=np.float64).reshape(3)
+        v = np.ascontiguousarray(values, dtype=np.float64)
+        if v.ndim != 3 or min(v.shape) < 2:
+            raise InputError(f"values: expected an SDF grid of shape (nx, ny, nz), each >= 2, got {v.shape}")
+        if not np.isfinite(v).all() or not (self.spacing > 0).all():
+            raise InputError("values/spacing: the SDF grid must be finite with positive spacing")
+        self.values = v
+        self.shape = np.array(v.shape)
+        self._flat = v.ravel()
+        self._strides = np.array([v.shape[1] * v.shape[2], v.shape[2], 1], dtype=np.int64)
+        self._hi = self.origin + self.spacing * (self.shape - 1)
+
+    @classmethod
+    def from_sdf_grid(cls, grid) -> "GridDistanceField":
+        """Wrap an :class:`~ddgc_bench.objects.sdf.SdfGrid` (or anything with origin/spacing/values)."""
+        return cls(grid.origin, grid.spacing, grid.values)
+
+    @classmethod
+    def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 96) -> "GridDistanceField":
+        """Build the grid from a watertight mesh (``resolution`` nodes per axis, not cached)."""
+        from ddgc_bench.objects.sdf import compute_sdf_grid
+
+        return cls.from_sdf_grid(compute_sdf_grid(mesh, resolution=resolution))
+
+    @property
+    def cell_size(self) -> float:
+        """Largest grid spacing, metres."""
+        return float(self.spacing.max())
+
+    def _locate(self, points):
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        q = np.minimum(np.maximum(p, self.origin), self._hi)
+        f = (q - self.origin) / self.spacing
+        i0 = np.minimum(f.astype(np.int64), self.shape - 2)
+        t = f - i0
+        base = i0 @ self._strides
+        return p, q, t, base
+
+    def _corners(self, base):
+        v, (sx, sy, sz) = self._flat, self._strides
+        return (v[base], v[base + sz], v[base + sy], v[base + sy + sz],
+                v[base + sx], v[base + sx + sz], v[base + sx + sy], v[base + sx + sy + sz])
+
+    def signed_distance(self, points) -> np.ndarray:
+        """Trilinear value at ``points (n, 3)`` -> ``(n,) float64``."""
+        p, q, t, base = self._locate(points)
+        out, _ = trilinear_blend(self._corners(base), t)
+        d = p - q
+        if d.any():
+            out = out + np.sqrt(np.einsum("ij,ij->i", d, d))
+        return out
+
+    def gradient(self, points) -> np.ndarray:
+        """Gradient of the interpolant at ``points (n, 3)`` -> ``(n, 3)`` (not normalised)."""
+        p, q, t, base = self._locate(points)
+        c000, c001, c010, c011, c100, c101, c110, c111 = self._corners(base)
+        tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
+        g = np.empty((len(p), 3))
+        # d/dx: difference of the x=1 and x=0 faces, bilinear in (y, z)
+        f0 = (c000 * (1 - ty) + c010 * ty) * (1 - tz) + (c001 * (1 - ty) + c011 * ty) * tz
+        f1 = (c100 * (1 - ty) + c110 * ty) * (1 - tz) + (c101 * (1 - ty) + c111 * ty) * tz
+        g[:, 0] = (f1 - f0) / self.spacing[0]
+        f0 = (c000 * (1 - tx) + c100 * tx) * (1 - tz) + (c001 * (1 - tx) + c101 * tx) * tz
+        f1 = (c010 * (1 - tx) + c110 * tx) * (1 - tz) + (c011 * (1 - tx) + c111 * tx) * tz
+        g[:, 1] = (f1 - f0) / self.spacing[1]
+        f0 = (c000 * (1 - tx) + c100 * tx) * (1 - ty) + (c010 * (1 - tx) + c110 * tx) * ty
+        f1 = (c001 * (1 - tx) + c101 * tx) * (1 - ty) + (c011 * (1 - tx) + c111 * tx) * ty
+        g[:, 2] = (f1 - f0) / self.spacing[2]
+        d = p - q
+        out = np.any(d != 0, axis=1)
+        if out.any():  # outside the box: the distance term dominates along the outside axes
+            g[out] = np.where(d[out] != 0, 0.0, g[out]) + _unit(d[out])
+        return g
+
+    def normals(self, points) -> np.ndarray:
+        """Outward unit normals ``(n, 3)``: the normalised gradient."""
+        return _unit(self.gradient(points))
+
+
+
+class RefinedGridField(GridDistanceField):
+    """A grid field made exact near the surface: where the grid value is within ``band`` of zero
+    (default half a cell plus 0.5 mm), the distance is recomputed exactly against the mesh
+    triangles and the sign taken from the nearest face's
+    normal; normals there point from the closest surface point. Candidate faces: those of the
+    ``k`` nearest of ``n_samples`` surface samples and their edge neighbours. Far values stay trilinear.
+
+    This removes the grid's rounding of convex edges and corners (trilinear interpolation
+    over-estimates the distance there by up to about a third of a cell), which matters for the
+    0.1 mm autograsp band.
+    """
+
+    def __init__(self, origin, spacing, values, mesh: trimesh.Trimesh, band: float | None = None,
+                 n_samples: int = 40000, k: int = 2, seed: int = 0):
+        super().__init__(origin, spacing, values)
+        from scipy.spatial import cKDTree
+
+        self.mesh = mesh
+        self._tri = np.asarray(mesh.triangles, dtype=np.float64)
+        self._fn = np.asarray(mesh.face_normals, dtype=np.float64)
+        self._table = face_table(self._tri)
+        samples, face = trimesh.sample.sample_surface(mesh, n_samples, seed=seed)
+        self._sface = np.concatenate([face, np.arange(len(mesh.faces))])
+        self._kd = cKDTree(np.vstack([samples, mesh.triangles_center]))
+        self._k = int(min(k, len(self._sface)))
+        # edge neighbours of every face: the true closest face near an edge is one of them
+        nb = np.repeat(np.arange(len(mesh.faces))[:, None], 3, axis=1)
+        adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
+        fill = np.zeros(len(mesh.faces), np.int64)
+        for a, b in ((0, 1), (1, 0)):
+            for f_, g_ in zip(adj[:, a], adj[:, b]):
+                if fill[f_] < 3:
+                    nb[f_, fill[f_]] = g_
+                    fill[f_] += 1
+        self._nb = nb
+        self.band = float(0.5 * self.cell_size + 5e-4 if band is None else band)
+
+    @classmethod
+    def from_grid_and_mesh(cls, grid, mesh: trimesh.Trimesh, **kw) -> "RefinedGridField":
+        """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
+        return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
+
+    def _candidates(self, p: np.ndarray) -> np.ndarray:
+        """Candidate faces ``(n, K)`` of points ``p (n, 3)``."""
+        _, nn = self._kd.query(p, k=self._k)
+        base = self._sface[nn.reshape(len(p), self._k)]  # faces of the nearest samples
+        return np.concatenate([base, self._nb[base].reshape(len(p), -1)], axis=1)
+
+    def _exact(self, p: np.ndarray, need_point: bool = True):
+        """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` (None unless
+        ``need_point``) and nearest face ``(n,)`` of points ``p (n, 3)``."""
+        fi = self._candidates(p)
+        n, k = fi.shape
+        dd, s = triangle_distances(np.repeat(p, k, axis=0), self._table, fi.reshape(-1))
+        d = np.sqrt(dd).reshape(n, k)
+        s = s.reshape(n, k)  # = (p − closest)·face normal, as the closest point is on the face
+        best = d.min(axis=1, keepdims=True)
+        # ties (closest point on a shared edge or vertex): the sign of the face that faces the
+        # point most squarely is right (a cheap stand-in for the angle-weighted pseudo-normal)
+        tie = d <= best * (1 + 1e-6) + 1e-12
+        j = np.argmax(np.where(tie, np.abs(s), -1.0), axis=1)
+        rows = np.arange(n)
+        face = fi[rows, j]
+        sign = np.where(s[rows, j] < 0, -1.0, 1.0)
+        c = closest_point_on_triangles(p, self._tri[face]) if need_point else None
+        return sign * d[rows, j], c, face
+
+    @property
+    def coarse_error(self) -> float:
+        """Assumed bound on |grid value − exact value| (half a cell; trilinear interpolation of
+        an exact SDF errs by about a third of a cell at convex edges)."""
+        return 0.5 * self.cell_size
+
+    def coarse_distance(self, points) -> np.ndarray:
+        """The plain trilinear value (no refinement), ``(n,)``."""
+        return GridDistanceField.signed_distance(self, points)
+
+    def refine(self, points, coarse: np.ndarray) -> np.ndarray:
+        """Exact values where ``|coarse| < band``, ``coarse`` elsewhere (``points (n, 3)``)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        g = np.array(coarse, dtype=np.float64)
+        near = np.flatnonzero(np.abs(g) < self.band)
+        if len(near):
+            g[near] = self._exact(p[near], need_point=False)[0]
+        return g
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return self.refine(p, GridDistanceField.signed_distance(self, p))
+
+    def lower_bound(self, points) -> np.ndarray:
+        """A guaranteed lower bound of the exact signed distance, ``(n,)``: exact within the
+        band, the trilinear value minus :attr:`coarse_error` outside it (where
+        :meth:`signed_distance` may over-estimate; used to cull far points safely)."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        g = GridDistanceField.signed_distance(self, p)
+        near = np.abs(g) < self.band
+        out = g - self.coarse_error
+        if near.any():
+            out[near] = self._exact(p[near], need_point=False)[0]
+        return out
+
+    def normals(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        n = super().normals(p)
+        g = super().signed_distance(p)
+        near = np.flatnonzero(np.abs(g) < self.band)
+        if len(near):
+            sd, c, f = self._exact(p[near])
+            away = (p[near] - c) * np.where(sd < 0, -1.0, 1.0)[:, None]
+            n[near] = np.where((np.abs(sd) > 1e-7)[:, None], _unit(away), self._fn[f])
+        return n
+
+
+class MeshDistanceField:
+    """Exact signed distance to a watertight trimesh (closest point + containment; slow)."""
+
+    lipschitz = 1.0
+
+    def __init__(self, mesh: trimesh.Trimesh):
+        if not mesh.is_watertight:
+            raise InputError("mesh: the exact distance field needs a watertight mesh (sign by containment)")
+        self.mesh = mesh
+
+    def evaluate(self, points) -> tuple[np.ndarray, np.ndarray]:
+        """``points (n, 3)`` -> signed distances ``(n,)`` and outward normals ``(n, 3)``."""
+        p = check_points(points)
+        if len(p) == 0:
+            return np.zeros(0), np.zeros((0, 3))
+        closest, dist, tri = trimesh.proximity.closest_point(self.mesh, p)
+        inside = self.mesh.contains(p)
+        sd = np.where(inside, -dist, dist)
+        away = p - closest
+        face_n = self.mesh.face_normals[tri]
+        n = np.where((dist > 1e-9)[:, None], _unit(away) * np.where(inside, -1.0, 1.0)[:, None], face_n)
+        return sd, n
+
+    def signed_distance(self, points) -> np.ndarray:
+        return self.evaluate(points)[0]
+
+    def normals(self, points) -> np.ndarray:
+        return self.evaluate(points)[1]
+
+
+def field_lower_bound(field: DistanceField, points) -> np.ndarray:
+    """A lower bound of ``field``'s exact signed distance at ``points (n, 3)`` -> ``(n,)``: its
+    ``lower_bound`` method where it has one (fields whose values far from the surface are
+    approximate, :class:`RefinedGridField`), else its signed distance."""
+    lb = getattr(field, "lower_bound", None)
+    return lb(points) if lb is not None else field.signed_distance(points)
+
+
+@dataclass(frozen=True)
+class PlaneField:
+    """The half-space below ``z = height`` (a table top): signed distance ``z − height``."""
+
+    height: float = 0.0
+    lipschitz: float = 1.0
+
+    def signed_distance(self, points) -> np.ndarray:
+        return np.asarray(points, dtype=np.float64).reshape(-1, 3)[:, 2] - self.height
+
+    def normals(self, points) -> np.ndarray:
+        n = len(np.asarray(points).reshape(-1, 3))
+        return np.tile([0.0, 0.0, 1.0], (n, 1))
+
+
+class TransformedField:
+    """A field given in its own frame, placed in the world by ``world_T_field (4, 4)``."""
+
+    def __init__(self, field: DistanceField, world_T_field):
+        self.field = field
+        T = check_rigid(world_T_field, "world_T_field")
+        if T.ndim != 2:
+            raise InputError("world_T_field: expected one (4, 4) pose")
+        self.world_T_field = T
+        self._inv = invert_pose(T)
+        self.lipschitz = field.lipschitz
+
+    def _local(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        return p @ self._inv[:3, :3].T + self._inv[:3, 3]
+
+    def signed_distance(self, points) -> np.ndarray:
+        return self.field.signed_distance(self._local(points))
+
+    def lower_bound(self, points) -> np.ndarray:
+        """The member field's :func:`field_lower_bound` at the points."""
+        return field_lower_bound(self.field, self._local(points))
+
+    def normals(self, points) -> np.ndarray:
+        return self.field.normals(self._local(points)) @ self.world_T_field[:3, :3].T
+
+
+class UnionField:
+    """The union of several fields: the minimum signed distance; normals of the nearest member."""
+
+    def __init__(self, fields: Sequence[DistanceField]):
+        self.fields = list(fields)
+        if not self.fields:
+            raise InputError("fields: a union needs at least one distance field")
+        self.lipschitz = max(f.lipschitz for f in self.fields)
+
+    def signed_distance(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = self.fields[0].signed_distance(p)
+        for f in self.fields[1:]:
+            out = np.minimum(out, f.signed_distance(p))
+        return out
+
+    def lower_bound(self, points) -> np.ndarray:
+        """The minimum of the members' :func:`field_lower_bound`."""
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        out = field_lower_bound(self.fields[0], p)
+        for f in self.fields[1:]:
+            out = np.minimum(out, field_lower_bound(f, p))
+        return out
+
+    def normals(self, points) -> np.ndarray:
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        d = np.stack([f.signed_distance(p) for f in self.fields])
+        best = np.argmin(d, axis=0)
+        out = np.empty((len(p), 3))
+        for i, f in enumerate(self.fields):
+            m = best == i
+            if m.any():
+                out[m] = f.normals(p[m])
+        return out
