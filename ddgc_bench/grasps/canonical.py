@@ -169,6 +169,25 @@ def object_field(mesh: trimesh.Trimesh, params: CanonicalParams = CanonicalParam
     return RefinedGridField.from_grid_and_mesh(grid, mesh)
 
 
+def contact_quality(contacts, start_collision: np.ndarray, com, max_radius: float,
+                    quality: QualityConfig = DEFAULT_QUALITY):
+    """Epsilon and volume of B grasps' contacts (object frame); a hand that started inside the
+    object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``.
+
+    contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch; start_collision
+    ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
+    """
+    from ddgc_bench.metrics.quality import epsilon_batch
+
+    start = np.asarray(start_collision, dtype=bool)
+    p, n, m = contacts.padded(len(start))
+    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality)
+    eps, vol = q.epsilon.copy(), q.volume.copy()
+    reasons = np.array([str(x) for x in q.reasons], dtype=object)
+    eps[start], vol[start], reasons[start] = -1.0, 0.0, START_COLLISION
+    return eps, vol, reasons
+
+
 def evaluate_grasps(world_T_hand, spread, field, com, max_radius, obstacles=(), *,
                     tolerances: Tolerances = DEFAULT_TOLERANCES,
                     quality: QualityConfig = DEFAULT_QUALITY, batch: int = 512):
@@ -178,21 +197,15 @@ def evaluate_grasps(world_T_hand, spread, field, com, max_radius, obstacles=(), 
     starts in collision with the object is not closed and scores epsilon −1, volume 0, reason
     ``"start_collision"``.
     """
-    from ddgc_bench.metrics.quality import epsilon_batch
-
     W = np.asarray(world_T_hand, dtype=np.float64)
     spread = np.broadcast_to(np.asarray(spread, dtype=np.float64), (len(W),))
     results, eps, vol, why = [], [], [], []
     for i in range(0, len(W), batch):
         r = autograsp(W[i:i + batch], spread[i:i + batch], field, obstacles, tolerances=tolerances)
-        p, n, m = r.contacts.padded(len(r.dofs))
-        m = m & ~r.start_collision[:, None]  # a hand that starts inside the object is no grasp
-        q = epsilon_batch(p, n, com, max_radius, m, config=quality)
-        reasons = q.reasons.copy()
-        reasons[r.start_collision] = START_COLLISION
+        e, v, reasons = contact_quality(r.contacts, r.start_collision, com, max_radius, quality)
         results.append(r)
-        eps.append(q.epsilon)
-        vol.append(q.volume)
+        eps.append(e)
+        vol.append(v)
         why.append(reasons)
     if not results:
         return [], np.zeros(0), np.zeros(0), np.zeros(0, object)

@@ -35,8 +35,6 @@ from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.hand.model import BARRETT, dofs_to_joints
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 
-START_COLLISION = "start_collision"
-
 
 @dataclass
 class TargetScores:
@@ -101,12 +99,12 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
                  quality: QualityConfig = DEFAULT_QUALITY,
                  below_table_tolerance: float = 1.0e-3) -> TargetScores:
     """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
+    from ddgc_bench.grasps.canonical import contact_quality
     from ddgc_bench.grasps.transfer import label_collisions, scene_of
     from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
     from ddgc_bench.metrics.fields import PlaneField, TransformedField
     from ddgc_bench.metrics.hand_points import hand_points
     from ddgc_bench.metrics.interpenetration import hand_interpenetration
-    from ddgc_bench.metrics.quality import epsilon_batch
 
     k = scene.target
     n = len(out.world_T_hand)
@@ -136,12 +134,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
         r = autograsp(obj_T_hand, out.dofs[:, 0], target.field, obstacles, tolerances=tolerances,
                       start_flexion=start_flexion)
         joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
-    p, nrm, m = contacts.padded(n)
-    m = m & ~start[:, None]
-    q = epsilon_batch(p, nrm, np.zeros(3), target.max_radius, m, config=quality)
-    eps, vol = q.epsilon.copy(), q.volume.copy()
-    why = np.array([str(x) for x in q.reasons], dtype=object)
-    eps[start], vol[start], why[start] = -1.0, 0.0, START_COLLISION
+    eps, vol, why = contact_quality(contacts, start, np.zeros(3), target.max_radius, quality)
     reasons = Counter(why.tolist())
 
     world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
