@@ -58,11 +58,15 @@ def default_out(set_name: str) -> Path:
 @click.option("--renderer", type=click.Choice(["tiny", "egl", "auto"]), default="tiny",
               help="tiny: PyBullet's software renderer (same images on every machine); egl: the "
                    "hardware renderer (error if absent); auto: egl where it works, else tiny.")
+@click.option("--grasp-directions", default=64, type=click.IntRange(1),
+              help="Canonical grasps: approach directions per object (x rolls x 2 standoffs x 3 spreads).")
+@click.option("--grasp-rolls", default=8, type=click.IntRange(1),
+              help="Canonical grasps: roll angles about each approach direction.")
 @click.option("--overwrite", is_flag=True,
               help="Delete the dataset already in --out (its manifest and shards) first.")
 def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str, seed: int,
         image_size: int, scenes_per_shard: int, workers: int | None, scheduler: str | None,
-        grasps: bool, renderer: str, overwrite: bool) -> None:
+        grasps: bool, renderer: str, grasp_directions: int, grasp_rolls: int, overwrite: bool) -> None:
     """Generate cluttered-scene shards (RGB, depth, masks, poses, grasps) into an HDF5 dataset.
 
     Running the same command again resumes an interrupted run: finished shards (checksums in
@@ -81,6 +85,7 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
     config = GenConfig(object_set=set_name, levels=parse_levels(levels),
                        scenes_per_level=scenes_per_level, seed=seed, image_size=image_size,
                        scenes_per_shard=scenes_per_shard, grasps=grasps,
+                       grasp_params=_grasp_params(grasp_directions, grasp_rolls),
                        scene={"renderer": renderer} if renderer != "tiny" else {})
     executor = make_executor(workers, scheduler, preload=WORKER_PRELOAD)
     with _terminate_as_interrupt(), \
@@ -102,6 +107,15 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
                                              for k, v in sorted(counts.items())), markup=False)
     out.print(f"next: ddgc-bench info {out_dir} · ddgc-bench verify {out_dir} · "
               f"ddgc-bench show {out_dir} --scene 0 --out scene.png", markup=False)
+
+
+def _grasp_params(directions: int, rolls: int) -> dict:
+    """Grasp-sampling overrides; empty at the defaults so default datasets keep their config."""
+    from ddgc_bench.grasps.canonical import CanonicalParams
+
+    d = CanonicalParams()
+    return {k: v for k, v in (("n_directions", directions), ("n_rolls", rolls))
+            if v != getattr(d, k)}
 
 
 @contextlib.contextmanager

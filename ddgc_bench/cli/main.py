@@ -35,10 +35,12 @@ def _register() -> None:
     from ddgc_bench.cli.data import info, show, verify
     from ddgc_bench.cli.gen import gen
     from ddgc_bench.cli.objects import objects
+    from ddgc_bench.cli.report import report
     from ddgc_bench.cli.run import run
+    from ddgc_bench.cli.train import train
 
     cli.add_command(objects)
-    for command in (gen, info, verify, show, run):
+    for command in (gen, info, verify, show, run, train, report):
         cli.add_command(command)
 
 

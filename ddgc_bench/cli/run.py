@@ -32,13 +32,15 @@ def _options(pairs: tuple[str, ...]) -> dict:
 
 @click.command("run")
 @click.option("--method", required=True, metavar="NAME",
-              help="Grasp method (built-in: graspit, random; plug-ins via the ddgc_bench.methods entry points).")
+              help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via the ddgc_bench.methods entry points).")
 @click.option("--set", "set_name", default="egad-val", metavar="NAME",
               help="Object set; the dataset defaults to datasets/<set>.")
 @click.option("--data", type=click.Path(path_type=Path), default=None,
               help="Dataset folder made by `ddgc-bench gen`.  [default: datasets/<set>]")
 @click.option("--grasps", "n_grasps", default=100, type=click.IntRange(1), help="Grasps per target (paper: 100).")
 @click.option("--limit", default=None, type=click.IntRange(1), help="Only the first K targets.")
+@click.option("--scenes-per-level", default=None, type=click.IntRange(1),
+              help="Only the first K scenes of each level (a subset with every clutter level).")
 @click.option("--seed", default=0, type=click.IntRange(0), help="Run seed; each target's stream derives from it.")
 @click.option("--top-k", default=10, type=click.IntRange(1), help="Grasps averaged in the top-k figures.")
 @click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
@@ -48,7 +50,8 @@ def _options(pairs: tuple[str, ...]) -> dict:
 @click.option("--scheduler", metavar="ADDRESS", default=None, help="Run the shards on this Dask scheduler instead.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder.  [default: results/<method>-<set>]")
-def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None, seed: int,
+def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,
+        scenes_per_level: int | None, seed: int,
         top_k: int, targets_per_shard: int, options: tuple[str, ...], workers: int,
         scheduler: str | None, out_dir: Path | None) -> None:
     """Generate N grasps per target with METHOD, close, filter, score and rank them.
@@ -71,18 +74,20 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
                          f"{set_name} --out {data}`")
     out_dir = out_dir or Path("results") / f"{method}-{set_name}"
     config = RunConfig(method=method, data=str(data.resolve()), method_options=_options(options),
-                       n_grasps=n_grasps, limit=limit, seed=seed, top_k=top_k,
+                       n_grasps=n_grasps, limit=limit, scenes_per_level=scenes_per_level,
+                       seed=seed, top_k=top_k,
                        targets_per_shard=targets_per_shard)
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.runner.run import plan_targets
 
     with open_dataset(data) as ds:
-        total = len(plan_targets(ds, limit))
+        total = len(plan_targets(ds, limit, scenes_per_level))
+        set_label = ds.object_set
     with Counter(f"{method}:", units={"targets": "targets"}) as bar:
         bar.start("targets", total)
         summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance)
     agg = aggregate(load_records(out_dir))
-    table = Table("figure", "value", title=f"{method} on {set_name}: {agg['ok']} targets scored, "
+    table = Table("figure", "value", title=f"{method} on {set_label}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
     labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
               "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",

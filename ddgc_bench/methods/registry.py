@@ -22,7 +22,9 @@ ENTRY_POINT_GROUP = "ddgc_bench.methods"
 
 #: Built-in methods, ``name -> "module:Class"``.
 BUILTIN: dict[str, str] = {
+    "ddgc": "ddgc_model.method:DDGCMethod",
     "graspit": "baselines.graspit.method:GraspItMethod",
+    "multifingan": "baselines.multifingan.method:MultiFinGANMethod",
     "random": "ddgc_bench.methods.random_approach:RandomApproach",
 }
 

@@ -46,6 +46,7 @@ class RunConfig:
     seed: int = 0
     top_k: int = 10
     targets_per_shard: int = 4
+    scenes_per_level: int | None = None
 
     def check(self) -> None:
         if self.n_grasps < 1:
@@ -54,12 +55,15 @@ class RunConfig:
             raise InputError(f"--top-k {self.top_k}: must be at least 1")
         if self.limit is not None and self.limit < 1:
             raise InputError(f"--limit {self.limit}: must be at least 1")
+        if self.scenes_per_level is not None and self.scenes_per_level < 1:
+            raise InputError(f"--scenes-per-level {self.scenes_per_level}: must be at least 1")
         if self.targets_per_shard < 1:
             raise InputError(f"--targets-per-shard {self.targets_per_shard}: must be at least 1")
 
     def key(self) -> dict:
-        """The fields a resumed run must match."""
-        return {k: v for k, v in asdict(self).items()}
+        """The fields a resumed run must match (an unset ``scenes_per_level`` is left out, so
+        runs written before it existed still resume)."""
+        return {k: v for k, v in asdict(self).items() if not (k == "scenes_per_level" and v is None)}
 
 
 def package_versions() -> dict[str, str]:
@@ -78,12 +82,20 @@ def target_seed(seed: int, scene_index: int, target: int) -> np.random.SeedSeque
     return np.random.SeedSequence([int(seed), int(scene_index), int(target)])
 
 
-def plan_targets(dataset, limit: int | None = None) -> list[tuple[int, int]]:
+def plan_targets(dataset, limit: int | None = None,
+                 scenes_per_level: int | None = None) -> list[tuple[int, int]]:
     """``(scene index, target object index)`` for every object of every available scene, in
-    dataset order, cut to the first ``limit``."""
+    dataset order; ``scenes_per_level``: only the first K scenes of each level (a stratified
+    subset); then cut to the first ``limit``."""
     from ddgc_bench.data.manifest import scene_level
 
-    targets = [(i, k) for i in dataset.indices for k in range(scene_level(dataset.config, i))]
+    seen: dict[int, int] = {}
+    targets = []
+    for i in dataset.indices:
+        level = scene_level(dataset.config, i)
+        seen[level] = seen.get(level, 0) + 1
+        if scenes_per_level is None or seen[level] <= scenes_per_level:
+            targets.extend((i, k) for k in range(level))
     return targets[:limit] if limit else targets
 
 
@@ -131,12 +143,16 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
                               "object_id": scene.object_ids[target],
                               "object_real": bool(scene.object_real[target])}
     try:
-        objset = _object_set(dataset.object_set)
+        objset = _object_set(dataset.config.object_set)
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
         method = _method(config)
         ss = target_seed(config.seed, scene.index, target)
         timing_rng, main_rng = (np.random.default_rng(s) for s in ss.spawn(2))
+        if _worker_cache.get("warm") != _worker_cache.get("method_key"):
+            # once per process, untimed: model loading and JIT compilation are not sampling time
+            method.sample(inp, 1, np.random.default_rng(0))
+            _worker_cache["warm"] = _worker_cache.get("method_key")
         t0 = time.perf_counter()
         check_output(method.sample(inp, config.n_timing, timing_rng), config.n_timing, config.method)
         t1 = time.perf_counter()
@@ -148,8 +164,14 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
         log.warning("method %s failed on scene %d target %d: %s", config.method, scene.index, target, exc)
         return {**record, "ok": False, "failure": f"{type(exc).__name__}: {exc}"}
     scores = score_grasps(inp, out, geometry, top_k=config.top_k)
+    # the k best grasps as scored (final pose and DOFs), for renders and later inspection
+    top = [{"world_T_hand": np.round(out.world_T_hand[i], 7).tolist(),
+            "dofs": np.round(scores.dofs[i], 7).tolist(),
+            "epsilon": float(scores.epsilon[i]), "score": float(scores.score[i])}
+           for i in scores.rank[:config.top_k]]
     return {**record, "ok": True, "time_n_timing_s": t1 - t0, "time_n_grasps_s": t2 - t1,
-            "harness_s": time.perf_counter() - t2, "info": out.info, **scores.summary()}
+            "harness_s": time.perf_counter() - t2, "info": out.info, **scores.summary(),
+            "top_grasps": top}
 
 
 @dataclass(frozen=True)
@@ -225,7 +247,7 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     out = Path(out)
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
-        targets = plan_targets(ds, config.limit)
+        targets = plan_targets(ds, config.limit, config.scenes_per_level)
         dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
                         "scenes": len(ds), "object_set_manifest": ds.set_manifest}
     if not targets:

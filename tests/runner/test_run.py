@@ -149,3 +149,15 @@ def test_sigkill_mid_run_then_rerun_redoes_only_unfinished_targets(dataset, fini
     assert (out / "targets-00000.json").read_bytes() == first  # finished work kept, not redone
     assert f"{3 - len(done_before)} shards run now, {len(done_before)} kept" in stdout
     assert _content(load_records(out)) == _content(load_records(finished[0]))
+
+
+def test_plan_targets_scenes_per_level_takes_the_first_scenes_of_every_level():
+    from types import SimpleNamespace
+
+    from ddgc_bench.runner.run import plan_targets
+
+    ds = SimpleNamespace(config=GenConfig(object_set="household", levels=(1, 2, 3), scenes_per_level=3),
+                         indices=list(range(9)))
+    assert plan_targets(ds, None, 1) == [(0, 0), (3, 0), (3, 1), (6, 0), (6, 1), (6, 2)]
+    assert len(plan_targets(ds)) == 3 * (1 + 2 + 3)
+    assert plan_targets(ds, 2, 2) == [(0, 0), (1, 0)]

@@ -1,0 +1,51 @@
+"""``ddgc-bench report``: the paper's tables and figures from run folders."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from rich.console import Console
+
+from ddgc_bench.cli.console import err_console
+
+out = Console(soft_wrap=True, highlight=False)
+
+
+@click.command("report", context_settings={"show_default": True})
+@click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
+@click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
+              default=Path("results/report"), help="Report folder (report.md, report.json, PNGs).")
+@click.option("--seed", default=0, type=click.IntRange(0), help="Seed of the bootstrap resampling.")
+@click.option("--bootstrap", "n_boot", default=2000, type=click.IntRange(1),
+              help="Bootstrap resamples per confidence interval (95%).")
+@click.option("--renders", default=3, type=click.IntRange(0), help="Example grasp renders per method (0: none).")
+@click.option("--benchmark-md", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Also regenerate this file's section between <!-- report:begin --> and <!-- report:end -->.")
+def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, renders: int,
+           benchmark_md: Path | None) -> None:
+    """Write the report of RESULTS (run folders made by `ddgc-bench run`, or folders holding them).
+
+    The paper's Table I layout (method x object set, with target counts and bootstrap 95% CIs),
+    Fig. 4a (top-10 epsilon vs objects in the scene) and Fig. 4b (finger spread) as PNGs, the
+    fractions collision-free and below the table, example grasp renders, and the commands,
+    seeds, versions and object provenance behind every number, next to the paper's figures.
+    """
+    from ddgc_bench.report import write_report
+
+    with err_console.status("report") as status:
+        rep = write_report(list(results), out_dir, seed=seed, n_boot=n_boot, renders=renders,
+                           benchmark_md=benchmark_md, on_step=lambda what: status.update(f"report: {what}"))
+    ran = [c for c in rep["table1"]["cells"] if c["status"] != "not run"]
+    for c in ran:
+        eps = c["top_k_epsilon"]
+        k = "/".join(map(str, c["top_k"]))
+        shown = f"top-{k} epsilon {eps['mean']:.4g}" if eps and eps["mean"] is not None else "all failed"
+        out.print(f"{c['method']} on {c['object_set']}: {c['targets']} targets, {shown}", markup=False)
+    for what in ("fig4a", "fig4b"):
+        if rep[what]["skipped"]:
+            out.print(f"{what}: not drawn: {rep[what]['skipped']}", markup=False)
+    for s in rep["renders"]["skipped"]:
+        out.print(f"renders of {s['method']}: skipped: {s['reason']}", markup=False)
+    out.print(f"{out_dir}: report.md, report.json, {len(rep['renders']['items'])} renders"
+              + (f"; {benchmark_md} updated" if benchmark_md else ""), markup=False)

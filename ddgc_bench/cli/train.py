@@ -1,0 +1,62 @@
+"""``ddgc-bench train``: train a learned grasp generator (DDGC, Multi-FinGAN) on a dataset."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import click
+from rich.console import Console
+
+from ddgc_bench.cli.progress import Counter
+
+out = Console(soft_wrap=True, highlight=False)
+
+
+@click.command("train")
+@click.option("--method", default="ddgc", metavar="NAME", help="Trainable method: ddgc or multifingan.")
+@click.option("--data", type=click.Path(path_type=Path), required=True,
+              help="Training dataset folder made by `ddgc-bench gen` (with grasps).")
+@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Checkpoint file; an existing one of the same method is resumed.  "
+                   "[default: checkpoints/<method>-<preset>.pt]")
+@click.option("--preset", default="cpu-small", metavar="NAME",
+              help="cpu-small (small ResNet at 128², minutes on a CPU) or paper (ResNet-50 at 256²).")
+@click.option("--epochs", type=click.IntRange(1), default=None,
+              help="Total epochs.  [default: the preset's (cpu-small 40, paper 800)]")
+@click.option("--max-minutes", type=click.FloatRange(min=0, min_open=True), default=None,
+              help="Stop after the first epoch that ends past this wall time.")
+@click.option("--device", default="cpu", type=click.Choice(["cpu", "cuda"]), help="Torch device.")
+@click.option("--seed", default=0, type=click.IntRange(0), help="Seed of initialisation and sampling.")
+@click.option("--threads", default=None, type=click.IntRange(1), help="Torch CPU threads.  [default: torch's]")
+@click.option("--restart", is_flag=True, help="Ignore an existing checkpoint at --out (overwrite it).")
+def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: int | None,
+          max_minutes: float | None, device: str, seed: int, threads: int | None, restart: bool) -> None:
+    """Train METHOD on a dataset; writes the checkpoint after every epoch (Ctrl-C keeps the last
+    one, the same command resumes), plus <out>.losses.csv and <out>.losses.png."""
+    from ddgc_bench.errors import InputError
+    from ddgc_model.trainable import model_config
+    from ddgc_model.train import train_model
+
+    cfg = model_config(method, preset)
+    if not data.exists():
+        raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set train "
+                         f"--out {data}`")
+    out_path = out_path or Path("checkpoints") / f"{method}-{preset}.pt"
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    with Counter(f"train {method}:", units={"load": "scenes", "train": "it"}) as bar:
+        phase = {"name": None}
+
+        def progress(stage: str, done: int, total: int) -> None:
+            if phase["name"] != stage:
+                bar.start(stage, total)
+                phase["name"], phase["done"] = stage, 0
+            bar.advance(done - phase["done"])
+            phase["done"] = done
+
+        result = train_model(cfg, data, out_path, epochs=epochs, device=device, seed=seed,
+                             max_minutes=max_minutes, resume=not restart, on_progress=progress,
+                             threads=threads)
+    last = ", ".join(f"{k} {v:.4g}" for k, v in result.last.items())
+    out.print(f"{result.checkpoint}: epochs {result.epochs_before} -> {result.epochs_done}, "
+              f"{result.steps} steps, {result.seconds:.1f} s ({result.scenes_per_second:.1f} "
+              f"targets/s); last epoch: {last}", markup=False)

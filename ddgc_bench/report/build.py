@@ -1,0 +1,102 @@
+"""``write_report``: run folders → ``report.md``, ``report.json``, the Fig. 4 PNGs and renders."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import shlex
+from pathlib import Path
+from typing import Callable
+
+from ddgc_bench import __version__
+from ddgc_bench.errors import InputError
+from ddgc_bench.io import atomic_write_text
+from ddgc_bench.report import paper
+from ddgc_bench.report.markdown import relative_prefix, render_markdown, update_benchmark_md
+from ddgc_bench.report.plots import FIG4A_FILE, FIG4B_FILE, plot_epsilon_vs_objects, plot_spread_histograms
+from ddgc_bench.report.provenance import run_provenance
+from ddgc_bench.report.renders import RENDER_DIR, render_examples
+from ddgc_bench.report.tables import by_level, cell_table, columns, load_results, spread_histograms
+
+log = logging.getLogger(__name__)
+
+REPORT_SCHEMA = "ddgc-bench-report"
+REPORT_SCHEMA_VERSION = 1
+REPORT_JSON = "report.json"
+REPORT_MD = "report.md"
+CONFIDENCE = 0.95
+
+
+def report_command(results, out, seed: int, n_boot: int, renders: int, benchmark_md) -> str:
+    """The ``ddgc-bench report`` command that regenerates this report."""
+    argv = ["ddgc-bench", "report", *map(str, results), "--out", str(out), "--seed", str(seed),
+            "--bootstrap", str(n_boot), "--renders", str(renders)]
+    if benchmark_md is not None:
+        argv += ["--benchmark-md", str(benchmark_md)]
+    return " ".join(shlex.quote(a) for a in argv)
+
+
+def _clear_stale_renders(out: Path, keep: set[str]) -> None:
+    for p in (out / RENDER_DIR).glob("*-s[0-9][0-9][0-9][0-9]-t*.png"):
+        if f"{RENDER_DIR}/{p.name}" not in keep:
+            p.unlink()
+
+
+def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, renders: int = 3,
+                 render_size: int = 320, benchmark_md=None,
+                 on_step: Callable[[str], None] | None = None) -> dict:
+    """Build the report of run folders ``results`` into folder ``out``.
+
+    Writes ``report.md``, ``report.json``, ``fig4a_epsilon_vs_objects.png``,
+    ``fig4b_spread_histogram.png`` and ``renders/*.png`` (``renders`` targets per method; 0: none),
+    all atomically. ``seed`` and ``n_boot`` fix the bootstrap intervals. With ``benchmark_md``,
+    that file's report section (between the markers) is regenerated too, links relative to it.
+    Returns the report dict (what ``report.json`` holds).
+    """
+    from ddgc_bench.data.manifest import git_commit, now_iso
+
+    step = on_step or (lambda what: log.info("%s", what))
+    if n_boot < 1:
+        raise InputError(f"--bootstrap {n_boot}: must be at least 1")
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
+    if not os.access(out, os.W_OK):
+        raise InputError(f"--out {out}: folder is not writable; choose another --out")
+    step("reading results")
+    runs = load_results(results)
+    methods, sets = columns(runs)
+    step("tables and bootstrap intervals")
+    cells = cell_table(runs, seed, n_boot)
+    series = by_level(runs, seed, n_boot)
+    hist = spread_histograms(runs)
+    step("plots")
+    why_a = plot_epsilon_vs_objects(series, out / FIG4A_FILE)
+    why_b = plot_spread_histograms(hist, out / FIG4B_FILE)
+    step("grasp renders")
+    rend = render_examples(runs, out, renders, render_size) if renders > 0 else {"items": [], "skipped": []}
+    if renders > 0:
+        _clear_stale_renders(out, {it["file"] for it in rend["items"]})
+    report = {
+        "schema": REPORT_SCHEMA, "schema_version": REPORT_SCHEMA_VERSION, "created": now_iso(),
+        "package_version": __version__, "git_commit": git_commit(),
+        "command": report_command(results, out, seed, n_boot, renders, benchmark_md),
+        "seed": seed, "bootstrap": n_boot, "confidence": CONFIDENCE,
+        "methods": methods, "object_sets": sets,
+        "table1": {"rows": list(paper.TABLE1_ROWS), "cells": cells},
+        "fig4a": {"file": None if why_a else FIG4A_FILE, "skipped": why_a, "series": series},
+        "fig4b": {"file": None if why_b else FIG4B_FILE, "skipped": why_b, "series": hist},
+        "renders": rend,
+        "runs": [run_provenance(r) for r in runs],
+        "paper": paper.as_dict(),
+    }
+    step("writing")
+    atomic_write_text(out / REPORT_JSON, json.dumps(report, indent=1, sort_keys=False))
+    atomic_write_text(out / REPORT_MD, render_markdown(report))
+    if benchmark_md is not None:
+        md = render_markdown(report, relative_prefix(out, Path(benchmark_md)), level=2)
+        update_benchmark_md(benchmark_md, md)
+    return report

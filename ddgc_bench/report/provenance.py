@@ -1,0 +1,98 @@
+"""What stands behind every number: the exact commands, seeds, versions, commits, and objects."""
+
+from __future__ import annotations
+
+import json
+import shlex
+from collections import Counter
+from pathlib import Path
+
+from ddgc_bench.report.tables import RunResult
+
+
+def _q(*parts) -> str:
+    return " ".join(shlex.quote(str(p)) for p in parts)
+
+
+def run_command(r: RunResult) -> str:
+    """The ``ddgc-bench run`` command that makes (or resumes) this run folder exactly."""
+    c = r.config
+    argv = ["ddgc-bench", "run", "--method", c["method"], "--data", c["data"], "--grasps", c["n_grasps"],
+            "--seed", c["seed"], "--top-k", c["top_k"], "--targets-per-shard", c["targets_per_shard"]]
+    if c.get("limit"):
+        argv += ["--limit", c["limit"]]
+    if c.get("scenes_per_level"):
+        argv += ["--scenes-per-level", c["scenes_per_level"]]
+    for k, v in sorted((c.get("method_options") or {}).items()):
+        argv += ["--option", f"{k}={v if isinstance(v, str) else json.dumps(v)}"]
+    argv += ["--out", r.path]
+    return _q(*argv)
+
+
+def command_note(r: RunResult) -> str | None:
+    """What the command cannot say: settings only the library sets."""
+    n = r.config.get("n_timing", 10)
+    if n != 10:
+        return (f"timed with {n} grasps (RunConfig.n_timing, set through the library; the CLI "
+                "always times 10), so the command above does not resume this folder")
+    return None
+
+
+def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
+    """The ``ddgc-bench gen`` command and config of a dataset, from its manifest (None, None when
+    the dataset is not there any more)."""
+    from ddgc_bench.data.schema import MANIFEST_FILE
+
+    path = Path(dataset_path) / MANIFEST_FILE
+    try:
+        config = json.loads(path.read_text())["config"]
+    except (OSError, ValueError, KeyError):
+        return None, None
+    argv = ["ddgc-bench", "gen", "--set", config["object_set"], "--levels",
+            ",".join(str(k) for k in config["levels"]), "--scenes-per-level", config["scenes_per_level"],
+            "--seed", config["seed"], "--image-size", config["image_size"],
+            "--scenes-per-shard", config["scenes_per_shard"]]
+    if not config.get("grasps", True):
+        argv.append("--no-grasps")
+    renderer = (config.get("scene") or {}).get("renderer")
+    if renderer:
+        argv += ["--renderer", renderer]
+    argv += ["--out", dataset_path]
+    return _q(*argv), config
+
+
+def objects_used(r: RunResult) -> dict:
+    """Real meshes vs stand-ins, in the dataset's object set and among the run's targets."""
+    manifest = r.doc["dataset"].get("object_set_manifest") or []
+    real = sum(1 for o in manifest if o.get("real"))
+    targets = Counter(bool(rec.get("object_real")) for rec in r.records)
+    distinct = {rec["object_id"] for rec in r.records}
+    stands_in = Counter(str(o.get("stands_in_for")).split(":")[0] for o in manifest
+                        if not o.get("real") and o.get("stands_in_for"))
+    return {"set": r.object_set, "set_objects": len(manifest), "set_real": real,
+            "set_stand_in": len(manifest) - real, "stand_ins_for": dict(stands_in),
+            "targets_real": targets[True], "targets_stand_in": targets[False],
+            "distinct_target_objects": len(distinct)}
+
+
+def run_provenance(r: RunResult) -> dict:
+    """Everything a reader needs to redo one run folder."""
+    gen, gen_config = gen_command(r.dataset_path)
+    c = r.config
+    return {"path": str(r.path), "method": r.method, "label": r.label, "object_set": r.object_set,
+            "command": run_command(r), "command_note": command_note(r),
+            "seed": c["seed"], "n_grasps": c["n_grasps"],
+            "n_timing": c.get("n_timing", 10), "top_k": c["top_k"], "limit": c.get("limit"),
+            "scenes_per_level": c.get("scenes_per_level"),
+            "method_options": c.get("method_options") or {}, "method_config": r.doc.get("method_config"),
+            "created": r.doc.get("created"), "git_commit": r.doc.get("git_commit"),
+            "versions": r.doc.get("versions", {}),
+            "shards_finished": r.shards_finished, "shards_total": r.shards_total,
+            "complete": r.shards_finished == r.shards_total,
+            "targets": len(r.records), "failures": sum(1 for rec in r.records if not rec["ok"]),
+            "scenes": len({rec["scene"] for rec in r.records}),
+            "dataset": {"path": r.dataset_path, "scenes": r.doc["dataset"].get("scenes"),
+                        "gen_command": gen, "seed": gen_config["seed"] if gen_config else None,
+                        "levels": gen_config["levels"] if gen_config else None,
+                        "scenes_per_level": gen_config["scenes_per_level"] if gen_config else None},
+            "objects": objects_used(r)}

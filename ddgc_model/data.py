@@ -1,0 +1,172 @@
+"""A torch ``Dataset`` over the HDF5 shards made by ``ddgc-bench gen``: one item per (scene,
+target object with good grasps); each read draws one of that target's good grasps.
+
+"Good" = the dataset's success label (collision-free in the scene) and force closure (ε > 0);
+targets without such grasps fall back to collision-free ones, targets with neither are skipped.
+Items are built once at construction (images resized, object samples posed), so an epoch reads
+no files. The grasp drawn for item i in epoch e comes from ``SeedSequence((seed, e, i))``: the
+same seed gives the same batches whatever the loader does.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ddgc_bench.errors import DataError
+from ddgc_model.config import ModelConfig
+
+log = logging.getLogger(__name__)
+
+__all__ = ["SceneGraspDataset", "scene_image", "object_samples", "GRASP_TYPE_TOLERANCE"]
+
+GRASP_TYPE_TOLERANCE = 1e-3  # rad: sampled spreads closer than this are one grasp type
+FAR = 1.0e3                  # m: padding for absent objects' samples (never near the hand)
+
+
+def scene_image(rgb: np.ndarray, masks: np.ndarray, target: int, cfg: ModelConfig) -> torch.Tensor:
+    """The network input of one target ``(C, S, S) float32`` from ``rgb (H, W, 3) uint8`` and
+    ``masks (H, W)``: DDGC: normalised RGB + the target mask; Multi-FinGAN: normalised RGB with
+    every non-target pixel white."""
+    from ddgc_model.encoder import image_tensor
+
+    mask = np.asarray(masks) == target
+    rgb = np.asarray(rgb)
+    if cfg.image_mode == "target-rgb":
+        rgb = np.where(mask[..., None], rgb, np.uint8(255))
+        return image_tensor(rgb[None], None, cfg.image_size)[0]
+    return image_tensor(rgb[None], mask[None], cfg.image_size)[0]
+
+
+def object_samples(mesh, content_key: str | None, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` surface samples ``(n, 3)`` and outward normals ``(n, 3)`` of ``mesh``, object frame
+    (content-keyed cache)."""
+    from ddgc_bench.objects.cache import surface_samples
+
+    return surface_samples(mesh, n, seed=0, content_key=content_key)
+
+
+@dataclass
+class _Item:
+    scene: int
+    target: int
+    image: torch.Tensor
+    centre: np.ndarray          # (3,)
+    R: np.ndarray               # (G, 3, 3)
+    T: np.ndarray               # (G, 3)
+    spread: np.ndarray          # (G,)
+    gtype: np.ndarray           # (G,) int
+    type_hot: np.ndarray        # (n_types,)
+    obj_points: np.ndarray      # (K, P, 3)
+    obj_normals: np.ndarray     # (K, P, 3)
+    table_height: float
+
+
+def _grasp_types(spreads: np.ndarray) -> np.ndarray:
+    """Distinct sampled spreads (sorted), merging values within the tolerance."""
+    out: list[float] = []
+    for s in np.sort(spreads):
+        if not out or s - out[-1] > GRASP_TYPE_TOLERANCE:
+            out.append(float(s))
+    return np.asarray(out)
+
+
+class SceneGraspDataset(torch.utils.data.Dataset):
+    """Training items of a dataset folder for model config ``cfg``.
+
+    ``ds[i]`` -> dict of tensors: image ``(C, S, S)``, centre ``(3,)``, R ``(3, 3)``, spread
+    ``()``, T ``(3,)`` (the drawn real grasp, world frame), gtype ``()`` long, type_hot
+    ``(n_types,)``, obj_points / obj_normals ``(K_max, P, 3)``, obj_valid ``(K_max,)`` bool,
+    target ``()`` long, table_height ``()``. After construction ``type_spreads`` and
+    ``type_dofs`` hold the grasp types found (see :class:`~ddgc_model.config.ModelConfig`).
+    """
+
+    def __init__(self, path, cfg: ModelConfig, seed: int = 0, scenes: list[int] | None = None,
+                 progress=None) -> None:
+        from ddgc_bench.data.reader import open_dataset
+        from ddgc_bench.objects import get_object_set
+
+        self.cfg, self.seed, self.epoch = cfg, int(seed), 0
+        self.items: list[_Item] = []
+        with open_dataset(path) as ds:
+            if not ds.config.grasps:
+                raise DataError(f"{path}: the dataset has no grasps; make one with `ddgc-bench gen` "
+                                "(grasps are on by default, do not pass --no-grasps)")
+            if len(ds) == 0:
+                raise DataError(f"{path}: the dataset holds no finished scenes; run `ddgc-bench gen` first")
+            objset = get_object_set(ds.config.object_set)
+            self.k_max = max(ds.config.levels)
+            samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+            all_spread, all_dofs = [], []
+            indices = ds.indices if scenes is None else [i for i in ds.indices if i in set(scenes)]
+            for n, i in enumerate(indices):
+                sc = ds.scene(i)
+                pts = np.full((self.k_max, cfg.object_points, 3), FAR)
+                nrm = np.zeros((self.k_max, cfg.object_points, 3))
+                nrm[..., 2] = 1.0
+                for k, oid in enumerate(sc.object_ids):
+                    if oid not in samples:
+                        rec = objset.get(oid)
+                        samples[oid] = object_samples(rec.mesh(), rec.content_key, cfg.object_points)
+                    p, q = samples[oid]
+                    T = sc.world_T_object[k]
+                    pts[k] = p @ T[:3, :3].T + T[:3, 3]
+                    nrm[k] = q @ T[:3, :3].T
+                for k in range(sc.level):
+                    g = sc.grasps.get(k)
+                    if g is None or len(g) == 0:
+                        continue
+                    good = g.collision_free & (g.epsilon > 0)
+                    if not good.any():
+                        good = g.collision_free.copy()
+                    if not good.any():
+                        continue
+                    all_spread.append(g.spread[good])
+                    all_dofs.append(g.dofs[good])
+                    self.items.append(_Item(
+                        scene=i, target=k, image=scene_image(sc.rgb, sc.masks, k, cfg),
+                        centre=pts[k].mean(0), R=g.poses[good, :3, :3], T=g.poses[good, :3, 3],
+                        spread=g.dofs[good, 0], gtype=np.zeros(int(good.sum()), dtype=np.int64),
+                        type_hot=np.zeros(0), obj_points=pts.copy(), obj_normals=nrm.copy(),
+                        table_height=float(sc.table.height)))
+                if progress is not None:
+                    progress(n + 1, len(indices))
+        if not self.items:
+            raise DataError(f"{path}: no scene object has a collision-free grasp to learn from; "
+                            "generate more scenes with `ddgc-bench gen`")
+        spreads = np.concatenate(all_spread)
+        dofs = np.concatenate(all_dofs)
+        self.type_spreads = _grasp_types(spreads)
+        types_all = np.abs(spreads[:, None] - self.type_spreads[None]).argmin(1)
+        self.type_dofs = np.stack([dofs[types_all == t].mean(0) for t in range(len(self.type_spreads))])
+        for it in self.items:
+            # the canonical sampling spread of each grasp is the dofs' spread (autograsp keeps it)
+            it.gtype = np.abs(it.spread[:, None] - self.type_spreads[None]).argmin(1)
+            hot = np.zeros(len(self.type_spreads), dtype=np.float32)
+            hot[np.unique(it.gtype)] = 1.0
+            it.type_hot = hot
+        log.info("%s: %d training targets from %d scenes, %d grasp types", path, len(self.items),
+                 len(indices), len(self.type_spreads))
+
+    def set_epoch(self, epoch: int) -> None:
+        """Draw a fresh grasp per item in each epoch (deterministically)."""
+        self.epoch = int(epoch)
+
+    def __len__(self) -> int:
+        return len(self.items)
+
+    def __getitem__(self, i: int) -> dict[str, torch.Tensor]:
+        it = self.items[i]
+        rng = np.random.default_rng(np.random.SeedSequence((self.seed, self.epoch, int(i))))
+        j = int(rng.integers(len(it.R)))
+        f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
+        valid = np.zeros(self.k_max, dtype=bool)
+        valid[: int((it.obj_points[:, 0, 0] < FAR / 2).sum())] = True
+        return {"image": it.image, "centre": f32(it.centre), "R": f32(it.R[j]), "T": f32(it.T[j]),
+                "spread": f32(it.spread[j]), "gtype": torch.as_tensor(int(it.gtype[j])),
+                "type_hot": f32(it.type_hot), "obj_points": f32(it.obj_points),
+                "obj_normals": f32(it.obj_normals), "obj_valid": torch.as_tensor(valid),
+                "target": torch.as_tensor(it.target), "table_height": f32(it.table_height)}

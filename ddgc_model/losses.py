@@ -1,0 +1,109 @@
+"""The generator's geometric losses and the WGAN-GP critic loss (fact sheet §3), batched.
+
+Scene objects are given as surface samples with outward normals in the world frame,
+``obj_points (B, K, P, 3)``, ``obj_normals (B, K, P, 3)``, ``obj_valid (B, K) bool``; the target is
+object ``target (B,)``. Every loss returns a scalar (batch mean) before its weight.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+
+__all__ = [
+    "LossWeights",
+    "contact_loss",
+    "collision_loss",
+    "orientation_loss",
+    "plane_loss",
+    "critic_loss",
+    "gradient_penalty",
+    "target_points",
+]
+
+
+@dataclass(frozen=True)
+class LossWeights:
+    """Loss weights and thresholds (DDGC defaults, fact sheet §3)."""
+
+    disc: float = 1.0
+    gp: float = 10.0
+    contact: float = 100.0
+    collision: float = 100.0
+    orientation: float = 1.0
+    plane: float = 20.0           # 0 turns the plane loss off (Multi-FinGAN)
+    classification: float = 1.0  # Multi-FinGAN's grasp-type BCE
+    contact_dead_zone: float = 0.05  # m; DDGC 0.05, Multi-FinGAN 0.01
+
+
+def target_points(obj_points: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """The target's samples ``(B, P, 3)`` out of ``obj_points (B, K, P, 3)``."""
+    return obj_points[torch.arange(len(target), device=obj_points.device), target]
+
+
+def contact_loss(contact_pts: torch.Tensor, target_pts: torch.Tensor, dead_zone: float) -> torch.Tensor:
+    """Mean over the hand's contact points ``(B, C, 3)`` of their distance to the target's
+    samples ``(B, P, 3)``, counting only distances beyond ``dead_zone`` (m)."""
+    d = torch.cdist(contact_pts, target_pts).amin(-1)
+    return torch.where(d > dead_zone, d, torch.zeros_like(d)).mean()
+
+
+def collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_points: torch.Tensor,
+                   obj_normals: torch.Tensor, obj_valid: torch.Tensor) -> torch.Tensor:
+    """Interpenetration of the hand's surface samples with the scene objects, as DDGC scores it:
+    per sample, the mean over the hand points inside any object of ``area (mm²) × depth² (m²)``;
+    batch mean (0 for a sample with no point inside).
+
+    hand_pts ``(B, H, 3)``; area_mm2 ``(H,)`` each point's share of the hand surface. A point is
+    inside an object when it lies behind the tangent plane of that object's nearest surface
+    sample; its depth is the distance to that sample (differentiable in pose and DOFs).
+    """
+    B, K, P, _ = obj_points.shape
+    total = hand_pts.new_zeros(B, hand_pts.shape[1])
+    hit = torch.zeros(B, hand_pts.shape[1], dtype=torch.bool, device=hand_pts.device)
+    for k in range(K):
+        pts, nrm = obj_points[:, k], obj_normals[:, k]
+        dmin, idx = torch.cdist(hand_pts, pts).min(-1)                   # (B, H)
+        near = torch.gather(pts, 1, idx[..., None].expand(-1, -1, 3))
+        n = torch.gather(nrm, 1, idx[..., None].expand(-1, -1, 3))
+        inside = (((hand_pts - near) * n).sum(-1) < 0) & obj_valid[:, k, None]
+        total = total + torch.where(inside, area_mm2 * dmin**2, torch.zeros_like(dmin))
+        hit = hit | inside
+    return (total.sum(-1) / hit.sum(-1).clamp_min(1)).mean()
+
+
+def orientation_loss(world_T_hand: torch.Tensor, centre: torch.Tensor, approach: torch.Tensor) -> torch.Tensor:
+    """``1 − cos`` of the angle between the palm's approach axis and the direction from the palm
+    to the object centre ``(B, 3)``; batch mean."""
+    a = world_T_hand[:, :3, :3] @ approach
+    to_c = torch.nn.functional.normalize(centre - world_T_hand[:, :3, 3], dim=-1)
+    return (1.0 - (a * to_c).sum(-1)).mean()
+
+
+def plane_loss(hand_pts: torch.Tensor, table_height: torch.Tensor) -> torch.Tensor:
+    """Per sample, the mean depth (m) below the table top ``(B,)`` of those of the hand's points
+    ``(B, H, 3)`` that are below it (0 when the whole hand is above); batch mean."""
+    depth = torch.relu(table_height[:, None] - hand_pts[..., 2])
+    below = (depth > 0).sum(-1).clamp_min(1)
+    return (depth.sum(-1) / below).mean()
+
+
+def gradient_penalty(critic, real: torch.Tensor, fake: torch.Tensor,
+                     generator: torch.Generator | None = None) -> torch.Tensor:
+    """WGAN-GP penalty on points between real and fake ``(B, D)``, one mixing weight per sample
+    (not per feature: fact sheet §7.7), drawn from ``generator``."""
+    alpha = torch.rand(real.shape[0], 1, dtype=real.dtype, generator=generator).to(real.device)
+    x = (alpha * real + (1 - alpha) * fake).requires_grad_(True)
+    (g,) = torch.autograd.grad(critic(x).sum(), x, create_graph=True)
+    return ((g.norm(dim=-1) - 1.0) ** 2).mean()
+
+
+def critic_loss(critic, real: torch.Tensor, fake: torch.Tensor, gp_weight: float,
+                generator: torch.Generator | None = None) -> tuple[torch.Tensor, dict]:
+    """``mean D(fake) − mean D(real) + gp_weight · GP``, and its parts."""
+    d_real, d_fake = critic(real).mean(), critic(fake).mean()
+    gp = gradient_penalty(critic, real, fake, generator)
+    loss = d_fake - d_real + gp_weight * gp
+    return loss, {"D_real": d_real.item(), "D_fake": d_fake.item(), "D_gp": gp.item(),
+                  "wasserstein": (d_real - d_fake).item()}

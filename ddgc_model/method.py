@@ -1,0 +1,164 @@
+"""The ``ddgc`` method plug-in: a trained generator behind the ddgc-bench method contract.
+
+Inference (paper's simulation experiments): the image feature of the scene (RGB + target mask)
+is computed once; N input rotations are drawn with the approach direction within
+``cone_deg`` of the negative table normal (uniform on that cap, uniform roll about it); the
+translation seed is the target mesh's centre (mean of its surface samples); the generator gives
+pose and spread; the refinement closes each finger to within ``touch_distance`` of the scene's
+objects; the harness then autograsps from those flexions, filters and scores like any method.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import ClassVar
+
+import numpy as np
+import torch
+
+from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
+
+__all__ = ["DDGCMethod", "default_checkpoint", "downward_seeds", "load_model"]
+
+_CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"
+
+
+def default_checkpoint(method: str = "ddgc") -> Path:
+    """The small checkpoint shipped with the package for ``method``."""
+    if method == "ddgc":
+        return _CKPT_DIR / "ddgc-cpu-small.pt"
+    from baselines.multifingan import default_checkpoint as mf
+
+    return mf()
+
+
+def downward_seeds(n: int, cone_deg: float, rng: np.random.Generator) -> np.ndarray:
+    """``(n, 3, 3)`` rotations whose z axis (the approach) is uniform on the cap of half-angle
+    ``cone_deg`` around −z, with a uniform roll about it."""
+    cos_max = math.cos(math.radians(cone_deg))
+    cz = rng.uniform(cos_max, 1.0, n)
+    phi = rng.uniform(0.0, 2 * math.pi, n)
+    sz = np.sqrt(1.0 - cz**2)
+    z = np.stack([sz * np.cos(phi), sz * np.sin(phi), -cz], axis=1)
+    ref = np.where(np.abs(z[:, 2:3]) > 0.99, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
+    x = np.cross(ref, z)
+    x /= np.linalg.norm(x, axis=1, keepdims=True)
+    y = np.cross(z, x)
+    roll = rng.uniform(0.0, 2 * math.pi, n)[:, None]
+    x, y = np.cos(roll) * x + np.sin(roll) * y, -np.sin(roll) * x + np.cos(roll) * y
+    return np.stack([x, y, z], axis=2)
+
+
+_loaded: dict[tuple, tuple] = {}
+
+
+def load_model(path: str | os.PathLike, method: str, device: str = "cpu"):
+    """``(model, cfg, sha256)`` of checkpoint ``path`` (cached per process)."""
+    from ddgc_bench.errors import DataError
+    from ddgc_model.checkpoint import load_checkpoint
+    from ddgc_model.networks import GraspModel
+
+    path = Path(path)
+    key = (str(path.resolve()), path.stat().st_mtime_ns if path.exists() else 0, method, device)
+    if key not in _loaded:
+        payload = load_checkpoint(path, method)
+        cfg = payload["config"]
+        model = GraspModel(cfg)
+        missing, unexpected = model.load_state_dict(payload["model"], strict=False)
+        if [k for k in missing if not k.startswith("critic.")] or unexpected:
+            raise DataError(f"{path}: checkpoint weights do not fit its own config (missing "
+                            f"{missing[:3]}, unexpected {unexpected[:3]}); retrain it with "
+                            f"`ddgc-bench train --method {method}`")
+        model.eval().to(device)
+        sha = hashlib.sha256(path.read_bytes()).hexdigest()
+        _loaded[key] = (model, cfg, sha)
+    return _loaded[key]
+
+
+@dataclass
+class DDGCMethod(GraspMethod):
+    """DDGC (generative deep dexterous grasping in clutter) as a method plug-in.
+
+    Options: checkpoint (default: the shipped ``cpu-small`` model); device; cone_deg (seed
+    approach cone around −z); touch_distance (refinement, m; default: the checkpoint's);
+    untrained: True runs a freshly initialised network of the checkpoint's config (the baseline
+    a trained model must beat).
+    """
+
+    name: ClassVar[str] = "ddgc"
+    needs_meshes: ClassVar[bool] = True
+    conformance_options: ClassVar[dict] = {}
+    checkpoint: str | None = None
+    device: str = "cpu"
+    cone_deg: float | None = None
+    touch_distance: float | None = None
+    untrained: bool = False
+    threads: int | None = None
+    _state: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def _model(self):
+        if "model" not in self._state:
+            path = Path(self.checkpoint) if self.checkpoint else default_checkpoint(self.name)
+            model, cfg, sha = load_model(path, self.name, self.device)
+            if self.untrained:
+                from ddgc_model.networks import GraspModel
+
+                torch.manual_seed(0)
+                fresh = GraspModel(cfg).eval().to(self.device)
+                if cfg.n_types:  # keep the data-derived type table; only the networks are fresh
+                    fresh.type_dofs.copy_(model.type_dofs)
+                model, sha = fresh, "untrained"
+            from ddgc_model.geometry import PosedHand
+            from ddgc_model.refinement import FingerRefinement
+
+            posed = PosedHand(device=self.device, dtype=torch.float32)
+            td = self.touch_distance if self.touch_distance is not None else cfg.touch_distance
+            self._state.update(model=model, cfg=cfg, sha=sha, path=str(path),
+                               refine=FingerRefinement(posed, td, cfg.sweep_steps))
+        s = self._state
+        return s["model"], s["cfg"], s["refine"]
+
+    def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
+        from ddgc_model.data import object_samples, scene_image
+
+        if self.threads:
+            torch.set_num_threads(int(self.threads))
+        model, cfg, refine = self._model()
+        pts_world = []
+        for mesh, T in zip(scene.meshes, scene.world_T_object):
+            p, _ = object_samples(mesh, None, cfg.object_points)
+            pts_world.append(p @ np.asarray(T)[:3, :3].T + np.asarray(T)[:3, 3])
+        centre = pts_world[scene.target].mean(0)
+        R0 = downward_seeds(n, self.cone_deg if self.cone_deg is not None else cfg.test_cone_deg, rng)
+        f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+        with torch.no_grad():
+            image = scene_image(scene.rgb, scene.masks, scene.target, cfg)[None].to(self.device)
+            feat, logits = model.encode(image)
+            types = None
+            info_types = {}
+            if cfg.n_types:
+                p = torch.sigmoid(logits[0]).cpu().numpy().astype(np.float64) + 1e-6
+                types_np = rng.choice(len(p), size=n, p=p / p.sum())
+                types = torch.as_tensor(types_np, device=self.device)
+                info_types = {"type_probabilities": [round(float(v), 4) for v in p],
+                              "type_counts": np.bincount(types_np, minlength=len(p)).tolist()}
+            R, spread, T = model.generate(feat.expand(n, -1), f32(R0), f32(centre).expand(n, 3), types)
+            pose = torch.eye(4).repeat(n, 1, 1)
+            pose[:, :3, :3], pose[:, :3, 3] = R, T
+            dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
+        out_T = pose.double().cpu().numpy()
+        # re-orthonormalise in float64 so the harness's rigidity check holds exactly
+        u, _, vt = np.linalg.svd(out_T[:, :3, :3])
+        out_T[:, :3, :3] = u @ vt
+        return MethodOutput(out_T, dofs.double().cpu().numpy(), closed=False, close_from_dofs=True,
+                            info={"checkpoint_sha256": self._state["sha"],
+                                  "fingers_touched": float(touched.float().mean()), **info_types})
+
+    def config_dict(self) -> dict:
+        path = self.checkpoint or str(default_checkpoint(self.name))
+        return {"checkpoint": str(path), "device": self.device, "cone_deg": self.cone_deg,
+                "touch_distance": self.touch_distance, "untrained": self.untrained}

@@ -1,0 +1,153 @@
+"""Training, checkpoints and the method plug-ins of DDGC and Multi-FinGAN on a tiny real dataset."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from ddgc_bench.data import GenConfig, generate_dataset
+from ddgc_bench.errors import DataError
+from ddgc_bench.methods.conformance import check_method, tiny_scene_input
+from ddgc_model.checkpoint import export_checkpoint, load_checkpoint, save_checkpoint
+from ddgc_model.trainable import model_config
+from ddgc_model.train import train_model
+
+TINY_GRASPS = {"n_directions": 32, "n_rolls": 2, "standoffs": [0.02], "spreads": [0.0, math.pi / 2]}
+SMALL = dict(image_size=32, batch_size=2, sweep_steps=8, object_points=64, n_critic=1)
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory):
+    d = tmp_path_factory.mktemp("train")
+    (d / "two.toml").write_text('name = "two"\n'
+                                'objects = ["pyb-household:cube", "pyb-household:toy_cylinder"]\n')
+    cfg = GenConfig(object_set=str(d / "two.toml"), levels=(1, 2), scenes_per_level=1, image_size=48,
+                    scenes_per_shard=1, grasps=True, grasp_params=TINY_GRASPS)
+    generate_dataset(d / "ds", cfg)
+    return d / "ds"
+
+
+@pytest.fixture(scope="module")
+def trained(dataset, tmp_path_factory):
+    d = tmp_path_factory.mktemp("ckpt")
+    out = {}
+    for method in ("ddgc", "multifingan"):
+        cfg = model_config(method, "cpu-small", **SMALL)
+        out[method] = (d / f"{method}.pt", train_model(cfg, dataset, d / f"{method}.pt", epochs=2, seed=3))
+    return out
+
+
+def test_two_epoch_training_writes_checkpoint_curves_and_changes_weights(trained):
+    from ddgc_model.networks import GraspModel
+
+    for method, (path, res) in trained.items():
+        assert res.epochs_done == 2 and res.epochs_before == 0 and res.steps == 2
+        p = load_checkpoint(path, method)
+        hist = p["train"]["history"]
+        assert [h["epoch"] for h in hist] == [1, 2]
+        for key in ("D_loss", "contact", "collision", "orientation", "plane", "G_total"):
+            assert all(math.isfinite(h[key]) for h in hist)
+        assert path.with_suffix(".losses.csv").read_text().startswith("epoch,step,")
+        assert path.with_suffix(".losses.png").read_bytes()[:4] == b"\x89PNG"
+        torch.manual_seed(3)
+        fresh = GraspModel(p["config"]).state_dict()
+        changed = [k for k, v in p["model"].items() if v.dtype.is_floating_point
+                   and not torch.equal(v, fresh[k])]
+        assert any(k.startswith("generator.") for k in changed)
+        assert any(k.startswith("critic.") for k in changed)
+        assert any(k.startswith("encoder.") for k in changed)
+    mf = load_checkpoint(trained["multifingan"][0])["config"]
+    assert mf.n_types == 2 and mf.image_mode == "target-rgb" and mf.weights.plane == 0.0
+    assert mf.type_spreads == pytest.approx((0.0, math.pi / 2))
+
+
+def test_same_seed_same_weights_and_resume_continues(dataset, tmp_path):
+    cfg = model_config("ddgc", "cpu-small", **SMALL)
+    a = train_model(cfg, dataset, tmp_path / "a.pt", epochs=1, seed=5)
+    b = train_model(cfg, dataset, tmp_path / "b.pt", epochs=1, seed=5)
+    sa, sb = load_checkpoint(a.checkpoint)["model"], load_checkpoint(b.checkpoint)["model"]
+    assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    r = train_model(cfg, dataset, tmp_path / "a.pt", epochs=2, seed=5)
+    assert r.epochs_before == 1 and r.epochs_done == 2
+    # resuming 1 -> 2 gives the same weights as training 0 -> 2 in one go
+    c = train_model(cfg, dataset, tmp_path / "c.pt", epochs=2, seed=5)
+    sr, sc = load_checkpoint(r.checkpoint)["model"], load_checkpoint(c.checkpoint)["model"]
+    assert all(torch.allclose(sr[k].float(), sc[k].float(), atol=1e-6) for k in sr)
+
+
+def test_ctrl_c_during_training_keeps_the_last_checkpoint(dataset, tmp_path):
+    cfg = model_config("ddgc", "cpu-small", **SMALL)
+    out = tmp_path / "k.pt"
+
+    def interrupt(stage, done, total):
+        if stage == "train" and done == 2:  # the first iteration of the second epoch
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        train_model(cfg, dataset, out, epochs=3, seed=1, on_progress=interrupt)
+    assert load_checkpoint(out)["train"]["epoch"] == 1
+    assert not list(tmp_path.glob("*.tmp"))
+    assert train_model(cfg, dataset, out, epochs=3, seed=1).epochs_before == 1
+
+
+def test_bad_checkpoints_give_one_line_errors(trained, tmp_path, monkeypatch):
+    ddgc_path = trained["ddgc"][0]
+    with pytest.raises(DataError, match="a 'multifingan' checkpoint, not 'ddgc'"):
+        load_checkpoint(trained["multifingan"][0], "ddgc")
+    bad = tmp_path / "trunc.pt"
+    bad.write_bytes(ddgc_path.read_bytes()[:200])
+    with pytest.raises(DataError, match="truncated or foreign"):
+        load_checkpoint(bad, "ddgc")
+    (tmp_path / "text.pt").write_text("hello")
+    with pytest.raises(DataError, match="ddgc-bench train"):
+        load_checkpoint(tmp_path / "text.pt", "ddgc")
+    with pytest.raises(DataError, match="no such checkpoint"):
+        load_checkpoint(tmp_path / "missing.pt", "ddgc")
+    torch.save({"weights": torch.zeros(3)}, tmp_path / "foreign.pt")
+    with pytest.raises(DataError, match="not a ddgc-bench grasp-generator checkpoint"):
+        load_checkpoint(tmp_path / "foreign.pt")
+    p = load_checkpoint(ddgc_path)
+    import ddgc_model.checkpoint as ck
+
+    monkeypatch.setattr(ck, "_hand_name", lambda: "OtherHand")
+    save_checkpoint(tmp_path / "hand.pt", p["config"], p["model"])
+    monkeypatch.undo()
+    with pytest.raises(DataError, match="trained for hand 'OtherHand'"):
+        load_checkpoint(tmp_path / "hand.pt")
+    monkeypatch.setattr(ck, "_schema_version", lambda: 99)
+    save_checkpoint(tmp_path / "schema.pt", p["config"], p["model"])
+    monkeypatch.undo()
+    with pytest.raises(DataError, match="dataset schema version 99"):
+        load_checkpoint(tmp_path / "schema.pt")
+
+
+def test_training_data_without_grasps_is_refused(tmp_path):
+    cfg = GenConfig(object_set="household", levels=(1,), scenes_per_level=1, image_size=32,
+                    scenes_per_shard=1, grasps=False)
+    generate_dataset(tmp_path / "nog", cfg)
+    with pytest.raises(DataError, match="has no grasps"):
+        train_model(model_config("ddgc", **SMALL), tmp_path / "nog", tmp_path / "x.pt", epochs=1)
+
+
+def test_methods_conform_and_sample_from_checkpoints(trained, tmp_path):
+    from ddgc_bench.methods import get_method
+
+    scene = tiny_scene_input()
+    for method, (path, _) in trained.items():
+        small = export_checkpoint(path, tmp_path / f"{method}-export.pt")
+        assert small.stat().st_size < path.stat().st_size
+        assert check_method(method, {"checkpoint": str(small)}) == []
+        m = get_method(method, checkpoint=str(small))
+        out = m.sample(scene, 7, np.random.default_rng(0))
+        assert out.world_T_hand.shape == (7, 4, 4) and out.dofs.shape == (7, 4)
+        assert out.close_from_dofs and not out.closed
+        # seeds approach from above: the palm's +z points down within the cone
+        assert (out.world_T_hand[:, 2, 2] < 0).all()
+        assert out.info["checkpoint_sha256"]
+        u = get_method(method, checkpoint=str(small), untrained=True).sample(scene, 3, np.random.default_rng(0))
+        assert u.info["checkpoint_sha256"] == "untrained"
+    with pytest.raises(DataError, match="not 'ddgc'"):
+        get_method("ddgc", checkpoint=str(trained["multifingan"][0])).sample(scene, 2, np.random.default_rng(0))
