@@ -9,10 +9,11 @@ load); medians over the targets.
 
 Training: scenes (training targets) per second of :func:`ddgc_model.train.train_model` for a
 preset, from a short run (``--train-epochs``) on ``--train-data``; the ``paper`` preset
-(ResNet-50 at 256², batch 100) is timed on a few iterations only.
+(ResNet-50 at 256², batch 100) is timed for one epoch over the first ``--paper-scenes`` scenes.
 
     python benchmarks/bench_models.py [--data datasets/egad-val] [--targets 10] [--threads 2]
-        [--train-data datasets/train] [--train-epochs 2] [--presets cpu-small,paper] [--json out.json]
+        [--train-data datasets/train] [--train-epochs 2] [--presets cpu-small,paper]
+        [--paper-scenes 40] [--json out.json]
 """
 
 from __future__ import annotations
@@ -57,21 +58,17 @@ def sample_times(method_name: str, data: Path, n_targets: int, checkpoint: str |
         "targets": len(times[10])}
 
 
-def train_throughput(method: str, preset: str, data: Path, epochs: int) -> dict:
+def train_throughput(method: str, preset: str, data: Path, epochs: int, scenes: int | None) -> dict:
     from ddgc_model.train import train_model
     from ddgc_model.trainable import model_config
 
     cfg = model_config(method, preset)
+    subset = list(range(scenes)) if scenes else None
     with tempfile.TemporaryDirectory() as tmp:
-        if preset == "paper":
-            from ddgc_model.data import SceneGraspDataset
-
-            ds = SceneGraspDataset(data, cfg)
-            cfg = cfg.replace(batch_size=min(cfg.batch_size, len(ds)))
         t0 = time.perf_counter()
-        res = train_model(cfg, data, Path(tmp) / "ckpt.pt", epochs=epochs)
+        res = train_model(cfg, data, Path(tmp) / "ckpt.pt", epochs=epochs, scenes=subset)
         total = time.perf_counter() - t0
-    return {"method": method, "preset": preset, "epochs": res.epochs_done,
+    return {"method": method, "preset": preset, "epochs": res.epochs_done, "scenes": scenes,
             "targets_per_s": res.scenes_per_second, "seconds_incl_load": total}
 
 
@@ -84,6 +81,8 @@ def main() -> None:
     ap.add_argument("--train-data", type=Path, default=None)
     ap.add_argument("--train-epochs", type=int, default=2)
     ap.add_argument("--presets", default="cpu-small")
+    ap.add_argument("--paper-scenes", type=int, default=40,
+                    help="train the paper preset on the first K scenes only (its epochs are long on a CPU)")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args()
     torch.set_num_threads(args.threads)
@@ -95,7 +94,8 @@ def main() -> None:
         for m in args.methods.split(","):
             for p in args.presets.split(","):
                 epochs = args.train_epochs if p != "paper" else 1
-                r = train_throughput(m, p, args.train_data, epochs)
+                r = train_throughput(m, p, args.train_data, epochs,
+                                     args.paper_scenes if p == "paper" else None)
                 report["training"].append(r)
                 print(json.dumps(r))
     if args.json:

@@ -1,8 +1,9 @@
-"""Atomic file writes: write to a temporary file beside the target, fsync, then rename."""
+"""Atomic file writes (a temporary file beside the target, fsync, then rename) and output-folder checks."""
 
 from __future__ import annotations
 
 import contextlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
@@ -48,3 +49,23 @@ def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
     """Write ``text`` (UTF-8) to ``path`` atomically."""
     atomic_write_bytes(path, text.encode("utf-8"))
+
+
+def check_writable(directory: Path) -> None:
+    """Create ``directory`` if needed and prove a file can be made in it; InputError naming it
+    (a full disk stays an ``OSError`` with ``ENOSPC``, which the CLI reports as such)."""
+
+    from ddgc_bench.errors import InputError
+
+    if directory.exists() and not directory.is_dir():
+        raise InputError(f"output folder {directory} is a file; choose another --out")
+    try:
+        directory.mkdir(parents=True, exist_ok=True)
+        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as exc:
+        if exc.errno == errno.ENOSPC:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(directory)) from None
+        raise InputError(f"output folder {directory} is not writable ({exc.strerror or exc}); "
+                         "choose another --out") from None

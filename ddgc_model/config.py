@@ -13,7 +13,7 @@ from dataclasses import asdict, dataclass, field, replace
 from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_model.losses import LossWeights
 
-__all__ = ["ModelConfig", "PRESETS", "ddgc_config", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
+__all__ = ["ModelConfig", "PRESETS", "ddgc_config", "preset_fields", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
 CHECKPOINT_FORMAT = "ddgc-bench/grasp-generator-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -37,10 +37,12 @@ class ModelConfig:
     image_mode: str = "rgb+mask"
     feature_proj: int = 128
     hidden: tuple[int, ...] = (256, 256, 312, 256)
+    init_standoff: float = 0.10       # m: initial palm distance from the centre along -approach
     n_types: int = 0
     type_spreads: tuple[float, ...] = ()
     type_dofs: tuple[tuple[float, ...], ...] = ()
     touch_distance: float = 0.01      # m, refinement (t_d)
+    contact_palm: bool = True         # the contact loss pulls the palm's contact points too
     sweep_steps: int = 12            # coarse refinement steps (each followed by 8 fine ones)
     object_points: int = 256          # surface samples per scene object for losses/refinement
     seed_rotation_std: float = 0.2    # rad, training input-rotation noise
@@ -75,19 +77,33 @@ class ModelConfig:
         return replace(self, **changes)
 
 
-#: Presets: ``cpu-small`` trains in minutes on two CPU cores; ``paper`` is the published setup
-#: (ResNet-50 at 256², batch 100, Adam 1e-4, 800 epochs: 400 constant + 400 decaying in the paper).
+#: Presets: ``cpu-small`` trains in minutes on two CPU cores: a small ResNet at 128², a
+#: generator step on every iteration (the critic is a small MLP, the generator step with its
+#: refinement costs 5x more, so the paper's one-in-five would leave a CPU run few generator
+#: updates), and the adversarial and orientation terms weighted like the geometric ones (100):
+#: at the paper's 1 : 100 the rotations drifted away from the object in 4-minute trainings and
+#: the model scored below its own initialisation (see ddgc_model/checkpoints/README.md); ``paper`` is the published setup (ResNet-50 at 256², batch 100, Adam 1e-4, 800
+#: epochs at constant lr here where the paper decays over the last 400, critic 5 : generator 1).
 PRESETS: dict[str, dict] = {
-    "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=5e-4, epochs=40),
-    "paper": dict(encoder="resnet50", image_size=256, batch_size=100, lr=1e-4, epochs=800),
+    "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=5e-4, epochs=400,
+                      n_critic=1, weights={"disc": 100.0, "orientation": 100.0}),
+    "paper": dict(encoder="resnet50", image_size=256, batch_size=100, lr=1e-4, epochs=800,
+                  n_critic=5),
 }
+
+
+def preset_fields(preset: str, base: LossWeights | None = None) -> dict:
+    """The ``ModelConfig`` fields of ``preset``, its loss-weight changes applied to ``base``."""
+    if preset not in PRESETS:
+        raise unknown_name_error("preset", preset, PRESETS)
+    fields = dict(PRESETS[preset])
+    fields["weights"] = replace(base or LossWeights(), **fields.get("weights", {}))
+    return fields
 
 
 def ddgc_config(preset: str = "cpu-small", **overrides) -> ModelConfig:
     """DDGC's configuration for ``preset`` (did-you-mean on unknown names)."""
-    if preset not in PRESETS:
-        raise unknown_name_error("preset", preset, PRESETS)
-    cfg = ModelConfig(method="ddgc", preset=preset, **PRESETS[preset])
+    cfg = ModelConfig(method="ddgc", preset=preset, **preset_fields(preset))
     try:
         return cfg.replace(**overrides)
     except TypeError as exc:

@@ -327,7 +327,10 @@ def load_torchvision_weights(encoder: ResNetEncoder, path: str | Path) -> list[s
 
 
 def _as_tensor(a: np.ndarray | torch.Tensor) -> torch.Tensor:
-    return a if isinstance(a, torch.Tensor) else torch.from_numpy(np.ascontiguousarray(a))
+    if isinstance(a, torch.Tensor):
+        return a
+    a = np.ascontiguousarray(a)
+    return torch.from_numpy(a if a.flags.writeable else a.copy())  # scenes hand out read-only arrays
 
 
 def normalise_rgb(rgb: np.ndarray | torch.Tensor) -> torch.Tensor:

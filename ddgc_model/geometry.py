@@ -153,7 +153,11 @@ class PosedHand:
         return self._apply(self.fk.forward_kinematics(dofs), world_T_hand, getattr(self, which))
 
     def all_points(self, world_T_hand: torch.Tensor, dofs: torch.Tensor) -> dict[str, torch.Tensor]:
-        """``{"surface", "contact"}`` world points from one FK evaluation."""
+        """``{"surface", "contact", "finger_contact"}`` world points from one FK evaluation
+        (finger_contact: the contact points without the palm's)."""
         links = self.fk.forward_kinematics(dofs)
         return {"surface": self._apply(links, world_T_hand, self.surface),
-                "contact": self._apply(links, world_T_hand, self.contact)}
+                "contact": self._apply(links, world_T_hand, self.contact),
+                "finger_contact": self._apply(links, world_T_hand,
+                                              [c if i != self.hand.palm_link else c[:0]
+                                               for i, c in enumerate(self.contact)])}

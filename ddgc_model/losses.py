@@ -42,15 +42,18 @@ def target_points(obj_points: torch.Tensor, target: torch.Tensor) -> torch.Tenso
     return obj_points[torch.arange(len(target), device=obj_points.device), target]
 
 
-def contact_loss(contact_pts: torch.Tensor, target_pts: torch.Tensor, dead_zone: float) -> torch.Tensor:
+def contact_loss(contact_pts: torch.Tensor, target_pts: torch.Tensor, dead_zone: float,
+                 per_sample: bool = False) -> torch.Tensor:
     """Mean over the hand's contact points ``(B, C, 3)`` of their distance to the target's
-    samples ``(B, P, 3)``, counting only distances beyond ``dead_zone`` (m)."""
+    samples ``(B, P, 3)``, counting only distances beyond ``dead_zone`` (m). per_sample: ``(B,)``
+    instead of the batch mean (also for the other geometric losses)."""
     d = torch.cdist(contact_pts, target_pts).amin(-1)
-    return torch.where(d > dead_zone, d, torch.zeros_like(d)).mean()
+    per = torch.where(d > dead_zone, d, torch.zeros_like(d)).mean(-1)
+    return per if per_sample else per.mean()
 
 
 def collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_points: torch.Tensor,
-                   obj_normals: torch.Tensor, obj_valid: torch.Tensor) -> torch.Tensor:
+                   obj_normals: torch.Tensor, obj_valid: torch.Tensor, per_sample: bool = False) -> torch.Tensor:
     """Interpenetration of the hand's surface samples with the scene objects, as DDGC scores it:
     per sample, the mean over the hand points inside any object of ``area (mm²) × depth² (m²)``;
     batch mean (0 for a sample with no point inside).
@@ -70,7 +73,8 @@ def collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_points: t
         inside = (((hand_pts - near) * n).sum(-1) < 0) & obj_valid[:, k, None]
         total = total + torch.where(inside, area_mm2 * dmin**2, torch.zeros_like(dmin))
         hit = hit | inside
-    return (total.sum(-1) / hit.sum(-1).clamp_min(1)).mean()
+    per = total.sum(-1) / hit.sum(-1).clamp_min(1)
+    return per if per_sample else per.mean()
 
 
 def orientation_loss(world_T_hand: torch.Tensor, centre: torch.Tensor, approach: torch.Tensor) -> torch.Tensor:
@@ -81,12 +85,13 @@ def orientation_loss(world_T_hand: torch.Tensor, centre: torch.Tensor, approach:
     return (1.0 - (a * to_c).sum(-1)).mean()
 
 
-def plane_loss(hand_pts: torch.Tensor, table_height: torch.Tensor) -> torch.Tensor:
+def plane_loss(hand_pts: torch.Tensor, table_height: torch.Tensor, per_sample: bool = False) -> torch.Tensor:
     """Per sample, the mean depth (m) below the table top ``(B,)`` of those of the hand's points
     ``(B, H, 3)`` that are below it (0 when the whole hand is above); batch mean."""
     depth = torch.relu(table_height[:, None] - hand_pts[..., 2])
     below = (depth > 0).sum(-1).clamp_min(1)
-    return (depth.sum(-1) / below).mean()
+    per = depth.sum(-1) / below
+    return per if per_sample else per.mean()
 
 
 def gradient_penalty(critic, real: torch.Tensor, fake: torch.Tensor,

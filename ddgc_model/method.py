@@ -86,7 +86,10 @@ class DDGCMethod(GraspMethod):
     Options: checkpoint (default: the shipped ``cpu-small`` model); device; cone_deg (seed
     approach cone around −z); touch_distance (refinement, m; default: the checkpoint's);
     untrained: True runs a freshly initialised network of the checkpoint's config (the baseline
-    a trained model must beat).
+    a trained model must beat); oversample: generate ``oversample × N`` candidates and return the
+    N with the smallest penalty of the model's own geometric losses (collision with any scene
+    object, depth below the table, contact distance, with the training weights), best first;
+    1 returns the generator's N as they come.
     """
 
     name: ClassVar[str] = "ddgc"
@@ -97,6 +100,7 @@ class DDGCMethod(GraspMethod):
     cone_deg: float | None = None
     touch_distance: float | None = None
     untrained: bool = False
+    oversample: int = 1
     threads: int | None = None
     _state: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -128,6 +132,8 @@ class DDGCMethod(GraspMethod):
         if self.threads:
             torch.set_num_threads(int(self.threads))
         model, cfg, refine = self._model()
+        n_out, m = n, n * max(1, int(self.oversample))
+        n = m
         pts_world = []
         for mesh, T in zip(scene.meshes, scene.world_T_object):
             p, _ = object_samples(mesh, None, cfg.object_points)
@@ -150,6 +156,9 @@ class DDGCMethod(GraspMethod):
             pose = torch.eye(4).repeat(n, 1, 1)
             pose[:, :3, :3], pose[:, :3, 3] = R, T
             dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
+            if m > n_out:
+                keep = self._select(cfg, pose, dofs, pts_world, scene, n_out)
+                pose, dofs, touched = pose[keep], dofs[keep], touched[keep]
         out_T = pose.double().cpu().numpy()
         # re-orthonormalise in float64 so the harness's rigidity check holds exactly
         u, _, vt = np.linalg.svd(out_T[:, :3, :3])
@@ -158,7 +167,31 @@ class DDGCMethod(GraspMethod):
                             info={"checkpoint_sha256": self._state["sha"],
                                   "fingers_touched": float(touched.float().mean()), **info_types})
 
+    def _select(self, cfg, pose, dofs, pts_world, scene, n_out: int) -> torch.Tensor:
+        """Indices of the ``n_out`` candidates with the smallest geometric penalty, best first."""
+        from ddgc_model import losses as L
+        from ddgc_model.data import object_samples
+
+        posed = self._state["refine"].posed
+        m = len(pose)
+        f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+        nrm = []
+        for mesh, T in zip(scene.meshes, scene.world_T_object):
+            _, q = object_samples(mesh, None, cfg.object_points)
+            nrm.append(q @ np.asarray(T)[:3, :3].T)
+        obj_p = f32(np.stack(pts_world))[None].expand(m, -1, -1, -1)
+        obj_n = f32(np.stack(nrm))[None].expand(m, -1, -1, -1)
+        valid = torch.ones(m, len(pts_world), dtype=torch.bool, device=self.device)
+        pts = posed.all_points(pose, dofs)
+        w = cfg.weights
+        contact = pts["contact" if cfg.contact_palm else "finger_contact"]
+        penalty = (w.collision * L.collision_loss(pts["surface"], posed.surface_area_mm2, obj_p, obj_n, valid, True)
+                   + w.plane * L.plane_loss(pts["surface"], f32(np.full(m, scene.table_height)), True)
+                   + w.contact * L.contact_loss(contact, obj_p[:, scene.target], w.contact_dead_zone, True))
+        return torch.argsort(penalty, stable=True)[:n_out]
+
     def config_dict(self) -> dict:
         path = self.checkpoint or str(default_checkpoint(self.name))
         return {"checkpoint": str(path), "device": self.device, "cone_deg": self.cone_deg,
-                "touch_distance": self.touch_distance, "untrained": self.untrained}
+                "touch_distance": self.touch_distance, "untrained": self.untrained,
+                "oversample": self.oversample}

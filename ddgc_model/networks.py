@@ -10,7 +10,10 @@ Deviations from the original code, each for a stated reason:
   of the seed (the approach axis is not among the 6-D code's two columns);
 * the critic sees the constrained spread (radians) for real and fake alike (§7.8);
 * the heads start at zero, so an untrained generator returns its seeds unchanged (spread: 90°
-  for DDGC, the grasp type's spread for Multi-FinGAN).
+  for DDGC, the grasp type's spread for Multi-FinGAN), except that the palm starts
+  ``init_standoff`` (10 cm) back from the object centre along the seed's approach: started at the
+  centre, inside the object, the collision loss pushes the hand out sideways, a poor local
+  minimum that short CPU trainings did not leave. Untrained baselines get the same start.
 """
 
 from __future__ import annotations
@@ -52,6 +55,8 @@ class GraspGenerator(nn.Module):
         for head in (self.spread_head, self.rot_head, self.trans_head):
             nn.init.zeros_(head[-1].weight)
             nn.init.zeros_(head[-1].bias)
+        with torch.no_grad():  # start with the palm backed off along the seed's approach (-z)
+            self.trans_head[-1].bias[2] = -cfg.init_standoff
 
     def forward(self, features: torch.Tensor, R0: torch.Tensor, centre: torch.Tensor,
                 type_dofs: torch.Tensor | None = None):

@@ -71,7 +71,8 @@ def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefineme
     tgt = L.target_points(batch["obj_points"], batch["target"])
     parts = {
         "G_adv": -model.critic(critic_input(R, spread, T, batch["centre"])).mean(),
-        "contact": L.contact_loss(pts["contact"], tgt, w.contact_dead_zone),
+        "contact": L.contact_loss(pts["contact" if cfg.contact_palm else "finger_contact"], tgt,
+                                  w.contact_dead_zone),
         "collision": L.collision_loss(pts["surface"], posed.surface_area_mm2, batch["obj_points"],
                                       batch["obj_normals"], batch["obj_valid"]),
         "orientation": L.orientation_loss(pose, batch["centre"], posed.approach),
@@ -129,13 +130,14 @@ def _model_state(model: GraspModel) -> dict:
 def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLike, *, epochs: int | None = None,
                 device: str = "cpu", seed: int = 0, max_minutes: float | None = None,
                 resume: bool = True, on_progress: Callable[[str, int, int], None] | None = None,
-                threads: int | None = None) -> TrainResult:
+                threads: int | None = None, scenes: list[int] | None = None) -> TrainResult:
     """Train (or resume training) a model of ``cfg`` on dataset ``data`` into checkpoint ``out``.
 
     epochs: total epochs (default ``cfg.epochs``); max_minutes: stop after the first epoch that
     ends past this wall time (the checkpoint is complete); resume: continue from ``out`` when it
     holds a checkpoint of the same method (its config wins, except the number of epochs).
     on_progress(stage, done, total): stage ``"load"`` (scenes) or ``"train"`` (iterations).
+    scenes: train on these dataset indices only (default: all).
     """
     from ddgc_model.data import SceneGraspDataset
 
@@ -150,7 +152,7 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
         cfg = state["config"]
         log.info("%s: resuming at epoch %d", out, state["train"].get("epoch", 0))
     total_epochs = int(epochs if epochs is not None else cfg.epochs)
-    dataset = SceneGraspDataset(data, cfg, seed=seed,
+    dataset = SceneGraspDataset(data, cfg, seed=seed, scenes=scenes,
                                 progress=(lambda d, t: on_progress("load", d, t)) if on_progress else None)
     if cfg.n_types and not cfg.type_dofs:
         cfg = cfg.replace(n_types=len(dataset.type_spreads),

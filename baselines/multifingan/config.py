@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from ddgc_bench.errors import InputError, unknown_name_error
-from ddgc_model.config import PRESETS, ModelConfig
+from ddgc_bench.errors import InputError
+from ddgc_model.config import ModelConfig, preset_fields
 from ddgc_model.losses import LossWeights
 
 __all__ = ["multifingan_config", "N_TYPES_FROM_DATA"]
@@ -15,11 +15,9 @@ N_TYPES_FROM_DATA = -1
 def multifingan_config(preset: str = "cpu-small", **overrides) -> ModelConfig:
     """Multi-FinGAN's configuration for ``preset``: target-only RGB, grasp types, no plane loss,
     1 cm contact dead zone. The grasp types are filled in from the training data."""
-    if preset not in PRESETS:
-        raise unknown_name_error("preset", preset, PRESETS)
+    fields = preset_fields(preset, LossWeights(plane=0.0, contact_dead_zone=0.01))
     cfg = ModelConfig(method="multifingan", preset=preset, image_mode="target-rgb",
-                      n_types=N_TYPES_FROM_DATA,
-                      weights=LossWeights(plane=0.0, contact_dead_zone=0.01), **PRESETS[preset])
+                      n_types=N_TYPES_FROM_DATA, **fields)
     try:
         return cfg.replace(**overrides)
     except TypeError as exc:

@@ -46,13 +46,16 @@ def _options(pairs: tuple[str, ...]) -> dict:
 @click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
               help="Method option (repeatable), e.g. --option steps=20000.")
+@click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
+              help="Model checkpoint for a learned method (ddgc, multifingan); same as --option "
+                   "checkpoint=PATH.  [default: the checkpoint shipped with the method]")
 @click.option("--workers", type=click.IntRange(1), default=1, help="Local worker processes.")
 @click.option("--scheduler", metavar="ADDRESS", default=None, help="Run the shards on this Dask scheduler instead.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder.  [default: results/<method>-<set>]")
 def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,
         scenes_per_level: int | None, seed: int,
-        top_k: int, targets_per_shard: int, options: tuple[str, ...], workers: int,
+        top_k: int, targets_per_shard: int, options: tuple[str, ...], checkpoint: Path | None, workers: int,
         scheduler: str | None, out_dir: Path | None) -> None:
     """Generate N grasps per target with METHOD, close, filter, score and rank them.
 
@@ -73,7 +76,10 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
         raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set "
                          f"{set_name} --out {data}`")
     out_dir = out_dir or Path("results") / f"{method}-{set_name}"
-    config = RunConfig(method=method, data=str(data.resolve()), method_options=_options(options),
+    method_options = _options(options)
+    if checkpoint is not None:
+        method_options["checkpoint"] = str(checkpoint.resolve())
+    config = RunConfig(method=method, data=str(data.resolve()), method_options=method_options,
                        n_grasps=n_grasps, limit=limit, scenes_per_level=scenes_per_level,
                        seed=seed, top_k=top_k,
                        targets_per_shard=targets_per_shard)

@@ -22,7 +22,7 @@ out = Console(soft_wrap=True, highlight=False)
 @click.option("--preset", default="cpu-small", metavar="NAME",
               help="cpu-small (small ResNet at 128², minutes on a CPU) or paper (ResNet-50 at 256²).")
 @click.option("--epochs", type=click.IntRange(1), default=None,
-              help="Total epochs.  [default: the preset's (cpu-small 40, paper 800)]")
+              help="Total epochs.  [default: the preset's (cpu-small 400, paper 800)]")
 @click.option("--max-minutes", type=click.FloatRange(min=0, min_open=True), default=None,
               help="Stop after the first epoch that ends past this wall time.")
 @click.option("--device", default="cpu", type=click.Choice(["cpu", "cuda"]), help="Torch device.")

@@ -10,11 +10,9 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
-import errno
 import logging
 import os
 import signal
-import tempfile
 import threading
 import time
 from collections.abc import Callable
@@ -23,6 +21,7 @@ from pathlib import Path
 from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.io import check_writable
 
 from . import schema
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
@@ -105,22 +104,6 @@ def _jsonable(value: Any) -> Any:
     if hasattr(value, "tolist"):
         return value.tolist()
     return value
-
-
-def check_writable(directory: Path) -> None:
-    """Create ``directory`` if needed and prove a file can be made in it; InputError naming it."""
-    if directory.exists() and not directory.is_dir():
-        raise InputError(f"output folder {directory} is a file; choose another --out")
-    try:
-        directory.mkdir(parents=True, exist_ok=True)
-        fd, probe = tempfile.mkstemp(prefix=".write-test.", dir=directory)
-        os.close(fd)
-        os.unlink(probe)
-    except OSError as exc:
-        if exc.errno == errno.ENOSPC:
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(directory)) from None
-        raise InputError(f"output folder {directory} is not writable ({exc.strerror or exc}); "
-                         "choose another --out") from None
 
 
 def _remove_own_files(directory: Path) -> None:

@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import json
 import logging
-import os
 import shlex
 from pathlib import Path
 from typing import Callable
 
 from ddgc_bench import __version__
 from ddgc_bench.errors import InputError
-from ddgc_bench.io import atomic_write_text
+from ddgc_bench.io import atomic_write_text, check_writable
 from ddgc_bench.report import paper
 from ddgc_bench.report.markdown import relative_prefix, render_markdown, update_benchmark_md
 from ddgc_bench.report.plots import FIG4A_FILE, FIG4B_FILE, plot_epsilon_vs_objects, plot_spread_histograms
@@ -60,12 +59,7 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
     if n_boot < 1:
         raise InputError(f"--bootstrap {n_boot}: must be at least 1")
     out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-    if not os.access(out, os.W_OK):
-        raise InputError(f"--out {out}: folder is not writable; choose another --out")
+    check_writable(out)
     step("reading results")
     runs = load_results(results)
     methods, sets = columns(runs)

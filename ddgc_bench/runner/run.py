@@ -24,7 +24,7 @@ import numpy as np
 
 from ddgc_bench import __version__
 from ddgc_bench.errors import DataError, InputError
-from ddgc_bench.io import atomic_write_text
+from ddgc_bench.io import atomic_write_text, check_writable
 
 log = logging.getLogger(__name__)
 
@@ -271,12 +271,7 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
             elif s["index"] in done:
                 log.warning("%s is missing or corrupt; it will be recomputed", f)
     else:
-        try:
-            out.mkdir(parents=True, exist_ok=True)
-        except OSError as exc:
-            raise InputError(f"--out {out}: cannot create the folder ({exc.strerror})") from None
-        if not os.access(out, os.W_OK):
-            raise InputError(f"--out {out}: folder is not writable; choose another --out")
+        check_writable(out)
         doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
                "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
                "dataset": dataset_info, "method_config": _method_config(config)}

@@ -52,6 +52,8 @@ def test_untrained_generator_starts_from_the_grasp_type():
     R0 = torch.eye(3).expand(3, 3, 3)
     centre = torch.tensor([[0.0, 0.0, 0.05]]).expand(3, 3)
     R, spread, T = model.generate(feats, R0, centre, torch.tensor([0, 1, 2]))
-    # zero-initialised heads: the seeds come back unchanged, spreads at the types' (clamped) values
-    assert torch.allclose(R, R0, atol=1e-6) and torch.allclose(T, centre)
+    # zero-initialised heads: the seeds come back unchanged, the palm backed off 10 cm along the
+    # approach (+z of the identity seed), spreads at the types' (clamped) values
+    assert torch.allclose(R, R0, atol=1e-6)
+    assert torch.allclose(T, centre - torch.tensor([0.0, 0.0, cfg.init_standoff]), atol=1e-6)
     assert spread.detach().numpy() == pytest.approx([0.0, math.pi / 4, math.pi / 2], abs=4e-3)

@@ -1,0 +1,37 @@
+"""``ddgc-bench train`` and the learned methods' CLI errors: one line naming the input and the fix."""
+
+from __future__ import annotations
+
+from tests.cli._util import run
+
+
+def test_train_help_shows_defaults(capsys):
+    code, out, _ = run(["train", "--help"], capsys)
+    assert code == 0
+    for text in ("--preset", "cpu-small", "--max-minutes", "--device", "[default:", "ddgc]"):
+        assert text in out
+
+
+def test_train_unknown_method_and_preset_suggest_names(capsys, tmp_path):
+    code, _, err = run(["train", "--method", "ddcg", "--data", str(tmp_path)], capsys)
+    assert code == 2 and "did you mean 'ddgc'" in err and len(err.strip().splitlines()) == 1
+    code, _, err = run(["train", "--method", "ddgc", "--preset", "cpu-smal", "--data", str(tmp_path)], capsys)
+    assert code == 2 and "did you mean 'cpu-small'" in err
+
+
+def test_train_missing_data_names_the_gen_command(capsys, tmp_path):
+    code, _, err = run(["train", "--data", str(tmp_path / "nope"), "--out", str(tmp_path / "c.pt")], capsys)
+    assert code == 2 and "ddgc-bench gen" in err and len(err.strip().splitlines()) == 1
+
+
+def test_run_with_a_broken_checkpoint_records_the_reason(capsys, tmp_path):
+    bad = tmp_path / "bad.pt"
+    bad.write_text("not a checkpoint")
+    from ddgc_bench.data import GenConfig, generate_dataset
+
+    generate_dataset(tmp_path / "ds", GenConfig(object_set="household", levels=(1,), scenes_per_level=1,
+                                                image_size=32, scenes_per_shard=1, grasps=False))
+    code, out, _ = run(["run", "--method", "ddgc", "--data", str(tmp_path / "ds"), "--checkpoint", str(bad),
+                        "--grasps", "4", "--out", str(tmp_path / "r")], capsys)
+    assert code == 0  # the run goes on; the target records the failure and the summary names it
+    assert "not a readable ddgc-bench checkpoint" in out and "ddgc-bench train" in out
