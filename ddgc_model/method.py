@@ -132,8 +132,7 @@ class DDGCMethod(GraspMethod):
         if self.threads:
             torch.set_num_threads(int(self.threads))
         model, cfg, refine = self._model()
-        n_out, m = n, n * max(1, int(self.oversample))
-        n = m
+        n_out, n = n, n * max(1, int(self.oversample))  # n: candidates generated
         pts_world = []
         for mesh, T in zip(scene.meshes, scene.world_T_object):
             p, _ = object_samples(mesh, None, cfg.object_points)
@@ -156,7 +155,7 @@ class DDGCMethod(GraspMethod):
             pose = torch.eye(4).repeat(n, 1, 1)
             pose[:, :3, :3], pose[:, :3, 3] = R, T
             dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
-            if m > n_out:
+            if n > n_out:
                 keep = self._select(cfg, pose, dofs, pts_world, scene, n_out)
                 pose, dofs, touched = pose[keep], dofs[keep], touched[keep]
         out_T = pose.double().cpu().numpy()
