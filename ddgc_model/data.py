@@ -62,6 +62,7 @@ class _Item:
     type_hot: np.ndarray        # (n_types,)
     obj_points: np.ndarray      # (K, P, 3)
     obj_normals: np.ndarray     # (K, P, 3)
+    n_objects: int              # rows of obj_points that are real objects (the rest is padding)
     table_height: float
 
 
@@ -101,7 +102,8 @@ class SceneGraspDataset(torch.utils.data.Dataset):
             self.k_max = max(ds.config.levels)
             samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             all_spread, all_dofs = [], []
-            indices = ds.indices if scenes is None else [i for i in ds.indices if i in set(scenes)]
+            wanted = None if scenes is None else set(scenes)
+            indices = [i for i in ds.indices if wanted is None or i in wanted]
             for n, i in enumerate(indices):
                 sc = ds.scene(i)
                 pts = np.full((self.k_max, cfg.object_points, 3), FAR)
@@ -130,8 +132,8 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                         scene=i, target=k, image=scene_image(sc.rgb, sc.masks, k, cfg),
                         centre=pts[k].mean(0), R=g.poses[good, :3, :3], T=g.poses[good, :3, 3],
                         spread=g.dofs[good, 0], gtype=np.zeros(int(good.sum()), dtype=np.int64),
-                        type_hot=np.zeros(0), obj_points=pts.copy(), obj_normals=nrm.copy(),
-                        table_height=float(sc.table.height)))
+                        type_hot=np.zeros(0), obj_points=pts, obj_normals=nrm,  # shared, read-only
+                        n_objects=sc.level, table_height=float(sc.table.height)))
                 if progress is not None:
                     progress(n + 1, len(indices))
         if not self.items:
@@ -164,7 +166,7 @@ class SceneGraspDataset(torch.utils.data.Dataset):
         j = int(rng.integers(len(it.R)))
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
         valid = np.zeros(self.k_max, dtype=bool)
-        valid[: int((it.obj_points[:, 0, 0] < FAR / 2).sum())] = True
+        valid[: it.n_objects] = True
         return {"image": it.image, "centre": f32(it.centre), "R": f32(it.R[j]), "T": f32(it.T[j]),
                 "spread": f32(it.spread[j]), "gtype": torch.as_tensor(int(it.gtype[j])),
                 "type_hot": f32(it.type_hot), "obj_points": f32(it.obj_points),

@@ -133,10 +133,11 @@ class DDGCMethod(GraspMethod):
             torch.set_num_threads(int(self.threads))
         model, cfg, refine = self._model()
         n_out, n = n, n * max(1, int(self.oversample))  # n: candidates generated
-        pts_world = []
+        pts_world, nrm_world = [], []
         for mesh, T in zip(scene.meshes, scene.world_T_object):
-            p, _ = object_samples(mesh, None, cfg.object_points)
+            p, q = object_samples(mesh, None, cfg.object_points)
             pts_world.append(p @ np.asarray(T)[:3, :3].T + np.asarray(T)[:3, 3])
+            nrm_world.append(q @ np.asarray(T)[:3, :3].T)
         centre = pts_world[scene.target].mean(0)
         R0 = downward_seeds(n, self.cone_deg if self.cone_deg is not None else cfg.test_cone_deg, rng)
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
@@ -156,7 +157,7 @@ class DDGCMethod(GraspMethod):
             pose[:, :3, :3], pose[:, :3, 3] = R, T
             dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
             if n > n_out:
-                keep = self._select(cfg, pose, dofs, pts_world, scene, n_out)
+                keep = self._select(cfg, pose, dofs, pts_world, nrm_world, scene, n_out)
                 pose, dofs, touched = pose[keep], dofs[keep], touched[keep]
         out_T = pose.double().cpu().numpy()
         # re-orthonormalise in float64 so the harness's rigidity check holds exactly
@@ -166,20 +167,16 @@ class DDGCMethod(GraspMethod):
                             info={"checkpoint_sha256": self._state["sha"],
                                   "fingers_touched": float(touched.float().mean()), **info_types})
 
-    def _select(self, cfg, pose, dofs, pts_world, scene, n_out: int) -> torch.Tensor:
-        """Indices of the ``n_out`` candidates with the smallest geometric penalty, best first."""
+    def _select(self, cfg, pose, dofs, pts_world, nrm_world, scene, n_out: int) -> torch.Tensor:
+        """Indices of the ``n_out`` candidates with the smallest geometric penalty, best first
+        (``pts_world`` / ``nrm_world``: per object the world-frame samples and normals)."""
         from ddgc_model import losses as L
-        from ddgc_model.data import object_samples
 
         posed = self._state["refine"].posed
         m = len(pose)
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
-        nrm = []
-        for mesh, T in zip(scene.meshes, scene.world_T_object):
-            _, q = object_samples(mesh, None, cfg.object_points)
-            nrm.append(q @ np.asarray(T)[:3, :3].T)
         obj_p = f32(np.stack(pts_world))[None].expand(m, -1, -1, -1)
-        obj_n = f32(np.stack(nrm))[None].expand(m, -1, -1, -1)
+        obj_n = f32(np.stack(nrm_world))[None].expand(m, -1, -1, -1)
         valid = torch.ones(m, len(pts_world), dtype=torch.bool, device=self.device)
         pts = posed.all_points(pose, dofs)
         w = cfg.weights
