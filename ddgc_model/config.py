@@ -45,6 +45,7 @@ class ModelConfig:
     contact_palm: bool = True         # the contact loss pulls the palm's contact points too
     sweep_steps: int = 12            # coarse refinement steps (each followed by 8 fine ones)
     object_points: int = 256          # surface samples per scene object for losses/refinement
+    good_quantile: float = 0.0        # learn only from a target's grasps with ε at or above this quantile
     seed_rotation_std: float = 0.2    # rad, training input-rotation noise
     test_cone_deg: float = 60.0       # inference seeds: approach within this of -table normal
     weights: LossWeights = field(default_factory=LossWeights)

@@ -122,6 +122,8 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                     if g is None or len(g) == 0:
                         continue
                     good = g.collision_free & (g.epsilon > 0)
+                    if good.any() and cfg.good_quantile > 0:
+                        good &= g.epsilon >= np.quantile(g.epsilon[good], cfg.good_quantile)
                     if not good.any():
                         good = g.collision_free.copy()
                     if not good.any():

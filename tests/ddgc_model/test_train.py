@@ -151,3 +151,23 @@ def test_methods_conform_and_sample_from_checkpoints(trained, tmp_path):
         assert u.info["checkpoint_sha256"] == "untrained"
     with pytest.raises(DataError, match="not 'ddgc'"):
         get_method("ddgc", checkpoint=str(trained["multifingan"][0])).sample(scene, 2, np.random.default_rng(0))
+
+
+def test_dataset_items_hold_only_good_grasps_and_the_quantile_keeps_the_better_half(dataset):
+    from ddgc_bench.data import open_dataset
+    from ddgc_model.data import SceneGraspDataset
+
+    cfg = model_config("ddgc", **SMALL)
+    all_items = SceneGraspDataset(dataset, cfg).items
+    best = SceneGraspDataset(dataset, cfg.replace(good_quantile=0.5)).items
+    assert [(i.scene, i.target) for i in all_items] == [(i.scene, i.target) for i in best]
+    with open_dataset(dataset) as ds:
+        for a, b in zip(all_items, best):
+            g = ds.scene(a.scene).grasps[a.target]
+            good = g.collision_free & (g.epsilon > 0)
+            if not good.any():  # the collision-free fallback: no quantile to apply
+                continue
+            assert len(a.R) == good.sum() and len(b.R) <= len(a.R)
+            eps = g.epsilon[good]
+            kept = np.isin(g.poses[good, :3, 3][:, 0], b.T[:, 0])
+            assert (eps[kept] >= np.quantile(eps, 0.5)).all()
