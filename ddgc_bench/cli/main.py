@@ -25,6 +25,10 @@ def cli(verbose: int) -> None:
       ddgc-bench objects list --set egad-val     # the 49 evaluation objects
       ddgc-bench objects show egad-gen:val:A0 --out obj.png
       ddgc-bench objects import egad /data/egad  # use real meshes where you have them
+      ddgc-bench gen --set egad-val              # 400 scenes with labelled grasps
+      ddgc-bench run --method ddgc               # benchmark a method (graspit, multifingan, ...)
+      ddgc-bench train --method ddgc --data datasets/train
+      ddgc-bench report results/*                # Table I, Fig. 4 plots, renders
     """
     level = logging.WARNING - 10 * min(verbose, 2)
     logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
