@@ -69,7 +69,7 @@ def train_throughput(method: str, preset: str, data: Path, epochs: int, scenes: 
         res = train_model(cfg, data, Path(tmp) / "ckpt.pt", epochs=epochs, scenes=subset)
         total = time.perf_counter() - t0
     return {"method": method, "preset": preset, "epochs": res.epochs_done, "scenes": scenes,
-            "targets_per_s": res.scenes_per_second, "seconds_incl_load": total}
+            "targets_per_s": res.targets_per_second, "seconds_incl_load": total}
 
 
 def main() -> None:

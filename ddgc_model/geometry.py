@@ -17,6 +17,7 @@ from ddgc_bench.hand.model import BARRETT, HandModel
 
 __all__ = [
     "axis_angle_to_matrix",
+    "pose_matrix",
     "matrix_to_rot6d",
     "rot6d_to_matrix",
     "HandPointSets",
@@ -37,6 +38,13 @@ def axis_angle_to_matrix(rotvec: torch.Tensor) -> torch.Tensor:
     K = torch.stack([zero, -z, y, z, zero, -x, -y, x, zero], -1).reshape(*rotvec.shape[:-1], 3, 3)
     eye = torch.eye(3, dtype=rotvec.dtype, device=rotvec.device).expand_as(K)
     return eye + a[..., None] * K + b[..., None] * (K @ K)
+
+
+def pose_matrix(R: torch.Tensor, T: torch.Tensor) -> torch.Tensor:
+    """``R (B, 3, 3)``, ``T (B, 3)`` -> homogeneous ``(B, 4, 4)`` (differentiable in both)."""
+    bottom = torch.zeros(R.shape[0], 1, 4, dtype=R.dtype, device=R.device)
+    bottom[:, 0, 3] = 1.0
+    return torch.cat([torch.cat([R, T[:, :, None]], 2), bottom], 1)
 
 
 def matrix_to_rot6d(R: torch.Tensor) -> torch.Tensor:

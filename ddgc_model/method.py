@@ -20,6 +20,7 @@ from typing import ClassVar
 import numpy as np
 import torch
 
+from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
 
 __all__ = ["DDGCMethod", "default_checkpoint", "downward_seeds", "load_model"]
@@ -44,13 +45,7 @@ def downward_seeds(n: int, cone_deg: float, rng: np.random.Generator) -> np.ndar
     phi = rng.uniform(0.0, 2 * math.pi, n)
     sz = np.sqrt(1.0 - cz**2)
     z = np.stack([sz * np.cos(phi), sz * np.sin(phi), -cz], axis=1)
-    ref = np.where(np.abs(z[:, 2:3]) > 0.99, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
-    x = np.cross(ref, z)
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    y = np.cross(z, x)
-    roll = rng.uniform(0.0, 2 * math.pi, n)[:, None]
-    x, y = np.cos(roll) * x + np.sin(roll) * y, -np.sin(roll) * x + np.cos(roll) * y
-    return np.stack([x, y, z], axis=2)
+    return approach_frames(z, rng.uniform(0.0, 2 * math.pi, n), ref_switch=0.99)
 
 
 _loaded: dict[tuple, tuple] = {}
@@ -128,6 +123,7 @@ class DDGCMethod(GraspMethod):
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         from ddgc_model.data import object_samples, scene_image
+        from ddgc_model.geometry import pose_matrix
 
         if self.threads:
             torch.set_num_threads(int(self.threads))
@@ -153,8 +149,7 @@ class DDGCMethod(GraspMethod):
                 info_types = {"type_probabilities": [round(float(v), 4) for v in p],
                               "type_counts": np.bincount(types_np, minlength=len(p)).tolist()}
             R, spread, T = model.generate(feat.expand(n, -1), f32(R0), f32(centre).expand(n, 3), types)
-            pose = torch.eye(4).repeat(n, 1, 1)
-            pose[:, :3, :3], pose[:, :3, 3] = R, T
+            pose = pose_matrix(R, T)
             dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
             if n > n_out:
                 keep = self._select(cfg, pose, dofs, pts_world, nrm_world, scene, n_out)

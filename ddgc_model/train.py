@@ -31,7 +31,7 @@ from ddgc_bench.errors import DataError, InputError
 from ddgc_model import losses as L
 from ddgc_model.checkpoint import load_checkpoint, save_checkpoint
 from ddgc_model.config import ModelConfig
-from ddgc_model.geometry import PosedHand, axis_angle_to_matrix
+from ddgc_model.geometry import PosedHand, axis_angle_to_matrix, pose_matrix
 from ddgc_model.networks import GraspModel, critic_input
 from ddgc_model.refinement import FingerRefinement
 
@@ -52,7 +52,7 @@ class TrainResult:
     epochs_before: int
     steps: int
     seconds: float
-    scenes_per_second: float
+    targets_per_second: float
     last: dict
 
 
@@ -62,8 +62,7 @@ def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefineme
     cfg, w = model.cfg, model.cfg.weights
     types = batch["gtype"] if cfg.n_types else None
     R, spread, T = model.generate(features, R0, batch["centre"], types)
-    pose = torch.eye(4, dtype=R.dtype).repeat(len(R), 1, 1)
-    pose = torch.cat([torch.cat([R, T[:, :, None]], 2), pose[:, 3:]], 1)
+    pose = pose_matrix(R, T)
     B, K, P, _ = batch["obj_points"].shape
     scene_pts = batch["obj_points"].reshape(B, K * P, 3)
     dofs, _ = refine(pose, spread, scene_pts)
@@ -240,7 +239,5 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     done = len(history) and history[-1]["epoch"]
     secs = time.perf_counter() - t_start
     n_new = max(0, int(done) - epoch0)
-    if not out.exists():  # nothing to do (already trained): still a valid checkpoint needed
-        raise DataError(f"{out}: no checkpoint written (0 epochs to run)")
     return TrainResult(out, int(done), epoch0, step, secs,
                        (n_new * len(dataset) / secs) if secs > 0 and n_new else 0.0, last)

@@ -58,5 +58,5 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
                              threads=threads)
     last = ", ".join(f"{k} {v:.4g}" for k, v in result.last.items())
     out.print(f"{result.checkpoint}: epochs {result.epochs_before} -> {result.epochs_done}, "
-              f"{result.steps} steps, {result.seconds:.1f} s ({result.scenes_per_second:.1f} "
+              f"{result.steps} steps, {result.seconds:.1f} s ({result.targets_per_second:.1f} "
               f"targets/s); last epoch: {last}", markup=False)

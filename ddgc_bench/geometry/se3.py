@@ -202,6 +202,23 @@ def matrix_to_quat_xyzw(R) -> np.ndarray:
     return q * np.where(q[:, 3:4] < 0, -1.0, 1.0)
 
 
+def approach_frames(approach, roll, ref_switch: float = 0.9) -> np.ndarray:
+    """Rotations ``(n, 3, 3)`` whose z axis is ``approach (n, 3)`` (normalised) and whose x axis
+    is rolled by ``roll (n,)`` rad about it from ``ref × z``; the reference is world z, or world
+    x where ``|z_z| >= ref_switch`` (z near vertical)."""
+    approach = np.asarray(approach, dtype=np.float64)
+    z = approach / np.linalg.norm(approach, axis=1, keepdims=True)
+    ref = np.where((np.abs(z[:, 2]) < ref_switch)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
+    x0 = np.cross(ref, z)
+    x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
+    y0 = np.cross(z, x0)
+    roll = np.asarray(roll, dtype=np.float64)
+    c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
+    x = c * x0 + s * y0
+    y = np.cross(z, x)
+    return np.stack([x, y, z], axis=2)
+
+
 def is_rigid(T, atol: float = DEFAULT_TOLERANCES.rigid_atol) -> np.ndarray:
     """Per pose: finite, orthonormal rotation with det +1, last row (0, 0, 0, 1).
 

@@ -43,6 +43,7 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.autograsp import autograsp
@@ -96,19 +97,6 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     return np.column_stack([r * np.cos(phi), r * np.sin(phi), z])
 
 
-def _frames(approach: np.ndarray, roll: np.ndarray) -> np.ndarray:
-    """Rotations ``(n, 3, 3)`` with z = approach (unit) and x rolled by ``roll`` about it."""
-    z = approach / np.linalg.norm(approach, axis=1, keepdims=True)
-    ref = np.where((np.abs(z[:, 2]) < 0.9)[:, None], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0])
-    x0 = np.cross(ref, z)
-    x0 /= np.linalg.norm(x0, axis=1, keepdims=True)
-    y0 = np.cross(z, x0)
-    c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
-    x = c * x0 + s * y0
-    y = np.cross(z, x)
-    return np.stack([x, y, z], axis=2)
-
-
 def _surface_hits(mesh: trimesh.Trimesh, centre: np.ndarray, dirs: np.ndarray, field) -> np.ndarray:
     """First surface point along each ray from outside towards ``centre`` -> ``(n, 3)``."""
     far = float(np.linalg.norm(mesh.bounds - centre, axis=1).max()) * 2.0 + 0.05
@@ -154,7 +142,7 @@ def approach_poses(mesh: trimesh.Trimesh, params: CanonicalParams, field=None,
     approach = -dirs[D]
     roll = rolls[Rl]
     poses = np.tile(np.eye(4), (len(D), 1, 1))
-    poses[:, :3, :3] = _frames(approach, roll)
+    poses[:, :3, :3] = approach_frames(approach, roll)
     poses[:, :3, 3] = hits[D] + dirs[D] * standoff[:, None]
     return {"poses": poses, "approach": approach, "roll": roll, "standoff": standoff,
             "spread": np.asarray(params.spreads, dtype=np.float64)[Sp]}

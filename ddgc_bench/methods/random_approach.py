@@ -10,19 +10,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
-
-
-def _frames(approach: np.ndarray, roll: np.ndarray) -> np.ndarray:
-    """``(n, 3, 3)`` rotations whose z axis is ``approach (n, 3)``, rolled by ``roll (n,)``."""
-    z = approach / np.linalg.norm(approach, axis=1, keepdims=True)
-    ref = np.where(np.abs(z[:, 2:3]) > 0.9, [[1.0, 0.0, 0.0]], [[0.0, 0.0, 1.0]])
-    x = np.cross(ref, z)
-    x /= np.linalg.norm(x, axis=1, keepdims=True)
-    y = np.cross(z, x)
-    c, s = np.cos(roll)[:, None], np.sin(roll)[:, None]
-    x, y = c * x + s * y, -s * x + c * y
-    return np.stack([x, y, z], axis=2)
 
 
 @dataclass
@@ -48,7 +37,7 @@ class RandomApproach(GraspMethod):
         roll = rng.uniform(0.0, 2 * np.pi, n)
         spread = rng.uniform(0.0, np.pi / 2, n)
         T = np.tile(np.eye(4), (n, 1, 1))
-        T[:, :3, :3] = _frames(-out_dir, roll)
+        T[:, :3, :3] = approach_frames(-out_dir, roll)
         T[:, :3, 3] = centre + out_dir * (radius + self.standoff)
         dofs = np.zeros((n, 4))
         dofs[:, 0] = spread
