@@ -2,15 +2,13 @@
 
 from __future__ import annotations
 
-import contextlib
-import signal
-import threading
 from pathlib import Path
 
 import click
 from rich.console import Console
 
 from ddgc_bench.cli.progress import Counter
+from ddgc_bench.signals import terminate_as_interrupt
 
 out = Console(soft_wrap=True, highlight=False)
 
@@ -88,7 +86,7 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
                        grasp_params=_grasp_params(grasp_directions, grasp_rolls),
                        scene={"renderer": renderer} if renderer != "tiny" else {})
     executor = make_executor(workers, scheduler, preload=WORKER_PRELOAD)
-    with _terminate_as_interrupt(), \
+    with terminate_as_interrupt(), \
             Counter(f"{out_dir}:", units={"grasps": "objects", "scenes": "scenes"}) as bar:
         summary = generate_dataset(out_dir, config, executor, overwrite=overwrite,
                                    on_start=bar.start, on_advance=bar.advance)
@@ -116,23 +114,6 @@ def _grasp_params(directions: int, rolls: int) -> dict:
     d = CanonicalParams()
     return {k: v for k, v in (("n_directions", directions), ("n_rolls", rolls))
             if v != getattr(d, k)}
-
-
-@contextlib.contextmanager
-def _terminate_as_interrupt():
-    """SIGTERM (a batch system ending the job, ``kill``) stops like Ctrl-C: workers are ended,
-    finished shards stay recorded, the message says how to resume."""
-    def handler(signum, frame):
-        raise KeyboardInterrupt
-
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.signal(signal.SIGTERM, handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGTERM, previous)
 
 
 def _fmt(v) -> str:

@@ -11,7 +11,7 @@ from rich.logging import RichHandler
 from ddgc_bench import __version__
 from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError
-
+from ddgc_bench.signals import interrupts_deferred
 
 
 @click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
@@ -33,6 +33,11 @@ def cli(verbose: int) -> None:
     level = logging.WARNING - 10 * min(verbose, 2)
     logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
                         handlers=[RichHandler(console=err_console, show_path=False)], force=True)
+    # trimesh catches every exception (KeyboardInterrupt included) raised while it imports its
+    # optional parts, so a Ctrl-C that lands then would be lost and leave trimesh half-broken.
+    # Import it here, with Ctrl-C held back until the import is done.
+    with interrupts_deferred():
+        import trimesh  # noqa: F401
 
 
 def _register() -> None:

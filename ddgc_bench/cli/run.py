@@ -10,6 +10,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ddgc_bench.cli.progress import Counter
+from ddgc_bench.signals import terminate_as_interrupt
 
 out = Console(soft_wrap=True, highlight=False)
 
@@ -89,7 +90,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     with open_dataset(data) as ds:
         total = len(plan_targets(ds, limit, scenes_per_level))
         set_label = ds.object_set
-    with Counter(f"{method}:", units={"targets": "targets"}) as bar:
+    with terminate_as_interrupt(), Counter(f"{method}:", units={"targets": "targets"}) as bar:
         bar.start("targets", total)
         summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance)
     agg = aggregate(load_records(out_dir))

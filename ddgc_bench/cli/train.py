@@ -8,6 +8,7 @@ import click
 from rich.console import Console
 
 from ddgc_bench.cli.progress import Counter
+from ddgc_bench.signals import terminate_as_interrupt
 
 out = Console(soft_wrap=True, highlight=False)
 
@@ -43,7 +44,8 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
                          f"--out {data}`")
     out_path = out_path or Path("checkpoints") / f"{method}-{preset}.pt"
     out_path.parent.mkdir(parents=True, exist_ok=True)
-    with Counter(f"train {method}:", units={"load": "scenes", "train": "it"}) as bar:
+    with terminate_as_interrupt(), \
+            Counter(f"train {method}:", units={"load": "scenes", "train": "it"}) as bar:
         phase = {"name": None}
 
         def progress(stage: str, done: int, total: int) -> None:

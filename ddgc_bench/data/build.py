@@ -12,8 +12,6 @@ import contextlib
 import dataclasses
 import logging
 import os
-import signal
-import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -22,6 +20,7 @@ from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import check_writable
+from ddgc_bench.signals import interrupts_deferred
 
 from . import schema
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
@@ -182,23 +181,6 @@ def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
     return jobs
 
 
-@contextlib.contextmanager
-def _sigint_deferred():
-    """Hold Ctrl-C (SIGINT) back until the block ends, so a shard file is never left on disk
-    without its manifest entry. Only in the main thread (signals go nowhere else)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
-
-
 def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int) -> list[tuple[str, str, int]]:
     """One job per object of the set, when the remaining scenes will use most of the set (a
     large set with few scenes makes its objects' grasps on demand in the shard jobs instead)."""
@@ -269,7 +251,7 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
             on_start("scenes", manifest.n_scenes, done)
         for job, result in ex.run(make_shard, jobs) if jobs else ():
             entry = manifest.shards[job.index]
-            with _sigint_deferred():
+            with interrupts_deferred():
                 write_shard(directory / entry["file"], result.data)
                 entry.update(sha256=sha256_bytes(result.data), bytes=len(result.data),
                              stats=result.stats, finished=now_iso())

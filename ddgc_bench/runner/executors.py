@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
 from ddgc_bench.errors import DdgcBenchError, InputError
+from ddgc_bench.signals import interrupts_deferred
 
 log = logging.getLogger(__name__)
 
@@ -96,8 +97,10 @@ class ProcessExecutor:
         """Stop now: cancel queued jobs and end the running ones (their output is discarded)."""
         pool = self._pool
         # ProcessPoolExecutor has no public way to stop running jobs before Python 3.14; take
-        # the processes before shutdown() forgets them
+        # the processes, the result pipe and the manager thread before shutdown() forgets them
         procs = list((getattr(pool, "_processes", None) or {}).values())
+        result_queue = getattr(pool, "_result_queue", None)
+        manager = getattr(pool, "_executor_manager_thread", None)
         pool.shutdown(wait=False, cancel_futures=True)
         for proc in procs:
             with contextlib.suppress(Exception):
@@ -105,6 +108,19 @@ class ProcessExecutor:
         for proc in procs:
             with contextlib.suppress(Exception):
                 proc.join(timeout=5)
+        # A worker ended in the middle of sending its result leaves the pool's manager thread
+        # waiting for the rest of the message, and interpreter exit waits for that thread
+        # forever. This process holds the last write end of that pipe: closing it gives the
+        # thread end-of-file, it declares the pool broken and winds down. Waiting for it here
+        # also keeps it from closing its wake-up pipe while interpreter exit writes to it.
+        writer = getattr(result_queue, "_writer", None)
+        if writer is not None:
+            with contextlib.suppress(Exception):
+                writer.close()
+        if manager is not None:
+            manager.join(timeout=5)
+            if manager.is_alive():
+                log.warning("the worker pool's manager thread did not stop within 5 s")
 
     def run(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[J, R]]:
         from concurrent.futures import as_completed
@@ -115,10 +131,14 @@ class ProcessExecutor:
         jobs = list(jobs)
         if not jobs:
             return
-        if self._pool is None:  # processes start on demand, never more than there are jobs
-            self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
-                                             initializer=_worker_init)
-        futures = {self._pool.submit(fn, job): job for job in jobs}
+        # Worker processes start inside submit(). A Ctrl-C that lands while one starts would
+        # leave it unrecorded, outside _terminate's reach, and failing noisily once this
+        # process exits; so interrupts wait until every job is handed over.
+        with interrupts_deferred():
+            if self._pool is None:  # processes start on demand, never more than there are jobs
+                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
+                                                 initializer=_worker_init)
+            futures = {self._pool.submit(fn, job): job for job in jobs}
         try:
             for fut in as_completed(futures):
                 yield futures[fut], fut.result()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import subprocess
 import sys
 
@@ -21,9 +22,16 @@ def run(argv, capsys):
     return exc.value.code or 0, captured.out, captured.err
 
 
+def _sigint_as_at_a_terminal() -> None:
+    # A test run started in the background by a non-interactive shell ignores SIGINT, and
+    # children inherit that; the Ctrl-C tests need the process a user at a terminal gets.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def cli_process(argv, **kw) -> subprocess.Popen:
     """``ddgc-bench ARGV`` in a fresh process running this checkout."""
     env = {**os.environ, "PYTHONPATH": str(REPO_ROOT)}
     code = "import sys; from ddgc_bench.cli.main import main; sys.argv[0] = 'ddgc-bench'; main()"
     return subprocess.Popen([sys.executable, "-c", code, *argv], env=env, cwd=REPO_ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kw)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=_sigint_as_at_a_terminal, **kw)

@@ -182,10 +182,11 @@ def test_ctrl_c_keeps_finished_shards_and_says_rerun(tmp_path):
         except (FileNotFoundError, json.JSONDecodeError):
             pass
         time.sleep(0.02)
+    assert proc.poll() is None, "gen ended before it could be interrupted"
     proc.send_signal(signal.SIGINT)
     t0 = time.monotonic()
     _, stderr = proc.communicate(timeout=30)
-    assert proc.returncode == 130 and time.monotonic() - t0 < 10
+    assert proc.returncode == 130 and time.monotonic() - t0 < 10, stderr
     assert "run the same command again to resume" in stderr and "Traceback" not in stderr
     done = [s["file"] for s in manifest_shards(out) if s["sha256"]]
     assert 1 <= len(done) < 100
