@@ -46,6 +46,7 @@ class ModelConfig:
     sweep_steps: int = 12            # coarse refinement steps (each followed by 8 fine ones)
     object_points: int = 256          # surface samples per scene object for losses/refinement
     good_quantile: float = 0.0        # learn only from a target's grasps with ε at or above this quantile
+    train_cone_deg: float = 180.0     # learn only from grasps approaching within this of -table normal
     seed_rotation_std: float = 0.2    # rad, training input-rotation noise
     test_cone_deg: float = 60.0       # inference seeds: approach within this of -table normal
     weights: LossWeights = field(default_factory=LossWeights)
@@ -83,11 +84,16 @@ class ModelConfig:
 #: refinement costs 5x more, so the paper's one-in-five would leave a CPU run few generator
 #: updates), and the adversarial and orientation terms weighted like the geometric ones (100):
 #: at the paper's 1 : 100 the rotations drifted away from the object in 4-minute trainings and
-#: the model scored below its own initialisation (see ddgc_model/checkpoints/README.md); ``paper`` is the published setup (ResNet-50 at 256², batch 100, Adam 1e-4, 800
-#: epochs at constant lr here where the paper decays over the last 400, critic 5 : generator 1).
+#: the model scored below its own initialisation (see ddgc_model/checkpoints/README.md); and it
+#: learns only from grasps that approach within 60° of straight down, the cone its inference
+#: seeds come from (trained on every direction for the same 12 minutes it scored below its
+#: initialisation on top-10 ε). ``paper`` is the published setup (ResNet-50 at 256², batch 100,
+#: Adam 1e-4, 800 epochs at constant lr here where the paper decays over the last 400, critic
+#: 5 : generator 1, every good grasp).
 PRESETS: dict[str, dict] = {
     "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=5e-4, epochs=400,
-                      n_critic=1, weights={"disc": 100.0, "orientation": 100.0}),
+                      n_critic=1, weights={"disc": 100.0, "orientation": 100.0},
+                      train_cone_deg=60.0),
     "paper": dict(encoder="resnet50", image_size=256, batch_size=100, lr=1e-4, epochs=800,
                   n_critic=5),
 }

@@ -122,6 +122,8 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                     if g is None or len(g) == 0:
                         continue
                     good = g.collision_free & (g.epsilon > 0)
+                    if cfg.train_cone_deg < 180.0:  # the approach axis is the palm's +z
+                        good &= -g.poses[:, 2, 2] >= np.cos(np.radians(cfg.train_cone_deg))
                     if good.any() and cfg.good_quantile > 0:
                         good &= g.epsilon >= np.quantile(g.epsilon[good], cfg.good_quantile)
                     if not good.any():

@@ -157,7 +157,7 @@ def test_dataset_items_hold_only_good_grasps_and_the_quantile_keeps_the_better_h
     from ddgc_bench.data import open_dataset
     from ddgc_model.data import SceneGraspDataset
 
-    cfg = model_config("ddgc", **SMALL)
+    cfg = model_config("ddgc", **SMALL).replace(train_cone_deg=180.0)
     all_items = SceneGraspDataset(dataset, cfg).items
     best = SceneGraspDataset(dataset, cfg.replace(good_quantile=0.5)).items
     assert [(i.scene, i.target) for i in all_items] == [(i.scene, i.target) for i in best]
@@ -171,3 +171,23 @@ def test_dataset_items_hold_only_good_grasps_and_the_quantile_keeps_the_better_h
             eps = g.epsilon[good]
             kept = np.isin(g.poses[good, :3, 3][:, 0], b.T[:, 0])
             assert (eps[kept] >= np.quantile(eps, 0.5)).all()
+
+
+def test_dataset_cone_keeps_only_grasps_approaching_from_above(dataset):
+    from ddgc_bench.data import open_dataset
+    from ddgc_model.data import SceneGraspDataset
+
+    cfg = model_config("ddgc", **SMALL).replace(train_cone_deg=60.0)
+    items = SceneGraspDataset(dataset, cfg).items
+    checked = 0
+    with open_dataset(dataset) as ds:
+        for it in items:
+            g = ds.scene(it.scene).grasps[it.target]
+            down = -g.poses[:, 2, 2]  # the approach axis (palm +z) against world -z
+            good = g.collision_free & (g.epsilon > 0) & (down >= np.cos(np.radians(60.0)))
+            if not good.any():  # the collision-free fallback
+                continue
+            assert len(it.R) == good.sum()
+            assert (-it.R[:, 2, 2] >= np.cos(np.radians(60.0)) - 1e-12).all()
+            checked += 1
+    assert checked > 0
