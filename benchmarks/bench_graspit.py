@@ -8,7 +8,8 @@ per second (counter advances = legal evaluations, all chains), then the harness 
 collision filter, μ = 1 8-edge 6-D L1 epsilon; top-10 epsilon = mean score of the 10 best
 with −1 and colliding grasps counted as 0, missing grasps as 0).
 Part B: the embedded random_urdfs objects 000–004, 010, 020, 050, 100, 200, each alone on the
-table in its most likely stable pose; the same figures per object and their means.
+table in its most likely stable pose; the same figures per object and run seed (``--seeds``),
+their means and the median time.
 
 Diagnostics per case: ``top10_eps_planned_closed`` scores the planned postures as final grasps
 (``closed=True``: contacts at the planned DOFs, no autograsp); ``sweep_free`` is the fraction of
@@ -16,8 +17,8 @@ returned grasps whose fingers sweep collision-free from flexion 0 to the planned
 those, the harness's autograsp from 0 passes through the planned posture, so starting it from
 the plan, as GraspIt! does, would give the same grasp).
 
-    python benchmarks/bench_graspit.py [--steps 75000] [--chains 2] [--strong] [--part A|B|AB]
-        [--objects 0,1,2] [--backend auto|numba|numpy] [--json out.json]
+    python benchmarks/bench_graspit.py [--steps 75000] [--chains 2] [--strong [--child-steps 30] [--child-start 70]] [--part A|B|AB]
+        [--seeds 0,1,2] [--objects 0,1,2] [--backend auto|numba|numpy] [--json out.json]
 """
 
 from __future__ import annotations
@@ -88,6 +89,7 @@ def run_one(method, records, W, target, rng, label, scene=None):
            "steps_per_second": round(info.get("steps_per_second", 0.0)),
            "best_energy": info["energy"][0] if info["energy"] else None,
            "n_potential_fc": int(sum(g > 0 for g in info["potential_quality"])),
+           "children": int(info.get("children", 0)),
            "top10_eps": round(sc.top_k_epsilon, 5),
            "n_force_closure": int((sc.epsilon > 0).sum()),
            "n_collision_free": int(sc.collision_free.sum()),
@@ -102,13 +104,17 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=75000)
     ap.add_argument("--chains", type=int, default=2)
     ap.add_argument("--strong", action="store_true")
+    ap.add_argument("--child-steps", type=int, default=None, help="strong: evaluations per child (method default)")
+    ap.add_argument("--child-start", type=int, default=None, help="strong: children's first counter value (method default)")
     ap.add_argument("--part", default="AB")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", default=None, help="part B: comma-separated run seeds (default: --seed)")
     ap.add_argument("--backend", default="auto")
     ap.add_argument("--objects", default=",".join(str(i) for i in RANDOM_IDS))
     ap.add_argument("--json", default=None)
     a = ap.parse_args()
-    method = GraspItMethod(steps=a.steps, chains=a.chains, strong=a.strong, seed=a.seed, backend=a.backend)
+    extra = {k: v for k, v in (("child_steps", a.child_steps), ("child_start", a.child_start)) if v is not None}
+    method = GraspItMethod(steps=a.steps, chains=a.chains, strong=a.strong, seed=a.seed, backend=a.backend, **extra)
     # compile (or load) the kernels outside the timings
     from ddgc_bench.objects import record_for_id as _r
 
@@ -127,16 +133,22 @@ def main() -> None:
         rows.append(run_one(method, records, scene.world_T_object, 0, np.random.default_rng(a.seed),
                             f"egad-val level 4 seed {a.seed} target 0", scene=si))
     if "B" in a.part:
-        for i in (int(x) for x in a.objects.split(",") if x):
-            rec = record_for_id(f"pyb-random:{i:03d}")
-            poses, probs = rec.stable_poses()
-            W = poses[int(np.argmax(probs))][None]
-            rows.append(run_one(method, [rec], W, 0, np.random.default_rng(a.seed), f"pyb-random:{i:03d}"))
+        seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else [a.seed]
+        for seed in seeds:
+            for i in (int(x) for x in a.objects.split(",") if x):
+                rec = record_for_id(f"pyb-random:{i:03d}")
+                poses, probs = rec.stable_poses()
+                W = poses[int(np.argmax(probs))][None]
+                rows.append(run_one(method, [rec], W, 0, np.random.default_rng(seed), f"pyb-random:{i:03d} seed {seed}"))
         b = [r for r in rows if r["case"].startswith("pyb-random")]
         if b:
-            print(json.dumps({k: float(np.mean([r[k] for r in b])) for k in
-                              ("top10_eps", "top10_eps_planned_closed", "seconds_10_grasps", "n_force_closure",
-                               "sweep_free")} | {"summary": "random_urdfs means"}))
+            keys = ("top10_eps", "top10_eps_planned_closed", "seconds_10_grasps", "n_force_closure", "sweep_free")
+            print(json.dumps({k: float(np.mean([r[k] for r in b])) for k in keys}
+                             | {"median_seconds_10_grasps": float(np.median([r["seconds_10_grasps"] for r in b])),
+                                "top10_eps_per_seed": [float(np.mean([r["top10_eps"] for r in b
+                                                                      if r["case"].endswith(f"seed {s}")]))
+                                                       for s in seeds],
+                                "summary": f"random_urdfs means over {len(seeds)} seed(s)"}))
     if a.json:
         with open(a.json, "w") as fh:
             json.dump({"args": vars(a), "rows": rows}, fh, indent=1)

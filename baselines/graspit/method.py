@@ -3,7 +3,9 @@
 Thin on purpose (the harness owns timing, autograsp, filtering and scoring): it builds the SDF
 grids of the scene's objects (cached by content), plans with :func:`~.planner.plan` and returns
 the best-list states in order of energy, hand as the eigengrasp amplitudes put it. The search
-frame is :func:`upright_reference` of the target (GraspIt! uses the object's own pose).
+frame is :func:`upright_reference` of the target (GraspIt! uses the object's own pose). The
+strong configuration adds GraspIt!'s GuidedPlanner stage (:mod:`.guided`), whose energy is the
+harness's own closing and ε (the harness still closes and scores the returned grasps itself).
 """
 
 from __future__ import annotations
@@ -18,7 +20,9 @@ from ddgc_bench.errors import InputError
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
 
-from .planner import PlannerConfig, plan
+from .planner import PlannerConfig, merge_best, plan
+from .schedule import ANNEAL_STRICT
+from .state import state_to_dofs, state_to_transform
 
 __all__ = ["GraspItConfig", "GraspItMethod", "scene_fields", "upright_reference"]
 
@@ -47,18 +51,31 @@ class GraspItConfig:
     """steps: GraspIt!'s max_steps (counter from K0 = 30000); chains: independent GraspIt! runs
     whose best lists are merged (default 2: one per core of a 2-core machine costs the wall time
     of one; raised to ``ceil(n_grasps / 20)`` when more grasps are asked for); energy: ``contact``,
-    ``potential_quality`` or ``guided_potential_quality``; strong: the stronger configuration
-    (:meth:`PlannerConfig.strong`); seed: used when ``sample`` gets no rng; sdf_resolution: grid
-    nodes per axis of the objects' fields; block: neighbours per chain and iteration of the numpy
-    backend; backend: ``auto`` / ``numba`` / ``numpy`` (:class:`~.planner.PlannerConfig`);
-    approach: when > 0 (m), each returned hand is opened (flexions 0, spread kept) and moved
-    along its approach direction (palm +z) by up to this distance, in 1 mm steps, to the last
-    collision-free pose before contact (GraspIt!'s ``approachToContact``; not in SimAnnPlanner)."""
+    ``potential_quality`` or ``guided_potential_quality``; strong: the stronger configuration,
+    GraspIt!'s GuidedPlanner (:mod:`.guided`): the best planned states seed children that search
+    on the strict auto-grasp energy (the harness's own ε after closing), one child per requested
+    grasp up to 20, each making ``child_steps`` evaluations with its ANNEAL_STRICT counter
+    starting at ``child_start`` (GraspIt!: 200 from 0; from 70 the children skip the hot phase in
+    which they wander far from their seeds: 30 evaluations then beat 100 from 0 in 40 % less
+    time, BENCHMARK.md); restarts, random_starts: a wider parent search
+    (every chain restarts its schedule from its best state this many times; this fraction of
+    the chains starts from uniformly drawn states), off by default; seed: used when ``sample``
+    gets no rng; sdf_resolution: grid nodes per axis of the objects' fields; block: neighbours
+    per chain and iteration of the numpy backend; backend: ``auto`` / ``numba`` / ``numpy``
+    (:class:`~.planner.PlannerConfig`); approach: when > 0 (m), each returned hand is opened
+    (flexions 0, spread kept) and moved along its approach direction (palm +z) by up to this
+    distance, in 1 mm steps, to the last collision-free pose before contact (GraspIt!'s
+    ``approachToContact``; not in SimAnnPlanner; not applied to the strong configuration's
+    children, whose energy approaches by itself)."""
 
     steps: int = 75000
     chains: int = 2
     energy: str = "guided_potential_quality"
     strong: bool = False
+    child_steps: int = 30
+    child_start: int = 70
+    restarts: int = 0
+    random_starts: float = 0.0
     seed: int = 0
     sdf_resolution: int = 64
     block: int = 8
@@ -151,15 +168,17 @@ class GraspItMethod:
 
     def __init__(self, config: GraspItConfig | None = None, **overrides):
         self.config = replace(config or GraspItConfig(), **overrides)
+        if self.config.child_steps < 0 or self.config.child_start < 0:
+            raise InputError("graspit: child_steps and child_start must be >= 0")
 
     def planner_config(self, n_grasps: int) -> PlannerConfig:
         c = self.config
-        pc = PlannerConfig(steps=c.steps, chains=max(c.chains, math.ceil(n_grasps / 20)),
-                           energy=c.energy, block=c.block, backend=c.backend)
-        return pc.strong() if c.strong else pc
+        return PlannerConfig(steps=c.steps, chains=max(c.chains, math.ceil(n_grasps / 20)),
+                             energy=c.energy, block=c.block, backend=c.backend, restarts=c.restarts,
+                             random_start_fraction=c.random_starts)
 
     #: small enough for the conformance check's tiny scene
-    conformance_options: ClassVar[dict] = {"steps": 31000, "chains": 2, "block": 4}
+    conformance_options: ClassVar[dict] = {"steps": 31000, "chains": 2, "block": 4, "child_steps": 3}
     needs_meshes: ClassVar[bool] = True
 
     def config_dict(self) -> dict:
@@ -173,7 +192,8 @@ class GraspItMethod:
         info = {"energy": [float(e) for e in out["info"]["energy"]],
                 "potential_quality": [float(g) for g in out["info"]["potential_quality"]],
                 "steps_per_second": float(out["info"]["stats"].get("steps_per_second", 0.0)),
-                "strong": bool(self.config.strong)}
+                "strong": bool(self.config.strong),
+                "children": int(out["info"]["stats"].get("children", 0))}
         return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info,
                             close_from_dofs=True)  # GraspIt! auto-grasps from the planned posture
 
@@ -195,14 +215,54 @@ class GraspItMethod:
         Wt = np.asarray(W, dtype=np.float64)[int(target_index)]
         res = plan(target, obstacle, Wt, config=pc, rng=rng, max_radius=radius,
                    world_T_reference=upright_reference(Wt))
-        from .planner import merge_best
-
-        keep = merge_best(res.states, res.energy, radius, pc.unique_distance)[:n_grasps]
-        world_T_hand, dofs = res.world_T_hand[keep], res.dofs[keep]
-        if self.config.approach > 0 and len(keep):
-            world_T_hand, dofs = approach_to_contact(res.states[keep], target, obstacle, Wt,
-                                                     upright_reference(Wt), self.config.approach)
+        keep = merge_best(res.states, res.energy, radius, pc.unique_distance)
+        states, energy, gq = res.states[keep], res.energy[keep], res.gq[keep]
+        child = {}
+        if self.config.strong:
+            states, energy, gq, child = self._guided(states, energy, gq, objects, W, int(target_index),
+                                                     _get(scene_input, "table_height", 0.0), radius, n_grasps,
+                                                     target, obstacle, rng)
+        states, energy, gq = states[:n_grasps], energy[:n_grasps], gq[:n_grasps]
+        ref = upright_reference(Wt)
+        world_T_hand, dofs = ref[None] @ state_to_transform(states), state_to_dofs(states)
+        if self.config.approach > 0 and len(states) and not self.config.strong:
+            world_T_hand, dofs = approach_to_contact(states, target, obstacle, Wt, ref, self.config.approach)
         return {"world_T_hand": world_T_hand, "dofs": dofs,
-                "info": {"energy": res.energy[keep], "potential_quality": res.gq[keep],
-                         "chain": res.chain[keep], "states": res.states[keep],
-                         "stats": res.stats, "strong": self.config.strong}}
+                "info": {"energy": energy, "potential_quality": gq, "states": states,
+                         "stats": res.stats | child, "strong": self.config.strong}}
+
+    def _guided(self, states, energy, gq, objects, W, target_index, table_height, radius, n_grasps,
+                target_field, obstacle_field, rng):
+        """GraspIt!'s GuidedPlanner children on the best planned states (:mod:`.guided`): the
+        children's best grasps first (by strict energy), then the other planned states."""
+        from types import SimpleNamespace
+
+        from ddgc_bench.runner.evaluate import object_geometry, target_frame
+
+        from .energy import Evaluator, SceneGeometry
+        from .guided import ChildConfig, StrictAutoGraspEnergy, child_seeds, refine_children
+
+        start = int(self.config.child_start)
+        cfg = ChildConfig(steps=start + int(self.config.child_steps), params=replace(ANNEAL_STRICT, k0=start))
+        seeds = child_seeds(states, energy, radius, cfg, limit=n_grasps)
+        if len(seeds) == 0 or self.config.child_steps < 1:
+            return states, energy, gq, {"children": 0}
+        Wt = np.asarray(W, dtype=np.float64)[target_index]
+        ref = upright_reference(Wt)
+        meshes = [o.mesh() if hasattr(o, "mesh") and callable(o.mesh) else o for o in objects]
+        geometry = [object_geometry(m, getattr(o, "content_key", None)) for m, o in zip(meshes, objects)]
+        scene = SimpleNamespace(target=target_index, world_T_object=W, table_height=float(table_height))
+        obj_T_world, target, obstacles = target_frame(scene, geometry)
+        ev = Evaluator(SceneGeometry(target_field, obstacle_field, Wt, ref), "contact")
+        strict = StrictAutoGraspEnergy(lambda x: _legal(ev, x), obj_T_world @ ref, target, obstacles, cfg)
+        out = refine_children(states[seeds], strict, rng, cfg)
+        order = np.argsort(out["energy"], kind="stable")
+        rest = np.setdiff1d(np.arange(len(states)), seeds)
+        new_states = np.concatenate([out["states"][order], states[rest]])
+        new_energy = np.concatenate([out["energy"][order], energy[rest]])
+        new_gq = np.concatenate([gq[seeds][order], gq[rest]])
+        st = out["stats"]
+        return new_states, new_energy, new_gq, {"children": len(seeds), "child_steps": self.config.child_steps,
+                                                "child_start": start,
+                                                "child_evaluations": st["evaluations"],
+                                                "child_failed_iterations": st["failed"]}

@@ -22,9 +22,11 @@ Best list (per chain): 20 entries; a jump whose energy is below the worst entry 
 while the list is not full) is offered; if a listed state lies within 0.2 (``state_distance``,
 translation ÷ the target's max radius, rotation 0.5·angle/π) only the lower-energy one is kept.
 
-The stronger configuration (``PlannerConfig.strong()``): 4× the chains, half of them starting from
-uniformly drawn states, and ``restarts`` further rounds in which every chain restarts the schedule
-(counter back to K0, energy 1e8) from the best state of its list — GraspIt!'s ``mRepeat`` loop.
+A wider search (``restarts``, ``random_start_fraction``; the ``graspit`` method's ``restarts`` and
+``random_starts`` options): some chains start from uniformly drawn states, and in further rounds
+every chain restarts the schedule (counter back to K0, energy 1e8) from the best state of its
+list — GraspIt!'s ``mRepeat`` loop. (The method's strong configuration is GraspIt!'s
+GuidedPlanner stage, :mod:`.guided`.)
 """
 
 from __future__ import annotations
@@ -57,7 +59,7 @@ class PlannerConfig:
     """Planner settings. ``steps``: GraspIt!'s max_steps (the counter starts at ``params.k0``);
     ``chains``: independent runs; ``block``: neighbours drawn per chain and iteration;
     ``best_size`` / ``unique_distance``: the best list; ``spacing``: hand lattice spacing (m) of
-    the collision test; ``restarts``, ``random_start_fraction``: the stronger configuration;
+    the collision test; ``restarts``, ``random_start_fraction``: the wider search above;
     ``max_tries_factor``: a chain stops after this many × its evaluations in tries (stuck in
     illegal states); ``backend``: ``"numba"`` (compiled sequential chains, :mod:`.kernel_chain`),
     ``"numpy"`` (the vectorised reference with speculative blocks) or ``"auto"`` (numba when
@@ -91,11 +93,6 @@ class PlannerConfig:
             from ddgc_bench.errors import unknown_name_error
 
             raise unknown_name_error("backend", self.backend, BACKENDS)
-
-    def strong(self) -> "PlannerConfig":
-        """The stronger configuration: 4× chains, half from random states, one restart round."""
-        return replace(self, chains=4 * self.chains, restarts=max(self.restarts, 1),
-                       random_start_fraction=0.5)
 
 
 class BestList:

@@ -19,8 +19,8 @@ import numpy as np
 from .state import AXIS_ANGLE, StateSpace
 
 __all__ = ["AnnealParams", "ANNEAL_DEFAULT", "ANNEAL_LOOP", "ANNEAL_MODIFIED", "ANNEAL_STRICT",
-           "ANNEAL_ONLINE", "ANNEAL_SETS", "temperature", "ingber_y", "ingber_cdf",
-           "prob_abs_y_above", "neighbours", "accept_probability", "accept", "evaluations"]
+           "ANNEAL_ONLINE", "ANNEAL_SETS", "temperature", "ingber_y", "ingber_w", "ingber_cdf",
+           "prob_abs_y_above", "neighbours", "biased_neighbours", "accept_probability", "accept", "evaluations"]
 
 _SNAP = 1.0e-7
 _MAX_REDRAWS = 100
@@ -111,6 +111,42 @@ def neighbours(states, T, rng: np.random.Generator, space: StateSpace = AXIS_ANG
         out[bad] = x[bad]
     out = np.where(np.abs(out - lo) < _SNAP, lo, out)
     return np.where(np.abs(out - hi) < _SNAP, hi, out)
+
+
+def ingber_w(y, T) -> np.ndarray:
+    """Inverse of the Ingber map: the ``w = 2u − 1`` ∈ [−1, 1] that :func:`ingber_y` sends to ``y``."""
+    y = np.asarray(y, dtype=np.float64)
+    T = np.asarray(T, dtype=np.float64)
+    return np.sign(y) * np.log1p(np.abs(y) / T) / np.log1p(1.0 / T)
+
+
+def biased_neighbours(states, targets, T, confidence, rng: np.random.Generator,
+                      space: StateSpace = AXIS_ANGLE) -> np.ndarray:
+    """Neighbours of ``states (..., 8)`` drawn toward ``targets (..., 8)`` (GraspIt!'s guided
+    mode, fact sheet §5): per variable the desired change, capped at ±jump and divided by it,
+    goes through the inverse Ingber map at temperature ``T`` (broadcast to ``states[..., 0]``) to
+    give a mean; a Gaussian of variance ``1 − confidence`` (``(8,)`` or scalar) around it,
+    truncated to [−1, 1] (redrawn, then clipped), goes back through the map: ``v' = v + y·jump``.
+    Out-of-range values wrap (circular) or are clipped to the range. Returns ``(..., 8)``."""
+    x = np.asarray(states, dtype=np.float64)
+    T = np.broadcast_to(np.asarray(T, dtype=np.float64)[..., None], x.shape)
+    lo, hi, jump, circ = space.lower, space.upper, space.jump, space.circular
+    d = np.asarray(targets, dtype=np.float64) - x
+    d = np.where(circ & (d > (hi - lo) / 2), d - (hi - lo), np.where(circ & (d < -(hi - lo) / 2), d + (hi - lo), d))
+    mean = ingber_w(np.clip(d / jump, -1.0, 1.0), T)
+    sd = np.sqrt(np.clip(1.0 - np.asarray(confidence, dtype=np.float64), 0.0, 1.0))
+    w = mean + sd * rng.standard_normal(x.shape)
+    for _ in range(_MAX_REDRAWS):
+        bad = np.abs(w) > 1.0
+        if not bad.any():
+            break
+        w = np.where(bad, mean + sd * rng.standard_normal(x.shape), w)
+    w = np.clip(w, -1.0, 1.0)
+    y = np.sign(w) * T * np.expm1(np.abs(w) * np.log1p(1.0 / T))
+    out = x + y * jump
+    width = hi - lo
+    out = np.where(circ & (out > hi), out - width, np.where(circ & (out < lo), out + width, out))
+    return np.clip(out, lo, hi)
 
 
 def accept_probability(e_old, e_new, T_h, err_adj: float) -> np.ndarray:

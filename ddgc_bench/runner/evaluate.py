@@ -94,35 +94,35 @@ def _hand_vertices(link_poses: np.ndarray) -> np.ndarray:
     return pose_link_points(link_poses, [meshes[link.mesh].vertices for link in BARRETT.links])
 
 
-def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeometry], *,
-                 top_k: int = 10, tolerances: Tolerances = DEFAULT_TOLERANCES,
-                 quality: QualityConfig = DEFAULT_QUALITY,
-                 below_table_tolerance: float = 1.0e-3) -> TargetScores:
-    """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
-    from ddgc_bench.grasps.canonical import contact_quality
-    from ddgc_bench.grasps.transfer import label_collisions, scene_of
-    from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
+def target_frame(scene: SceneInput, geometry: list[ObjectGeometry]):
+    """The target's frame and the fields that stop fingers there: ``(obj_T_world (4, 4),
+    target ObjectGeometry, obstacles)`` (the other objects and the table, posed in that frame)."""
     from ddgc_bench.metrics.fields import PlaneField, TransformedField
-    from ddgc_bench.metrics.hand_points import hand_points
-    from ddgc_bench.metrics.interpenetration import hand_interpenetration
 
     k = scene.target
-    n = len(out.world_T_hand)
     world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
     obj_T_world = invert_pose(world_T_obj[k])
-    obj_T_hand = obj_T_world[None] @ out.world_T_hand
-    others = [j for j in range(len(geometry)) if j != k]
-    obstacles = [TransformedField(geometry[j].field, obj_T_world @ world_T_obj[j]) for j in others]
+    obstacles = [TransformedField(geometry[j].field, obj_T_world @ world_T_obj[j])
+                 for j in range(len(geometry)) if j != k]
     obstacles.append(TransformedField(PlaneField(scene.table_height), obj_T_world))
-    target = geometry[k]
-    if n == 0:
-        empty = np.zeros(0)
-        return TargetScores(empty, empty, empty.astype(bool), empty.astype(bool), empty,
-                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
+    return obj_T_world, geometry[k], obstacles
 
-    if out.closed:
-        joints = dofs_to_joints(out.dofs)
-        dofs = out.dofs
+
+def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obstacles, *,
+                    closed: bool = False, close_from_dofs: bool = False,
+                    tolerances: Tolerances = DEFAULT_TOLERANCES, quality: QualityConfig = DEFAULT_QUALITY):
+    """Steps 2 and 4 of the module notes for hands ``obj_T_hand (n, 4, 4)`` (target frame) with
+    ``dofs (n, 4)``: ``(joints (n, 8), final dofs (n, 4), epsilon (n,), volume (n,), reasons (n,),
+    start_collision (n,) bool)``. ``closed``: the dofs are final (contacts taken there);
+    ``close_from_dofs``: autograsp starts from the dofs' flexions instead of fully open.
+    Methods that search on the harness's own score (GraspIt!'s strict auto-grasp energy) call this."""
+    from ddgc_bench.grasps.canonical import contact_quality
+    from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
+    from ddgc_bench.metrics.hand_points import hand_points
+
+    dofs = np.asarray(dofs, dtype=np.float64)
+    if closed:
+        joints = dofs_to_joints(dofs)
         links = obj_T_hand[:, None] @ forward_kinematics_joints(joints)
         contacts = hand_contacts(links, target.field, hand_points(tolerances.hand_point_spacing),
                                  threshold=tolerances.contact_distance,
@@ -130,11 +130,36 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
                                  max_per_link=tolerances.max_contacts_per_link)
         start = target.field.signed_distance(obj_T_hand[:, :3, 3]) < 0  # palm origin inside
     else:
-        start_flexion = out.dofs[:, 1:4] if out.close_from_dofs else None
-        r = autograsp(obj_T_hand, out.dofs[:, 0], target.field, obstacles, tolerances=tolerances,
+        start_flexion = dofs[:, 1:4] if close_from_dofs else None
+        r = autograsp(obj_T_hand, dofs[:, 0], target.field, obstacles, tolerances=tolerances,
                       start_flexion=start_flexion)
         joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
     eps, vol, why = contact_quality(contacts, start, np.zeros(3), target.max_radius, quality)
+    return joints, dofs, eps, vol, why, start
+
+
+def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeometry], *,
+                 top_k: int = 10, tolerances: Tolerances = DEFAULT_TOLERANCES,
+                 quality: QualityConfig = DEFAULT_QUALITY,
+                 below_table_tolerance: float = 1.0e-3) -> TargetScores:
+    """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
+    from ddgc_bench.grasps.transfer import label_collisions, scene_of
+    from ddgc_bench.metrics.interpenetration import hand_interpenetration
+
+    k = scene.target
+    n = len(out.world_T_hand)
+    world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
+    obj_T_world, target, obstacles = target_frame(scene, geometry)
+    obj_T_hand = obj_T_world[None] @ out.world_T_hand
+    others = [j for j in range(len(geometry)) if j != k]
+    if n == 0:
+        empty = np.zeros(0)
+        return TargetScores(empty, empty, empty.astype(bool), empty.astype(bool), empty,
+                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
+
+    joints, dofs, eps, vol, why, start = close_and_score(
+        obj_T_hand, out.dofs, target, obstacles, closed=out.closed, close_from_dofs=out.close_from_dofs,
+        tolerances=tolerances, quality=quality)
     reasons = Counter(why.tolist())
 
     world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
