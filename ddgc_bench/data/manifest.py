@@ -98,14 +98,20 @@ def shard_ranges(config: GenConfig) -> list[tuple[int, int]]:
 
 @functools.lru_cache(maxsize=1)
 def git_commit() -> str:
-    """The git commit of the package's checkout, or ``""`` when it is not in one."""
+    """The git commit of the package's checkout, with ``+dirty`` appended when tracked files
+    differ from it (as ``git describe --dirty``), or ``""`` when it is not in a checkout."""
     root = Path(__file__).resolve().parents[2]
     try:
         res = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True,
                              text=True, timeout=5, check=False)
+        if res.returncode != 0:
+            return ""
+        st = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                            capture_output=True, text=True, timeout=5, check=False)
     except (OSError, subprocess.SubprocessError):
         return ""
-    return res.stdout.strip() if res.returncode == 0 else ""
+    dirty = st.returncode == 0 and st.stdout.strip() != ""
+    return res.stdout.strip() + ("+dirty" if dirty else "")
 
 
 def now_iso() -> str:
