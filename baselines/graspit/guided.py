@@ -101,7 +101,6 @@ class StrictAutoGraspEnergy:
         self.obstacles = list(obstacles)
         self.scene_field = UnionField([target.field, *self.obstacles])
         self.config = config
-        self.n_evaluated = 0
 
     def approach(self, states: np.ndarray) -> np.ndarray:
         """``approachToContact``: the states ``(n, 8)`` moved toward contact (or left as they are)."""
@@ -150,7 +149,6 @@ class StrictAutoGraspEnergy:
     def __call__(self, states):
         x = self.approach(np.asarray(states, dtype=np.float64))
         eps, vol = self._close(x)
-        self.n_evaluated += len(x)
         e = -(30.0 * vol + 100.0 * np.maximum(eps, 0.0))
         return np.where(e == 0.0, _NO_GRASP, e), x, eps
 
