@@ -60,6 +60,7 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
         raise InputError(f"--bootstrap {n_boot}: must be at least 1")
     out = Path(out)
     check_writable(out)
+    commit = git_commit()  # before the figures below overwrite tracked files (+dirty)
     step("reading results")
     runs = load_results(results)
     methods, sets = columns(runs)
@@ -76,7 +77,7 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
         _clear_stale_renders(out, {it["file"] for it in rend["items"]})
     report = {
         "schema": REPORT_SCHEMA, "schema_version": REPORT_SCHEMA_VERSION, "created": now_iso(),
-        "package_version": __version__, "git_commit": git_commit(),
+        "package_version": __version__, "git_commit": commit,
         "command": report_command(results, out, seed, n_boot, renders, benchmark_md),
         "seed": seed, "bootstrap": n_boot, "confidence": CONFIDENCE,
         "methods": methods, "object_sets": sets,
