@@ -1,7 +1,7 @@
 """GraspIt! SA baseline: planner speed and the quality of its grasps, scored by the harness.
 
 Part A: one target in a 4-object egad-val scene (``generate_scene(get_object_set("egad-val"), 4,
-seed)``): seconds for ``GraspItMethod.sample(scene, 10, rng)`` at ``--steps`` (default 75000;
+seed)`` per run seed): seconds for ``GraspItMethod.sample(scene, 10, rng)`` at ``--steps`` (default 75000;
 SDF grids are built before the clock starts, as the dataset cache holds them), planner steps
 per second (counter advances = legal evaluations, all chains), then the harness path
 (``ddgc_bench.runner.evaluate.score_grasps``: autograsp from the returned spread, fcl
@@ -87,6 +87,8 @@ def run_one(method, records, W, target, rng, label, scene=None):
     info = out.info
     row = {"case": label, "seconds_10_grasps": round(secs, 2), "n_returned": len(out.dofs),
            "steps_per_second": round(info.get("steps_per_second", 0.0)),
+           "plan_seconds": round(info.get("plan_seconds", 0.0), 2),
+           "children_seconds": round(info.get("children_seconds", 0.0), 2),
            "best_energy": info["energy"][0] if info["energy"] else None,
            "n_potential_fc": int(sum(g > 0 for g in info["potential_quality"])),
            "children": int(info.get("children", 0)),
@@ -119,21 +121,29 @@ def main() -> None:
     from ddgc_bench.objects import record_for_id as _r
 
     warm = _r("pyb-random:000")
-    method_w = GraspItMethod(steps=30010, chains=1, backend=a.backend)
+    # (with --strong also the children's closing: hand lattice, field kernels), as a run's
+    # worker does once for all its targets
+    method_w = GraspItMethod(steps=30010, chains=1, backend=a.backend, strong=a.strong,
+                             **({"child_steps": 2} if a.strong else {}))
     method_w.plan_grasps({"objects": [warm], "world_T_object": warm.stable_poses()[0][:1]}, 0, 1)
     rows = []
+    seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else [a.seed]
     if "A" in a.part:
         from ddgc_bench.methods.conformance import scene_input_from
         from ddgc_bench.scenes import generate_scene
 
         objs = get_object_set("egad-val")
-        scene = generate_scene(objs, 4, a.seed)
-        records = [objs.get(i) for i in scene.object_ids]
-        si = scene_input_from(scene, [r.mesh() for r in records], 0)
-        rows.append(run_one(method, records, scene.world_T_object, 0, np.random.default_rng(a.seed),
-                            f"egad-val level 4 seed {a.seed} target 0", scene=si))
+        for seed in seeds:
+            scene = generate_scene(objs, 4, seed)
+            records = [objs.get(i) for i in scene.object_ids]
+            si = scene_input_from(scene, [r.mesh() for r in records], 0)
+            rows.append(run_one(method, records, scene.world_T_object, 0, np.random.default_rng(seed),
+                                f"egad-val level 4 seed {seed} target 0", scene=si))
+        part_a = [r for r in rows if r["case"].startswith("egad-val")]
+        print(json.dumps({"median_seconds_10_grasps": float(np.median([r["seconds_10_grasps"] for r in part_a])),
+                          "top10_eps": float(np.mean([r["top10_eps"] for r in part_a])),
+                          "summary": f"4-object egad-val scenes, {len(part_a)} seed(s)"}))
     if "B" in a.part:
-        seeds = [int(x) for x in a.seeds.split(",")] if a.seeds else [a.seed]
         for seed in seeds:
             for i in (int(x) for x in a.objects.split(",") if x):
                 rec = record_for_id(f"pyb-random:{i:03d}")

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from .jit import jit
+from ddgc_bench.jit import jit
 from .kernel_eval import evaluate_state, state_transform
 
 __all__ = ["run_chain", "evaluate_batch", "uniforms", "STAT_NAMES"]

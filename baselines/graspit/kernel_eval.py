@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from .jit import jit
+from ddgc_bench.jit import jit
 
 __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_kernel"]
 

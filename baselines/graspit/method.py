@@ -11,6 +11,7 @@ harness's own closing and ε (the harness still closes and scores the returned g
 from __future__ import annotations
 
 import math
+import time
 from dataclasses import asdict, dataclass, replace
 from typing import ClassVar
 
@@ -148,7 +149,7 @@ def approach_to_contact(states, target, obstacle, world_T_object, world_T_refere
 
 
 def _legal(ev, states):
-    from .jit import AVAILABLE
+    from ddgc_bench.jit import AVAILABLE
 
     if AVAILABLE and not ev.scene.generic:
         from ddgc_bench.hand.virtual_contacts import MU
@@ -193,7 +194,9 @@ class GraspItMethod:
                 "potential_quality": [float(g) for g in out["info"]["potential_quality"]],
                 "steps_per_second": float(out["info"]["stats"].get("steps_per_second", 0.0)),
                 "strong": bool(self.config.strong),
-                "children": int(out["info"]["stats"].get("children", 0))}
+                "children": int(out["info"]["stats"].get("children", 0)),
+                "plan_seconds": float(out["info"]["stats"]["plan_seconds"]),
+                "children_seconds": float(out["info"]["stats"].get("children_seconds", 0.0))}
         return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info,
                             close_from_dofs=True)  # GraspIt! auto-grasps from the planned posture
 
@@ -213,15 +216,19 @@ class GraspItMethod:
         rng = rng if rng is not None else np.random.default_rng(self.config.seed)
         pc = self.planner_config(n_grasps)
         Wt = np.asarray(W, dtype=np.float64)[int(target_index)]
+        t0 = time.perf_counter()
         res = plan(target, obstacle, Wt, config=pc, rng=rng, max_radius=radius,
                    world_T_reference=upright_reference(Wt))
+        timing = {"plan_seconds": time.perf_counter() - t0}
         keep = merge_best(res.states, res.energy, radius, pc.unique_distance)
         states, energy, gq = res.states[keep], res.energy[keep], res.gq[keep]
         child = {}
         if self.config.strong:
+            t0 = time.perf_counter()
             states, energy, gq, child = self._guided(states, energy, gq, objects, W, int(target_index),
                                                      _get(scene_input, "table_height", 0.0), radius, n_grasps,
                                                      target, obstacle, rng)
+            timing["children_seconds"] = time.perf_counter() - t0
         states, energy, gq = states[:n_grasps], energy[:n_grasps], gq[:n_grasps]
         ref = upright_reference(Wt)
         world_T_hand, dofs = ref[None] @ state_to_transform(states), state_to_dofs(states)
@@ -229,7 +236,7 @@ class GraspItMethod:
             world_T_hand, dofs = approach_to_contact(states, target, obstacle, Wt, ref, self.config.approach)
         return {"world_T_hand": world_T_hand, "dofs": dofs,
                 "info": {"energy": energy, "potential_quality": gq, "states": states,
-                         "stats": res.stats | child, "strong": self.config.strong}}
+                         "stats": res.stats | child | timing, "strong": self.config.strong}}
 
     def _guided(self, states, energy, gq, objects, W, target_index, table_height, radius, n_grasps,
                 target_field, obstacle_field, rng):

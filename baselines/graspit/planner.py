@@ -230,7 +230,7 @@ def _run_round(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList,
 
 
 def _use_kernel(cfg: PlannerConfig, scene: SceneGeometry) -> bool:
-    from .jit import AVAILABLE
+    from ddgc_bench.jit import AVAILABLE
 
     if cfg.backend == "numpy":
         return False

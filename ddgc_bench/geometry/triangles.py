@@ -2,9 +2,13 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances"]
+from ddgc_bench.jit import AVAILABLE as JIT, jit
+
+__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances", "nearest_faces"]
 
 
 def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -107,3 +111,78 @@ def triangle_distances(points: np.ndarray, table: np.ndarray, faces: np.ndarray
         j = min(i + _PAIR_CHUNK, m)
         dd[i:j], s[i:j] = _pair_distances(np.ascontiguousarray(p[i:j].T), table[:, f[i:j]])
     return dd, s
+
+
+@jit
+def _nearest_kernel(P, F, T, sd, face):
+    n, k = F.shape
+    for i in range(n):
+        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+        best = np.inf
+        for j in range(k):  # pass 1: the smallest distance
+            f = F[i, j]
+            d = math.sqrt(_pair(px, py, pz, T, f)[0])
+            best = min(best, d)
+        lim = best * (1 + 1e-6) + 1e-12
+        pick, score, sgn, dist = -1, -np.inf, 0.0, 0.0
+        for j in range(k):  # pass 2: among the ties, the face that faces the point most squarely
+            f = F[i, j]
+            dd, s = _pair(px, py, pz, T, f)
+            d = math.sqrt(dd)
+            sc = abs(s) if d <= lim else -1.0
+            if sc > score:
+                pick, score, sgn, dist = j, sc, s, d
+        face[i] = F[i, pick]
+        sd[i] = -dist if sgn < 0 else dist
+
+
+@jit
+def _pair(px, py, pz, T, f):
+    """:func:`_pair_distances` of one pair, operation for operation (same rounding)."""
+    wx, wy, wz = px - T[0, f], py - T[1, f], pz - T[2, f]
+    d1 = wx * T[3, f] + wy * T[4, f] + wz * T[5, f]
+    d2 = wx * T[6, f] + wy * T[7, f] + wz * T[8, f]
+    s = wx * T[9, f] + wy * T[10, f] + wz * T[11, f]
+    ww = wx * wx + wy * wy + wz * wz
+    g00, g01, g11, det = T[12, f], T[13, f], T[14, f], T[15, f]
+    u = g11 * d1 - g01 * d2
+    v = g00 * d2 - g01 * d1
+    if u >= 0 and v >= 0 and u + v <= det:
+        return max(s * s, 0.0), s
+    t0 = min(max(d1 * T[16, f], 0.0), 1.0)
+    t1 = min(max(d2 * T[17, f], 0.0), 1.0)
+    d3 = d2 - d1 - g01 + g00
+    t2 = min(max(d3 * T[18, f], 0.0), 1.0)
+    dd = min(ww - t0 * (2.0 * d1 - t0 * g00), ww - t1 * (2.0 * d2 - t1 * g11))
+    dd = min(dd, ww - 2.0 * d1 + g00 - t2 * (2.0 * d3 - t2 * T[19, f]))
+    return max(dd, 0.0), s
+
+
+def nearest_faces(points: np.ndarray, table: np.ndarray, candidates: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """The nearest of each point's candidate faces, with the signed distance to it.
+
+    points ``(n, 3)``; table: :func:`face_table` ``(20, F)``; candidates ``(n, K) int``. Among
+    faces whose distance is within a relative 1e-6 (+1e-12 m) of the smallest (a closest point on
+    a shared edge or vertex), the one whose plane offset is largest in magnitude wins: it faces
+    the point most squarely, so its side is the point's side (a cheap stand-in for the
+    angle-weighted pseudo-normal). Returns ``signed distance (n,)`` (negative on the back side
+    of that face) and ``face (n,) int64``. Compiled when numba is available; the numpy path
+    gives the same numbers.
+    """
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    fi = np.ascontiguousarray(candidates, dtype=np.int64).reshape(len(p), -1)
+    n, k = fi.shape
+    if JIT and n:
+        sd, face = np.empty(n), np.empty(n, np.int64)
+        _nearest_kernel(p, fi, np.ascontiguousarray(table, dtype=np.float64), sd, face)
+        return sd, face
+    dd, s = triangle_distances(np.repeat(p, k, axis=0), table, fi.reshape(-1))
+    d = np.sqrt(dd).reshape(n, k)
+    s = s.reshape(n, k)  # = (p − closest)·face normal, as the closest point is on the face
+    best = d.min(axis=1, keepdims=True) if k else np.zeros((n, 1))
+    tie = d <= best * (1 + 1e-6) + 1e-12
+    j = np.argmax(np.where(tie, np.abs(s), -1.0), axis=1)
+    rows = np.arange(n)
+    sign = np.where(s[rows, j] < 0, -1.0, 1.0)
+    return sign * d[rows, j], fi[rows, j]

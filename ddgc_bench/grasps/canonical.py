@@ -35,6 +35,7 @@ import io
 import json
 import logging
 import math
+from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -148,13 +149,33 @@ def approach_poses(mesh: trimesh.Trimesh, params: CanonicalParams, field=None,
             "spread": np.asarray(params.spreads, dtype=np.float64)[Sp]}
 
 
+#: the last few objects' fields in this process, by content key (a planner or the harness asks
+#: for the same scene's objects once per target; building the refinement's search tree costs
+#: ~30 ms an object)
+_FIELDS: OrderedDict = OrderedDict()
+_FIELDS_SIZE = 16
+
+
 def object_field(mesh: trimesh.Trimesh, params: CanonicalParams = CanonicalParams(),
                  content_key: str | None = None) -> RefinedGridField:
-    """The autograsp field of an object: its cached SDF grid, made exact near the surface."""
+    """The autograsp field of an object: its cached SDF grid, made exact near the surface
+    (the last 16 are kept in memory, by ``content_key`` or else by the mesh's arrays)."""
     from ddgc_bench.objects import cache as obj_cache
 
+    if content_key is None:  # a mesh without a record: key it by its arrays
+        h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+        mesh_key = "mesh:" + h.hexdigest()
+    key = (content_key or mesh_key, int(params.sdf_resolution))
+    if key in _FIELDS:
+        _FIELDS.move_to_end(key)
+        return _FIELDS[key]
     grid = obj_cache.sdf_grid(mesh, resolution=params.sdf_resolution, content_key=content_key)
-    return RefinedGridField.from_grid_and_mesh(grid, mesh)
+    field = RefinedGridField.from_grid_and_mesh(grid, mesh)
+    _FIELDS[key] = field
+    while len(_FIELDS) > _FIELDS_SIZE:
+        _FIELDS.popitem(last=False)
+    return field
 
 
 def contact_quality(contacts, start_collision: np.ndarray, com, max_radius: float,

@@ -30,7 +30,9 @@ import trimesh
 
 from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
-from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, triangle_distances
+from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, nearest_faces
+from ddgc_bench.jit import AVAILABLE as JIT
+from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields, union_value
 
 __all__ = [
     "DistanceField",
@@ -128,6 +130,8 @@ class GridDistanceField:
         self._flat = v.ravel()
         self._strides = np.array([v.shape[1] * v.shape[2], v.shape[2], 1], dtype=np.int64)
         self._hi = self.origin + self.spacing * (self.shape - 1)
+        self._pack = None
+        self._boundary_min = None
 
     @classmethod
     def from_sdf_grid(cls, grid) -> "GridDistanceField":
@@ -140,6 +144,16 @@ class GridDistanceField:
         from ddgc_bench.objects.sdf import compute_sdf_grid
 
         return cls.from_sdf_grid(compute_sdf_grid(mesh, resolution=resolution))
+
+    @property
+    def boundary_min(self) -> float:
+        """Smallest node value on the grid box's faces (outside the box, every value is at
+        least this plus the distance to the box)."""
+        if self._boundary_min is None:
+            v = self.values
+            self._boundary_min = float(min(v[0].min(), v[-1].min(), v[:, 0].min(), v[:, -1].min(),
+                                           v[:, :, 0].min(), v[:, :, -1].min()))
+        return self._boundary_min
 
     @property
     def cell_size(self) -> float:
@@ -161,12 +175,21 @@ class GridDistanceField:
                 v[base + sx], v[base + sx + sz], v[base + sx + sy], v[base + sx + sy + sz])
 
     def signed_distance(self, points) -> np.ndarray:
-        """Trilinear value at ``points (n, 3)`` -> ``(n,) float64``."""
+        """Trilinear value at ``points (n, 3)`` -> ``(n,) float64`` (compiled when numba is
+        available: :func:`~ddgc_bench.metrics.packed_fields.coarse_values`, the same numbers)."""
+        if JIT:
+            if self._pack is None:
+                self._pack = pack_fields([self])
+            return coarse_values(self._pack, points)[:, 0]
+        return self.trilinear(points)
+
+    def trilinear(self, points) -> np.ndarray:
+        """The numpy reference of :meth:`signed_distance`, ``(n,)``."""
         p, q, t, base = self._locate(points)
         out, _ = trilinear_blend(self._corners(base), t)
         d = p - q
-        if d.any():
-            out = out + np.sqrt(np.einsum("ij,ij->i", d, d))
+        if d.any():  # summed in a fixed order, as the compiled kernel does
+            out = out + np.sqrt(d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] + d[:, 2] * d[:, 2])
         return out
 
     def gradient(self, points) -> np.ndarray:
@@ -248,21 +271,9 @@ class RefinedGridField(GridDistanceField):
     def _exact(self, p: np.ndarray, need_point: bool = True):
         """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` (None unless
         ``need_point``) and nearest face ``(n,)`` of points ``p (n, 3)``."""
-        fi = self._candidates(p)
-        n, k = fi.shape
-        dd, s = triangle_distances(np.repeat(p, k, axis=0), self._table, fi.reshape(-1))
-        d = np.sqrt(dd).reshape(n, k)
-        s = s.reshape(n, k)  # = (p − closest)·face normal, as the closest point is on the face
-        best = d.min(axis=1, keepdims=True)
-        # ties (closest point on a shared edge or vertex): the sign of the face that faces the
-        # point most squarely is right (a cheap stand-in for the angle-weighted pseudo-normal)
-        tie = d <= best * (1 + 1e-6) + 1e-12
-        j = np.argmax(np.where(tie, np.abs(s), -1.0), axis=1)
-        rows = np.arange(n)
-        face = fi[rows, j]
-        sign = np.where(s[rows, j] < 0, -1.0, 1.0)
+        sd, face = nearest_faces(p, self._table, self._candidates(p))
         c = closest_point_on_triangles(p, self._tri[face]) if need_point else None
-        return sign * d[rows, j], c, face
+        return sd, c, face
 
     @property
     def coarse_error(self) -> float:
@@ -392,16 +403,25 @@ class TransformedField:
 
 
 class UnionField:
-    """The union of several fields: the minimum signed distance; normals of the nearest member."""
+    """The union of several fields: the minimum signed distance; normals of the nearest member.
+
+    When every member is a plane or an SDF grid (or a transformed or united one of them), the
+    union is evaluated by one compiled call, and a refined grid's exact values only where they
+    can be the minimum (:func:`~ddgc_bench.metrics.packed_fields.union_value`); the result
+    equals the member-wise minimum.
+    """
 
     def __init__(self, fields: Sequence[DistanceField]):
         self.fields = list(fields)
         if not self.fields:
             raise InputError("fields: a union needs at least one distance field")
         self.lipschitz = max(f.lipschitz for f in self.fields)
+        self._pack = pack_fields(self.fields) if JIT else None
 
     def signed_distance(self, points) -> np.ndarray:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self._pack is not None:
+            return union_value(self._pack, p)
         out = self.fields[0].signed_distance(p)
         for f in self.fields[1:]:
             out = np.minimum(out, f.signed_distance(p))
@@ -410,6 +430,8 @@ class UnionField:
     def lower_bound(self, points) -> np.ndarray:
         """The minimum of the members' :func:`field_lower_bound`."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+        if self._pack is not None:
+            return union_value(self._pack, p, lower=True)
         out = field_lower_bound(self.fields[0], p)
         for f in self.fields[1:]:
             out = np.minimum(out, field_lower_bound(f, p))

@@ -245,9 +245,14 @@ class HandPoints:
         return out
 
 
-@lru_cache(maxsize=4)
 def hand_points(spacing: float = DEFAULT_TOLERANCES.hand_point_spacing, hand: HandModel = BARRETT) -> HandPoints:
-    """The :class:`HandPoints` of the packaged link meshes at ``spacing`` (built once, cached)."""
+    """The :class:`HandPoints` of the packaged link meshes at ``spacing`` (built once per spacing
+    and hand, cached: ``hand_points()`` and ``hand_points(0.001, BARRETT)`` share one entry)."""
+    return _hand_points(float(spacing), hand)
+
+
+@lru_cache(maxsize=4)
+def _hand_points(spacing: float, hand: HandModel) -> HandPoints:
     trees = {name: PointTree.build(lattice_points(load_link_mesh(name), spacing)) for name in LINK_NAMES}
     prox_joint = hand.joints[hand.links[2].joint]
     a = abs(prox_joint.a)

@@ -1,10 +1,10 @@
-"""The numba decorator used by the planner's compiled kernels, with graceful fallbacks.
+"""The numba decorator of the compiled kernels (GraspIt! planner, packed distance fields), with fallbacks.
 
 ``jit(f)`` is ``numba.njit(cache=True, nogil=True, fastmath=False)``. Compiled code is cached on
 disk next to the sources (``__pycache__``) or where ``NUMBA_CACHE_DIR`` points; when neither
 is writable numba refuses to cache at decoration time and the kernel is compiled per process
-instead (one debug log line, no warnings). Without numba ``AVAILABLE`` is False and the planner
-uses its numpy reference path.
+instead (one debug log line, no warnings). Without numba ``AVAILABLE`` is False and the callers
+use their numpy reference paths.
 """
 
 from __future__ import annotations

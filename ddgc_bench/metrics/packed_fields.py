@@ -1,0 +1,294 @@
+"""Packed distance fields: the coarse values of many posed grids and planes in one compiled call.
+
+A finger closing in a scene is stopped by several fields at once (the target, the other objects
+posed in the target's frame, the table): a :class:`~ddgc_bench.metrics.fields.UnionField`.
+Evaluated member by member, each query costs a handful of numpy calls per member, and at the small
+batches of a planner's closings that overhead is most of the time. :class:`PackedFields` flattens
+such a union into *leaves* (a plane or an SDF grid, each with its ``local_T_frame`` pose) and
+evaluates every leaf's coarse value (the plane's exact value, the grid's trilinear value) at every
+point in one numba kernel, :func:`coarse_values`. The exact near-surface refinement of
+:class:`~ddgc_bench.metrics.fields.RefinedGridField` leaves stays in numpy, and the union runs it
+only for the points and leaves that can hold the minimum (see ``UnionField``).
+
+The kernel repeats :class:`~ddgc_bench.metrics.fields.GridDistanceField`'s arithmetic operation
+for operation, so an unposed grid gives bitwise the same values as the numpy path; posed leaves
+differ from ``TransformedField`` only by the rounding of the 3×3 rotation (a few 1e-18 m).
+Without numba the kernel runs as plain Python over the same arrays (slow, but the same numbers).
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from ddgc_bench.jit import jit
+
+__all__ = ["PackedFields", "pack_fields", "coarse_values", "union_value"]
+
+PLANE, GRID = 0, 1
+
+#: concatenated grid values per tuple of grids (by identity; the entries hold the grids alive):
+#: a scene's union is rebuilt for every closing, its grids are not
+_FLAT_CACHE: OrderedDict = OrderedDict()
+_FLAT_CACHE_SIZE = 8
+_FLAT_LOCK = threading.Lock()
+
+
+COARSE, VALUE, LOWER = 0, 1, 2
+
+
+@jit
+def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, strides, offset, flat,
+            error, band, floor, coarse, val, need):
+    """mode COARSE: coarse (n, M) = every leaf's coarse value. VALUE / LOWER: val (n,) = the
+    union's value (or lower bound) over the leaves that need no exact value, need (n, M) = the
+    refined leaves whose exact value can be the minimum, coarse = scratch; a grid leaf whose box
+    bound (its value outside the box is a boundary value, at least ``floor``, plus the distance
+    to the box) less its error is above the running minimum of the upper bounds is not
+    evaluated, as it can be neither the minimum nor refined. Returns the number of needs.
+    (One function on purpose: calls between numba functions that pass many arrays cost ~100 ns.)
+    """
+    M = kind.shape[0]
+    lower = mode == LOWER
+    count = 0
+    for i in range(P.shape[0]):
+        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+        umin = np.inf
+        for m in range(M):
+            x, y, z = px, py, pz
+            if posed[m]:
+                x = rot[m, 0, 0] * px + rot[m, 0, 1] * py + rot[m, 0, 2] * pz + tr[m, 0]
+                y = rot[m, 1, 0] * px + rot[m, 1, 1] * py + rot[m, 1, 2] * pz + tr[m, 1]
+                z = rot[m, 2, 0] * px + rot[m, 2, 1] * py + rot[m, 2, 2] * pz + tr[m, 2]
+            if kind[m] == 0:
+                v = z - height[m]
+            else:
+                qx = min(max(x, origin[m, 0]), hi[m, 0])
+                qy = min(max(y, origin[m, 1]), hi[m, 1])
+                qz = min(max(z, origin[m, 2]), hi[m, 2])
+                dx, dy, dz = x - qx, y - qy, z - qz
+                outside = dx != 0.0 or dy != 0.0 or dz != 0.0
+                dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
+                # shrunk by a relative 1e-9 so that rounding cannot lift the bound above the value
+                if (mode != COARSE and outside and umin < np.inf
+                        and dist * (1.0 - 1e-9) + floor[m] - 1e-12 - error[m] > umin):
+                    coarse[i, m] = np.inf
+                    continue
+                fx = (qx - origin[m, 0]) / spacing[m, 0]
+                fy = (qy - origin[m, 1]) / spacing[m, 1]
+                fz = (qz - origin[m, 2]) / spacing[m, 2]
+                ix = min(np.int64(fx), shape[m, 0] - 2)
+                iy = min(np.int64(fy), shape[m, 1] - 2)
+                iz = min(np.int64(fz), shape[m, 2] - 2)
+                tx, ty, tz = fx - ix, fy - iy, fz - iz
+                sx, sy = strides[m, 0], strides[m, 1]
+                b = offset[m] + ix * sx + iy * sy + iz
+                c000, c001 = flat[b], flat[b + 1]
+                c010, c011 = flat[b + sy], flat[b + sy + 1]
+                c100, c101 = flat[b + sx], flat[b + sx + 1]
+                c110, c111 = flat[b + sx + sy], flat[b + sx + sy + 1]
+                c00 = c000 + (c001 - c000) * tz
+                c01 = c010 + (c011 - c010) * tz
+                c10 = c100 + (c101 - c100) * tz
+                c11 = c110 + (c111 - c110) * tz
+                c0 = c00 + (c01 - c00) * ty
+                c1 = c10 + (c11 - c10) * ty
+                v = c0 + (c1 - c0) * tx
+                if outside:
+                    v = v + dist
+            coarse[i, m] = v
+            u = v
+            if band[m] > -np.inf and (lower or abs(v) < band[m]):
+                u = v + error[m]
+            umin = min(umin, u)
+        if mode == COARSE:
+            continue
+        best = np.inf
+        for m in range(M):
+            c = coarse[i, m]
+            need[i, m] = False
+            if band[m] > -np.inf:
+                if abs(c) < band[m] and c - error[m] <= umin:
+                    need[i, m] = True
+                    count += 1
+                    continue
+                if lower:
+                    c = c - error[m]
+            best = min(best, c)
+        val[i] = best
+    return count
+
+
+@dataclass(frozen=True)
+class PackedFields:
+    """M leaves (planes and SDF grids) packed for :func:`coarse_values`.
+
+    fields: the leaf field objects ``(M,)`` (PlaneField, GridDistanceField or RefinedGridField);
+    posed ``(M,) bool``; rot ``(M, 3, 3)`` and tr ``(M, 3)``: ``local = rot @ p + tr`` (identity
+    where not posed); kind ``(M,)`` (0 plane, 1 grid); height ``(M,)`` plane heights; origin,
+    spacing, hi ``(M, 3)`` and shape, strides ``(M, 3) int64`` of the grids; offset ``(M,) int64``
+    into flat ``(K,)``, the concatenated grid values; error ``(M,)``: each leaf's bound on
+    |coarse − exact| (0 for planes and plain grids); band ``(M,)``: where a refined leaf is made
+    exact (``|coarse| < band``; −inf for leaves that are never refined); floor ``(M,)``: a grid's
+    smallest value on its box boundary (−inf for planes).
+    """
+
+    fields: tuple
+    posed: np.ndarray
+    rot: np.ndarray
+    tr: np.ndarray
+    kind: np.ndarray
+    height: np.ndarray
+    origin: np.ndarray
+    spacing: np.ndarray
+    hi: np.ndarray
+    shape: np.ndarray
+    strides: np.ndarray
+    offset: np.ndarray
+    flat: np.ndarray
+    error: np.ndarray
+    band: np.ndarray
+    floor: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.fields)
+
+    @property
+    def refined(self) -> np.ndarray:
+        """Indices of the leaves with an exact near-surface refinement."""
+        return np.flatnonzero(np.isfinite(self.band))
+
+    def local(self, m: int, points: np.ndarray) -> np.ndarray:
+        """``points (n, 3)`` in leaf ``m``'s own frame."""
+        if not self.posed[m]:
+            return points
+        return points @ self.rot[m].T + self.tr[m]
+
+
+def _run(pack: PackedFields, P: np.ndarray, mode: int):
+    n, M = len(P), len(pack)
+    coarse = np.empty((n, M))
+    val = np.empty(n if mode != COARSE else 0)
+    need = np.empty((n, M) if mode != COARSE else (0, M), bool)
+    count = 0
+    if n:
+        count = _kernel(P, mode, pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
+                        pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
+                        pack.error, pack.band, pack.floor, coarse, val, need)
+    return coarse, val, need, count
+
+
+def coarse_values(pack: PackedFields, points: np.ndarray) -> np.ndarray:
+    """Every leaf's coarse value at every point: ``points (n, 3)`` -> ``(n, M) float64``."""
+    P = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    return _run(pack, P, COARSE)[0]
+
+
+def union_value(pack: PackedFields, points: np.ndarray, lower: bool = False) -> np.ndarray:
+    """The union of the leaves at ``points (n, 3)`` -> ``(n,)``: the minimum of each leaf's signed
+    distance (a refined grid exact where ``|coarse| < band``, its coarse value elsewhere), or with
+    ``lower`` the minimum of each leaf's guaranteed lower bound (a refined grid's coarse value
+    less its error outside the band). A refined leaf's exact value is computed only where it can
+    be the minimum: where ``coarse − error`` is not above every leaf's upper bound (``coarse +
+    error`` where that leaf can be refined or, with ``lower``, anywhere; ``coarse`` elsewhere).
+    The result equals the member-wise minimum."""
+    P = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    _, val, need, count = _run(pack, P, LOWER if lower else VALUE)
+    if count:
+        for m in np.flatnonzero(need.any(axis=0)):
+            rows = np.flatnonzero(need[:, m])
+            exact = pack.fields[m]._exact(pack.local(m, P[rows]), need_point=False)[0]
+            val[rows] = np.minimum(val[rows], exact)
+    return val
+
+
+def _leaves(field, local_T_frame):
+    """``[(leaf field, local_T_frame (4, 4) or None)]`` of a field tree, or None if some member is
+    of a kind the kernel does not know."""
+    from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
+
+    if isinstance(field, UnionField):
+        out = []
+        for f in field.fields:
+            sub = _leaves(f, local_T_frame)
+            if sub is None:
+                return None
+            out += sub
+        return out
+    if isinstance(field, TransformedField):
+        inv = field._inv if local_T_frame is None else field._inv @ local_T_frame
+        return _leaves(field.field, inv)
+    if isinstance(field, (PlaneField, GridDistanceField)):
+        return [(field, local_T_frame)]
+    return None
+
+
+def pack_fields(fields) -> PackedFields | None:
+    """Pack a sequence of fields (planes, grids, and transformed or united ones of them) into
+    :class:`PackedFields`; None when a member is of another kind (e.g. MeshDistanceField)."""
+    from ddgc_bench.metrics.fields import PlaneField, RefinedGridField
+
+    leaves = []
+    for f in fields:
+        sub = _leaves(f, None)
+        if sub is None:
+            return None
+        leaves += sub
+    M = len(leaves)
+    posed = np.zeros(M, bool)
+    rot = np.tile(np.eye(3), (M, 1, 1))
+    tr = np.zeros((M, 3))
+    kind = np.zeros(M, np.int64)
+    height = np.zeros(M)
+    origin, spacing, hi = np.zeros((M, 3)), np.ones((M, 3)), np.zeros((M, 3))
+    shape = np.full((M, 3), 2, np.int64)
+    strides = np.zeros((M, 3), np.int64)
+    offset = np.zeros(M, np.int64)
+    error = np.zeros(M)
+    band = np.full(M, -np.inf)
+    floor = np.full(M, -np.inf)
+    grids = []
+    for m, (f, T) in enumerate(leaves):
+        if T is not None:
+            posed[m], rot[m], tr[m] = True, T[:3, :3], T[:3, 3]
+        if isinstance(f, PlaneField):
+            height[m] = f.height
+            continue
+        kind[m] = GRID
+        origin[m], spacing[m], hi[m] = f.origin, f.spacing, f._hi
+        shape[m], strides[m] = f.shape, f._strides
+        floor[m] = f.boundary_min
+        grids.append((m, f))
+        if isinstance(f, RefinedGridField):
+            error[m], band[m] = f.coarse_error, f.band
+    flat, offs = _concatenated([f for _, f in grids])
+    for (m, _), o in zip(grids, offs):
+        offset[m] = o
+    return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
+                        origin, spacing, hi, shape, strides, offset, flat, error, band, floor)
+
+
+def _concatenated(grids: list):
+    """The grids' values end to end ``(K,)`` and each grid's offset, cached by grid identity."""
+    if not grids:
+        return np.zeros(1), []
+    if len(grids) == 1:
+        return grids[0]._flat, [0]
+    key = tuple(id(g) for g in grids)
+    with _FLAT_LOCK:
+        hit = _FLAT_CACHE.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], grids)):
+            _FLAT_CACHE.move_to_end(key)
+            return hit[1], hit[2]
+    sizes = [len(g._flat) for g in grids]
+    offs = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64).tolist()
+    flat = np.concatenate([g._flat for g in grids])
+    with _FLAT_LOCK:
+        _FLAT_CACHE[key] = (tuple(grids), flat, offs)
+        while len(_FLAT_CACHE) > _FLAT_CACHE_SIZE:
+            _FLAT_CACHE.popitem(last=False)
+    return flat, offs
