@@ -105,6 +105,9 @@ def main(argv=None) -> int:
     print(f"median over objects: {statistics.median(total_rates):.1f} grasp evaluations/s/core")
 
     if not args.no_canonical:
+        from ddgc_bench.grasps import canonical
+
+        canonical._FIELDS.clear()  # build the field again (its SDF grid comes from the disk cache)
         t0 = time.perf_counter()
         field = object_field(egad.mesh(), params, egad.content_key)
         t1 = time.perf_counter()
@@ -113,7 +116,7 @@ def main(argv=None) -> int:
         _, hit2 = load_or_generate(egad, params)
         t3 = time.perf_counter()
         s = gs.summary()
-        print(f"canonical grasps {egad.id}: {len(gs)} candidates, SDF grid {t1 - t0:.1f} s (cold cache), "
+        print(f"canonical grasps {egad.id}: {len(gs)} candidates, field {t1 - t0:.2f} s (grid cached), "
               f"grasps {t2 - t1:.1f} s (cache hit: {hit}), reload {t3 - t2:.3f} s (cache hit: {hit2}); "
               f"force closure {s['force_closure']}, collision-free {s['collision_free']}")
     return 0

@@ -29,6 +29,7 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.nearest import BucketGrid
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
 from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, nearest_faces
 from ddgc_bench.jit import AVAILABLE as JIT
@@ -235,15 +236,14 @@ class RefinedGridField(GridDistanceField):
     def __init__(self, origin, spacing, values, mesh: trimesh.Trimesh, band: float | None = None,
                  n_samples: int = 40000, k: int = 2, seed: int = 0):
         super().__init__(origin, spacing, values)
-        from scipy.spatial import cKDTree
-
         self.mesh = mesh
         self._tri = np.asarray(mesh.triangles, dtype=np.float64)
         self._fn = np.asarray(mesh.face_normals, dtype=np.float64)
         self._table = face_table(self._tri)
         samples, face = trimesh.sample.sample_surface(mesh, n_samples, seed=seed)
         self._sface = np.concatenate([face, np.arange(len(mesh.faces))])
-        self._kd = cKDTree(np.vstack([samples, mesh.triangles_center]))
+        # nearest-sample search (exact, as a kd-tree would answer it; compiled)
+        self._buckets = BucketGrid(np.vstack([samples, mesh.triangles_center]), area=float(mesh.area))
         self._k = int(min(k, len(self._sface)))
         # edge neighbours of every face: the true closest face near an edge is one of them
         nb = np.repeat(np.arange(len(mesh.faces))[:, None], 3, axis=1)
@@ -264,7 +264,7 @@ class RefinedGridField(GridDistanceField):
 
     def _candidates(self, p: np.ndarray) -> np.ndarray:
         """Candidate faces ``(n, K)`` of points ``p (n, 3)``."""
-        _, nn = self._kd.query(p, k=self._k)
+        _, nn = self._buckets.query(p, k=self._k)
         base = self._sface[nn.reshape(len(p), self._k)]  # faces of the nearest samples
         return np.concatenate([base, self._nb[base].reshape(len(p), -1)], axis=1)
 
