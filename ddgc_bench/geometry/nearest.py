@@ -58,7 +58,25 @@ def _knn_kernel(P, k, origin, h, dims, start, order, pts, out_idx, out_d2):
                                     j -= 1
                                 out_d2[i, j] = d2
                                 out_idx[i, j] = order[s]
-            bound = r * h * (1.0 - 1e-9)  # (a margin for the rounding of the cell indices)
+            # every unvisited point lies beyond a face of the visited block of cells (no face
+            # where the block reaches the grid's edge); shrunk for the rounding of the cells
+            qx = min(max(px, origin[0]), origin[0] + nx * h)
+            qy = min(max(py, origin[1]), origin[1] + ny * h)
+            qz = min(max(pz, origin[2]), origin[2] + nz * h)
+            bound = np.inf
+            if cx - r > 0:
+                bound = min(bound, qx - (origin[0] + (cx - r) * h))
+            if cx + r < nx - 1:
+                bound = min(bound, origin[0] + (cx + r + 1) * h - qx)
+            if cy - r > 0:
+                bound = min(bound, qy - (origin[1] + (cy - r) * h))
+            if cy + r < ny - 1:
+                bound = min(bound, origin[1] + (cy + r + 1) * h - qy)
+            if cz - r > 0:
+                bound = min(bound, qz - (origin[2] + (cz - r) * h))
+            if cz + r < nz - 1:
+                bound = min(bound, origin[2] + (cz + r + 1) * h - qz)
+            bound = max(bound - 1e-9 * h, 0.0)
             if out_d2[i, k - 1] <= bound * bound:
                 break
 

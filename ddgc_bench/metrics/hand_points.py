@@ -26,7 +26,7 @@ from __future__ import annotations
 import hashlib
 import math
 from dataclasses import dataclass
-from functools import lru_cache
+from functools import cached_property, lru_cache
 
 import numpy as np
 import trimesh
@@ -35,7 +35,9 @@ from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
+from ddgc_bench.jit import AVAILABLE as JIT
 from ddgc_bench.metrics.fields import field_lower_bound
+from ddgc_bench.metrics.packed_fields import pack_of, walk_nodes
 
 __all__ = ["lattice_points", "PointTree", "HandPoints", "hand_points", "hand_asset_hash"]
 
@@ -89,6 +91,13 @@ def lattice_points(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:
     return pts[np.sort(first)]
 
 
+def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``R (n, 3, 3) @ v (n, 3)`` summed as ``(x·v0 + z·v2) + y·v1``, the order of numpy's einsum
+    here and of the compiled walk (:func:`~ddgc_bench.metrics.packed_fields.walk_nodes`), so both
+    paths round alike."""
+    return (R[:, :, 0] * v[:, None, 0] + R[:, :, 2] * v[:, None, 2]) + R[:, :, 1] * v[:, None, 1]
+
+
 @dataclass(frozen=True)
 class PointTree:
     """Balanced sphere tree over the points of one link (link frame).
@@ -135,6 +144,32 @@ class PointTree:
             radii.append(np.linalg.norm(blocks - c[:, None], axis=-1).max(axis=1))
         return cls(pts, real, depth, leaf, levels, tuple(centres), tuple(radii))
 
+    @cached_property
+    def _walk(self):
+        """The node levels (those above the leaves) as flat arrays for the compiled walk:
+        centres ``(K, 3)``, radii ``(K,)``, per level its offset into them and its fan-out, and
+        the smallest radius."""
+        node_levels = [i for i, lv in enumerate(self.levels) if lv < self.depth]
+        sizes = [len(self.radii[i]) for i in node_levels]
+        offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes else np.zeros(0, np.int64)
+        fan = np.array([2 ** (self.levels[i + 1] - self.levels[i]) for i in node_levels], np.int64)
+        cat = lambda xs, shape: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(shape)  # noqa: E731
+        centres = cat([self.centres[i] for i in node_levels], (0, 3))
+        radii = cat([self.radii[i] for i in node_levels], (0,))
+        return centres, radii, offsets, fan, float(radii.min()) if len(radii) else np.inf
+
+    walk_centres = property(lambda self: self._walk[0])
+    walk_radii = property(lambda self: self._walk[1])
+    walk_offsets = property(lambda self: self._walk[2])
+    walk_fan = property(lambda self: self._walk[3])
+
+    def _compiled_walk_exact(self, pack, L: float, band: float) -> bool:
+        """Whether the compiled node walk (coarse lower bounds only) culls exactly as the exact
+        bounds would: a node whose centre lies within a refined field's band (``|coarse| <
+        band_m``) has an exact value below ``band_m + error_m`` and is never culled when
+        ``L · radius >= band_m + error_m − band`` for every node; the walk keeps such nodes open."""
+        return L * self._walk[4] >= pack.reach - band
+
     def query(self, poses: np.ndarray, field, band: float, collect_below: float | None = None):
         """Minimum signed distance of the posed points per pose.
 
@@ -150,12 +185,16 @@ class PointTree:
         L = float(field.lipschitz)
         r_idx = np.arange(R)
         nodes = np.zeros(R, dtype=np.int64)
-        for li, lv in enumerate(self.levels):
+        pack = pack_of(field) if JIT else None
+        walked = pack is not None and self._compiled_walk_exact(pack, L, band)
+        if walked:  # the node levels in one compiled call, the same culling as the loop below
+            lower, r_idx, nodes = walk_nodes(pack, rot, tr, self, L, band)
+        for li, lv in enumerate(() if walked else self.levels):
             if lv == self.depth:
                 break
             if len(r_idx) == 0:
                 break
-            c = np.einsum("nij,nj->ni", rot[r_idx], self.centres[li][nodes]) + tr[r_idx]
+            c = _rotate(rot[r_idx], self.centres[li][nodes]) + tr[r_idx]
             # a guaranteed lower bound (field_lower_bound): culling on an approximate value
             # could drop the point that touches the surface
             lb = field_lower_bound(field, c) - L * self.radii[li][nodes]

@@ -27,7 +27,7 @@ import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["PackedFields", "pack_fields", "coarse_values", "union_value"]
+__all__ = ["PackedFields", "pack_fields", "pack_of", "coarse_values", "union_value", "walk_nodes"]
 
 PLANE, GRID = 0, 1
 
@@ -38,7 +38,7 @@ _FLAT_CACHE_SIZE = 8
 _FLAT_LOCK = threading.Lock()
 
 
-COARSE, VALUE, LOWER = 0, 1, 2
+COARSE, VALUE, LOWER, NODE = 0, 1, 2, 3
 
 
 @jit
@@ -49,11 +49,13 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
     refined leaves whose exact value can be the minimum, coarse = scratch; a grid leaf whose box
     bound (its value outside the box is a boundary value, at least ``floor``, plus the distance
     to the box) less its error is above the running minimum of the upper bounds is not
-    evaluated, as it can be neither the minimum nor refined. Returns the number of needs.
+    evaluated, as it can be neither the minimum nor refined. NODE: val = the union of the coarse
+    lower bounds (no exact values), need = the evaluated refined leaves within their band.
+    Returns the number of needs.
     (One function on purpose: calls between numba functions that pass many arrays cost ~100 ns.)
     """
     M = kind.shape[0]
-    lower = mode == LOWER
+    lower = mode == LOWER or mode == NODE
     count = 0
     for i in range(P.shape[0]):
         px, py, pz = P[i, 0], P[i, 1], P[i, 2]
@@ -112,11 +114,16 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
             c = coarse[i, m]
             need[i, m] = False
             if band[m] > -np.inf:
-                if abs(c) < band[m] and c - error[m] <= umin:
+                if mode == NODE:  # coarse lower bound; need = "within the refined band"
+                    if abs(c) < band[m]:
+                        need[i, m] = True
+                        count += 1
+                    c = c - error[m]
+                elif abs(c) < band[m] and c - error[m] <= umin:
                     need[i, m] = True
                     count += 1
                     continue
-                if lower:
+                elif lower:
                     c = c - error[m]
             best = min(best, c)
         val[i] = best
@@ -153,6 +160,7 @@ class PackedFields:
     error: np.ndarray
     band: np.ndarray
     floor: np.ndarray
+    reach: float = -np.inf  #: max over refined leaves of band + error (−inf without any)
 
     def __len__(self) -> int:
         return len(self.fields)
@@ -204,6 +212,83 @@ def union_value(pack: PackedFields, points: np.ndarray, lower: bool = False) -> 
             exact = pack.fields[m]._exact(pack.local(m, P[rows]), need_point=False)[0]
             val[rows] = np.minimum(val[rows], exact)
     return val
+
+
+@jit
+def _walk_kernel(rot, tr, centres, offsets, radii, fan, n_levels, L, band, posed, lrot, ltr, kind,
+                 height, origin, spacing, hi, shape, strides, offset, flat, error, band_m, floor,
+                 lower, cur_r, cur_n, nxt_r, nxt_n):
+    """The node levels of :meth:`~ddgc_bench.metrics.hand_points.PointTree.query` for packed
+    fields: returns the number of (pose, node) pairs left at the leaf level, held in
+    (cur_r, cur_n) when the number of levels is even and (nxt_r, nxt_n) otherwise."""
+    n = rot.shape[0]
+    M = kind.shape[0]
+    for i in range(n):
+        cur_r[i] = i
+        cur_n[i] = 0
+    for li in range(n_levels):
+        P = np.empty((n, 3))
+        for i in range(n):
+            r, c = cur_r[i], offsets[li] + cur_n[i]
+            for a in range(3):
+                P[i, a] = ((rot[r, a, 0] * centres[c, 0] + rot[r, a, 2] * centres[c, 2])
+                           + rot[r, a, 1] * centres[c, 1]) + tr[r, a]  # as hand_points._rotate
+        coarse = np.empty((n, M))
+        val = np.empty(n)
+        need = np.empty((n, M), np.bool_)
+        _kernel(P, NODE, posed, lrot, ltr, kind, height, origin, spacing, hi, shape, strides, offset,
+                flat, error, band_m, floor, coarse, val, need)
+        k = 0
+        for i in range(n):
+            r = cur_r[i]
+            lb = val[i] - L * radii[offsets[li] + cur_n[i]]
+            flagged = False
+            for m in range(M):
+                flagged = flagged or need[i, m]
+            if not flagged and lb >= band:
+                lower[r] = min(lower[r], lb)
+            else:
+                for j in range(fan[li]):
+                    nxt_r[k] = r
+                    nxt_n[k] = cur_n[i] * fan[li] + j
+                    k += 1
+        cur_r, nxt_r = nxt_r, cur_r
+        cur_n, nxt_n = nxt_n, cur_n
+        n = k
+    return n
+
+
+def pack_of(field) -> PackedFields | None:
+    """The packed form of a field the compiled kernels can evaluate (a union, a grid or a
+    refined grid), or None."""
+    from ddgc_bench.metrics.fields import GridDistanceField, UnionField
+
+    if isinstance(field, UnionField):
+        return field._pack
+    if isinstance(field, GridDistanceField):
+        if field._pack is None:
+            field._pack = pack_fields([field])
+        return field._pack
+    return None
+
+
+def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: float, band: float):
+    """Run the node levels of a point-tree query on packed fields (see ``PointTree.query``):
+    ``(lower (R,), pose index (N,), node (N,))`` of the pairs left at the leaf level."""
+    R = len(rot)
+    lower = np.full(R, np.inf)
+    n_max = R * 2 ** tree.depth
+    bufs = [np.empty(n_max, np.int64) for _ in range(4)]
+    nl = len(tree.walk_fan)
+    n = 0
+    if R:
+        n = _walk_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(tr), tree.walk_centres,
+                         tree.walk_offsets, tree.walk_radii, tree.walk_fan, nl, float(L), float(band),
+                         pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
+                         pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
+                         pack.error, pack.band, pack.floor, lower, *bufs)
+    r_idx, nodes = (bufs[0], bufs[1]) if nl % 2 == 0 else (bufs[2], bufs[3])
+    return lower, r_idx[:n].copy(), nodes[:n].copy()
 
 
 def _leaves(field, local_T_frame):
@@ -269,7 +354,8 @@ def pack_fields(fields) -> PackedFields | None:
     for (m, _), o in zip(grids, offs):
         offset[m] = o
     return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
-                        origin, spacing, hi, shape, strides, offset, flat, error, band, floor)
+                        origin, spacing, hi, shape, strides, offset, flat, error, band, floor,
+                        float((band + error).max()) if np.isfinite(band).any() else -np.inf)
 
 
 def _concatenated(grids: list):

@@ -46,3 +46,47 @@ def test_query_minimum_equals_refining_every_point(field, rng, name):
     expect = np.sort(full[full < 2e-4])
     np.testing.assert_allclose(np.sort(d), expect, atol=1e-12)
     assert len(ri) == (full < 2e-4).sum()
+
+
+@pytest.fixture(scope="module")
+def fine_field():
+    mesh = trimesh.creation.capsule(height=0.05, radius=0.02, count=[16, 16])
+    return RefinedGridField.from_grid_and_mesh(compute_sdf_grid(mesh, resolution=64), mesh)
+
+
+def tree_walk_ok(fld):
+    from ddgc_bench.metrics.packed_fields import pack_of
+
+    return all(t._compiled_walk_exact(pack_of(fld), 1.0, 1e-3) for t in hand_points().trees.values())
+
+
+@pytest.mark.parametrize("name", ["palm", "knuckle", "proximal", "distal"])
+@pytest.mark.parametrize("scene", [False, True])
+def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monkeypatch, name, scene):
+    """The compiled walk over the node levels culls exactly as the numpy loop: bitwise the same
+    minima and the same collected points, in the same order (target alone, and a union with
+    a posed object and the table)."""
+    import ddgc_bench.metrics.hand_points as hp_mod
+    from ddgc_bench.jit import AVAILABLE
+    from ddgc_bench.metrics.fields import PlaneField, TransformedField, UnionField
+
+    if not AVAILABLE:
+        pytest.skip("numba is not installed")
+    # the walk needs node radii above the field's refinement reach (cell − 0.5 mm): a 64³ grid
+    assert not tree_walk_ok(field)  # the coarse module grid takes the numpy levels instead
+    fld = field = fine_field
+    if scene:
+        T = np.eye(4)
+        T[:3, 3] = (0.06, 0.0, 0.0)
+        fld = UnionField([field, TransformedField(field, T), PlaneField(-0.03)])
+    tree = hand_points().trees[name]
+    poses = _poses(rng, 80, 0.045)
+    assert tree._compiled_walk_exact(hp_mod.pack_of(fld), 1.0, 1e-3)
+    lo, (ri, pts, d) = tree.query(poses, fld, 1e-3, collect_below=2e-4)
+    monkeypatch.setattr(hp_mod, "JIT", False)
+    lo_np, (ri_np, pts_np, d_np) = tree.query(poses, fld, 1e-3, collect_below=2e-4)
+    np.testing.assert_array_equal(lo, lo_np)
+    np.testing.assert_array_equal(ri, ri_np)
+    np.testing.assert_array_equal(pts, pts_np)
+    np.testing.assert_array_equal(d, d_np)
+    assert np.isfinite(lo).all() and (lo < 1e-3).any()  # some poses reach the leaves
