@@ -18,6 +18,10 @@ uses to skip steps safely. Implementations:
   (slow; for tests and validation).
 * :class:`PlaneField` (the table, ``z = height``, normal +z), :class:`TransformedField` (a field
   posed in the world by ``world_T_field``) and :class:`UnionField` (the minimum of several).
+
+With numba, grids and unions of grids and planes are evaluated by compiled kernels
+(:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.nearest`,
+:func:`~ddgc_bench.geometry.triangles.nearest_faces`) that give the numpy code's values.
 """
 
 from __future__ import annotations

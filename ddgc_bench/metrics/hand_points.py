@@ -19,6 +19,8 @@ lower bound otherwise. With a two-stage field (one that offers ``coarse_distance
 minimum, or that must be reported, are refined, and the minimum is exact only below
 ``min(band, field.band − field.coarse_error)`` (0.5 mm: the field refines within its band, and a
 coarse value above it may over-estimate by the error, so it is reported less the error).
+For packed fields (:func:`~ddgc_bench.metrics.packed_fields.pack_of`) the node levels run in one
+compiled call, :func:`~ddgc_bench.metrics.packed_fields.walk_nodes`, with the same culling.
 """
 
 from __future__ import annotations

@@ -8,12 +8,14 @@ such a union into *leaves* (a plane or an SDF grid, each with its ``local_T_fram
 evaluates every leaf's coarse value (the plane's exact value, the grid's trilinear value) at every
 point in one numba kernel, :func:`coarse_values`. The exact near-surface refinement of
 :class:`~ddgc_bench.metrics.fields.RefinedGridField` leaves stays in numpy, and the union runs it
-only for the points and leaves that can hold the minimum (see ``UnionField``).
+only for the points and leaves that can hold the minimum (:func:`union_value`).
+:func:`walk_nodes` runs the node levels of a hand sphere-tree query
+(:meth:`~ddgc_bench.metrics.hand_points.PointTree.query`) on packed fields in one call.
 
 The kernel repeats :class:`~ddgc_bench.metrics.fields.GridDistanceField`'s arithmetic operation
 for operation, so an unposed grid gives bitwise the same values as the numpy path; posed leaves
 differ from ``TransformedField`` only by the rounding of the 3×3 rotation (a few 1e-18 m).
-Without numba the kernel runs as plain Python over the same arrays (slow, but the same numbers).
+Without numba the callers keep to their numpy paths.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from ddgc_bench.jit import jit
 
 __all__ = ["PackedFields", "pack_fields", "pack_of", "coarse_values", "union_value", "walk_nodes"]
 
-PLANE, GRID = 0, 1
+PLANE, GRID = 0, 1  #: leaf kinds
 
 #: concatenated grid values per tuple of grids (by identity; the entries hold the grids alive):
 #: a scene's union is rebuilt for every closing, its grids are not
@@ -164,11 +166,6 @@ class PackedFields:
 
     def __len__(self) -> int:
         return len(self.fields)
-
-    @property
-    def refined(self) -> np.ndarray:
-        """Indices of the leaves with an exact near-surface refinement."""
-        return np.flatnonzero(np.isfinite(self.band))
 
     def local(self, m: int, points: np.ndarray) -> np.ndarray:
         """``points (n, 3)`` in leaf ``m``'s own frame."""
