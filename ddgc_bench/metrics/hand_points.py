@@ -29,6 +29,7 @@ import hashlib
 import math
 from dataclasses import dataclass
 from functools import cached_property, lru_cache
+from typing import NamedTuple
 
 import numpy as np
 import trimesh
@@ -100,6 +101,18 @@ def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
     return (R[:, :, 0] * v[:, None, 0] + R[:, :, 2] * v[:, None, 2]) + R[:, :, 1] * v[:, None, 1]
 
 
+class NodeLevels(NamedTuple):
+    """A tree's node levels, flat: centres ``(K, 3)`` and radii ``(K,)`` of every node above the
+    leaves, level by level; per level its offset into them ``(n_levels,) int64`` and its fan-out
+    ``(n_levels,) int64``; the smallest radius."""
+
+    centres: np.ndarray
+    radii: np.ndarray
+    offsets: np.ndarray
+    fan: np.ndarray
+    min_radius: float
+
+
 @dataclass(frozen=True)
 class PointTree:
     """Balanced sphere tree over the points of one link (link frame).
@@ -147,10 +160,8 @@ class PointTree:
         return cls(pts, real, depth, leaf, levels, tuple(centres), tuple(radii))
 
     @cached_property
-    def _walk(self):
-        """The node levels (those above the leaves) as flat arrays for the compiled walk:
-        centres ``(K, 3)``, radii ``(K,)``, per level its offset into them and its fan-out, and
-        the smallest radius."""
+    def node_levels(self) -> "NodeLevels":
+        """The node levels (those above the leaves) as flat arrays for the compiled walk."""
         node_levels = [i for i, lv in enumerate(self.levels) if lv < self.depth]
         sizes = [len(self.radii[i]) for i in node_levels]
         offsets = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64) if sizes else np.zeros(0, np.int64)
@@ -158,19 +169,14 @@ class PointTree:
         cat = lambda xs, shape: np.ascontiguousarray(np.concatenate(xs)) if xs else np.zeros(shape)  # noqa: E731
         centres = cat([self.centres[i] for i in node_levels], (0, 3))
         radii = cat([self.radii[i] for i in node_levels], (0,))
-        return centres, radii, offsets, fan, float(radii.min()) if len(radii) else np.inf
-
-    walk_centres = property(lambda self: self._walk[0])
-    walk_radii = property(lambda self: self._walk[1])
-    walk_offsets = property(lambda self: self._walk[2])
-    walk_fan = property(lambda self: self._walk[3])
+        return NodeLevels(centres, radii, offsets, fan, float(radii.min()) if len(radii) else np.inf)
 
     def _compiled_walk_exact(self, pack, L: float, band: float) -> bool:
         """Whether the compiled node walk (coarse lower bounds only) culls exactly as the exact
         bounds would: a node whose centre lies within a refined field's band (``|coarse| <
         band_m``) has an exact value below ``band_m + error_m`` and is never culled when
         ``L · radius >= band_m + error_m − band`` for every node; the walk keeps such nodes open."""
-        return L * self._walk[4] >= pack.reach - band
+        return L * self.node_levels.min_radius >= pack.reach - band
 
     def query(self, poses: np.ndarray, field, band: float, collect_below: float | None = None):
         """Minimum signed distance of the posed points per pose.

@@ -276,11 +276,12 @@ def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: flo
     lower = np.full(R, np.inf)
     n_max = R * 2 ** tree.depth
     bufs = [np.empty(n_max, np.int64) for _ in range(4)]
-    nl = len(tree.walk_fan)
+    lv = tree.node_levels
+    nl = len(lv.fan)
     n = 0
     if R:
-        n = _walk_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(tr), tree.walk_centres,
-                         tree.walk_offsets, tree.walk_radii, tree.walk_fan, nl, float(L), float(band),
+        n = _walk_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(tr), lv.centres,
+                         lv.offsets, lv.radii, lv.fan, nl, float(L), float(band),
                          pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
                          pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
                          pack.error, pack.band, pack.floor, lower, *bufs)
