@@ -24,6 +24,9 @@ from ddgc_bench.errors import MeshError
 log = logging.getLogger(__name__)
 
 
+_MANIFOLD_ERRORS = tuple(e for e in (getattr(manifold3d, "ManifoldError", None),) if e is not None) or ()
+
+
 def to_manifold(mesh: trimesh.Trimesh, name: str = "mesh") -> manifold3d.Manifold:
     """Convert a watertight trimesh to a manifold3d solid (float64 vertices)."""
     if isinstance(mesh, manifold3d.Manifold):
@@ -34,10 +37,13 @@ def to_manifold(mesh: trimesh.Trimesh, name: str = "mesh") -> manifold3d.Manifol
         return manifold3d.Manifold()
     if not np.isfinite(v).all():
         raise MeshError(f"{name}: vertices contain NaN or inf")
-    solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=v, tri_verts=f))
-    status = solid.status()
-    if status != manifold3d.Error.NoError:
-        raise MeshError(f"{name}: not a watertight, oriented triangle mesh ({status.name}); "
+    try:
+        solid = manifold3d.Manifold(manifold3d.Mesh64(vert_properties=v, tri_verts=f))
+        status = solid.status().name if solid.status() != manifold3d.Error.NoError else None
+    except _MANIFOLD_ERRORS as exc:  # manifold3d >= 4 raises where older versions set a status
+        status = str(exc) or type(exc).__name__
+    if status is not None:
+        raise MeshError(f"{name}: not a watertight, oriented triangle mesh ({status}); "
                         "repair it (e.g. trimesh.repair / manifold) first")
     return solid
 
