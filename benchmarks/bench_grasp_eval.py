@@ -1,6 +1,10 @@
 """Grasp evaluations per second per core (autograsp + contacts + epsilon), and canonical grasp
 generation time for one egad-val object.
 
+The rate is the harness's path: epsilon alone (``epsilon_batch(..., volume=False)``, the compiled
+wrench hull). The canonical grasp sets also store the GWS volume, which needs qhull's full hull;
+its cost per grasp is printed beside the rate ("+ volume").
+
     python benchmarks/bench_grasp_eval.py [--grasps 512] [--repeats 3] [--profile]
 
 Runs single-threaded (BLAS threads pinned to 1 before numpy is imported), so the rate is per core.
@@ -75,22 +79,27 @@ def main(argv=None) -> int:
         W, spread = cand["poses"][pick], cand["spread"][pick]
         com = np.asarray(mesh.center_mass)
         r_max = float(np.linalg.norm(mesh.vertices - com, axis=1).max())
-        t_ag, t_eps = [], []
+        t_ag, t_eps, t_vol = [], [], []
         for _ in range(args.repeats):
             t0 = time.perf_counter()
             res = autograsp(W, spread, field)
             t1 = time.perf_counter()
             p, n, m = res.contacts.padded(len(W))
-            q = epsilon_batch(p, n, com, r_max, m)
+            q = epsilon_batch(p, n, com, r_max, m, volume=False)
             t2 = time.perf_counter()
+            qv = epsilon_batch(p, n, com, r_max, m)
+            t3 = time.perf_counter()
             t_ag.append(t1 - t0)
             t_eps.append(t2 - t1)
-        ag, ep = statistics.median(t_ag), statistics.median(t_eps)
+            t_vol.append(t3 - t2)
+        assert np.array_equal(q.epsilon, qv.epsilon)
+        ag, ep, vo = statistics.median(t_ag), statistics.median(t_eps), statistics.median(t_vol)
         rate = len(W) / (ag + ep)
         total_rates.append(rate)
         fc = float((q.epsilon > 0).mean())
         print(f"{name:>26}: {len(W)} grasps  autograsp+contacts {ag / len(W) * 1e3:6.2f} ms/grasp  "
               f"epsilon {ep / len(W) * 1e3:6.2f} ms/grasp  => {rate:6.1f} grasp evals/s/core  "
+              f"[epsilon + volume {vo / len(W) * 1e3:.2f} ms/grasp]  "
               f"(force closure {fc:.0%}, mean cycles {res.cycles.mean():.1f}, "
               f"contacts/grasp {len(res.contacts) / len(W):.1f}, start collisions "
               f"{res.start_collision.mean():.0%})")
@@ -99,7 +108,7 @@ def main(argv=None) -> int:
             pr.enable()
             res = autograsp(W, spread, field)
             p, n, m = res.contacts.padded(len(W))
-            epsilon_batch(p, n, com, r_max, m)
+            epsilon_batch(p, n, com, r_max, m, volume=False)
             pr.disable()
             pstats.Stats(pr).sort_stats("cumulative").print_stats(15)
     print(f"median over objects: {statistics.median(total_rates):.1f} grasp evaluations/s/core")

@@ -179,9 +179,10 @@ def object_field(mesh: trimesh.Trimesh, params: CanonicalParams = CanonicalParam
 
 
 def contact_quality(contacts, start_collision: np.ndarray, com, max_radius: float,
-                    quality: QualityConfig = DEFAULT_QUALITY):
+                    quality: QualityConfig = DEFAULT_QUALITY, volume: bool = True):
     """Epsilon and volume of B grasps' contacts (object frame); a hand that started inside the
-    object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``.
+    object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``. ``volume=False``
+    skips the volume (NaN; see :func:`~ddgc_bench.metrics.quality.epsilon_batch`).
 
     contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch; start_collision
     ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
@@ -190,10 +191,12 @@ def contact_quality(contacts, start_collision: np.ndarray, com, max_radius: floa
 
     start = np.asarray(start_collision, dtype=bool)
     p, n, m = contacts.padded(len(start))
-    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality)
+    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality, volume=volume)
     eps, vol = q.epsilon.copy(), q.volume.copy()
     reasons = np.array([str(x) for x in q.reasons], dtype=object)
-    eps[start], vol[start], reasons[start] = -1.0, 0.0, START_COLLISION
+    eps[start], reasons[start] = -1.0, START_COLLISION
+    if volume:
+        vol[start] = 0.0
     return eps, vol, reasons
 
 

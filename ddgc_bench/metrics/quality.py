@@ -26,12 +26,15 @@ Definitions (``shared/reference/grasp-quality.md`` Part A; GraspIt! ``contact.cp
   metres and r_max the object's max radius (com → farthest vertex). μ = 0 (frictionless): one
   wrench ``(n, (c − com) × n / r_max)`` per contact (GraspIt! stores 8 coincident copies; the hull
   is the same).
-* L1 grasp wrench space = convex hull (qhull, options :attr:`QualityConfig.qhull_options`) of the
-  union of all primitive wrenches, origin not added, all 6 dimensions.
+* L1 grasp wrench space = convex hull of the union of all primitive wrenches, origin not added,
+  all 6 dimensions.
 * epsilon = min over hull facets of the distance from the origin (−offset of the unit facet
   normal) when the origin is strictly inside the hull, else −1. Also −1 without a hull: no
-  contacts, fewer than 7 wrenches, wrenches not spanning 6-D, qhull failure.
-* volume = 6-D hull volume; 0.0 without a hull. For grasps whose origin is certified outside
+  contacts, fewer than 7 wrenches, wrenches not spanning 6-D, qhull failure. Computed by
+  :mod:`~ddgc_bench.metrics.wrench_hull` (only the nearest facet, certified; exact to ~1e-11 of
+  the largest wrench); the few sets it cannot certify, and every set without numba, go to qhull
+  (options :attr:`QualityConfig.qhull_options`, joggled: within ~1e-9 of exact).
+* volume = 6-D hull volume (qhull); 0.0 without a hull. For grasps whose origin is certified outside
   by the cheap pre-check the volume is reported as 0.0 unless
   :attr:`QualityConfig.volume_when_outside` (GraspIt! reports the hull volume there too).
 
@@ -57,6 +60,7 @@ except ImportError:  # pragma: no cover
 
 from ddgc_bench.config import DEFAULT_QUALITY, QualityConfig
 from ddgc_bench.errors import InputError, unknown_name_error
+from ddgc_bench.metrics import wrench_hull
 
 log = logging.getLogger(__name__)
 
@@ -264,7 +268,7 @@ def _check_finite(name: str, arr: np.ndarray, where: np.ndarray | None = None) -
 
 def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None = None,
                   cone: str | None = None, torsion_limits=None,
-                  config: QualityConfig = DEFAULT_QUALITY) -> BatchQuality:
+                  config: QualityConfig = DEFAULT_QUALITY, volume: bool = True) -> BatchQuality:
     """Epsilon and volume of B contact sets; never raises for degenerate sets.
 
     points, normals: ``(B, n_max, 3) float64`` with ``mask (B, n_max) bool`` (True = real
@@ -272,6 +276,8 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
     com: ``(3,)`` or ``(B, 3)``; max_radius: scalar or ``(B,)`` (metres, > 0).
     mu, cone: default from ``config`` (1.0, "point8").
     torsion_limits: soft20 only; scalar, ``(B, n_max)`` or a list of ``(n_i,)`` (metres).
+    volume: also compute the hull volume (qhull); False skips it (volume NaN) and is several
+        times faster: epsilon alone comes from :mod:`~ddgc_bench.metrics.wrench_hull`.
     Returns :class:`BatchQuality` (epsilon (B,), volume (B,), reasons (B,), counts).
     Raises :class:`InputError` for NaN/inf inputs (naming the argument), bad shapes, μ < 0,
     max_radius ≤ 0, unknown cone.
@@ -315,7 +321,7 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
     n_w = wmask.sum(axis=1)
 
     eps = np.full(B, -1.0)
-    vol = np.zeros(B)
+    vol = np.zeros(B) if volume else np.full(B, np.nan)
     reasons = np.empty(B, dtype=object)
     reasons[:] = Reason.OK
     reasons[m.sum(axis=1) == 0] = Reason.NO_CONTACTS
@@ -337,20 +343,38 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
         reasons[todo[outside]] = Reason.ORIGIN_OUTSIDE
         todo = todo[~outside]
 
-    for b in todo:
+    use_qhull = todo
+    if todo.size and wrench_hull.AVAILABLE:
+        order = np.argsort(~wmask[todo], axis=1, kind="stable")  # each set's wrenches first
+        Wt = np.take_along_axis(W[todo], order[..., None], axis=1)
+        e, status = wrench_hull.hull_epsilon(Wt, n_w[todo], config.closure_tol)
+        ok = status == wrench_hull.OK
+        eps[todo[ok]] = e[ok]
+        reasons[todo[status == wrench_hull.OUTSIDE]] = Reason.ORIGIN_OUTSIDE
+        failed = status == wrench_hull.FAIL
+        if failed.any():
+            log.debug("wrench hull: %d of %d sets not certified; qhull decides", failed.sum(), todo.size)
+        use_qhull = todo if volume else todo[failed]
+        fallback = set(todo[failed].tolist())
+    else:
+        fallback = set(todo.tolist())
+
+    for b in use_qhull:
         pts = W[b][wmask[b]]
         try:
             hull = ConvexHull(pts, qhull_options=config.qhull_options)
         except (QhullError, ValueError) as exc:
             log.debug("qhull failed on grasp %d: %s", b, str(exc).splitlines()[0] if str(exc) else exc)
-            reasons[b] = Reason.QHULL_ERROR
+            if b in fallback:
+                reasons[b] = Reason.QHULL_ERROR
             continue
         vol[b] = hull.volume
-        e = float(-hull.equations[:, -1].max())
-        if e > config.closure_tol:
-            eps[b] = e
-        else:
-            reasons[b] = Reason.ORIGIN_OUTSIDE
+        if b in fallback:
+            e = float(-hull.equations[:, -1].max())
+            if e > config.closure_tol:
+                eps[b] = e
+            else:
+                reasons[b] = Reason.ORIGIN_OUTSIDE
     counts = Counter(str(x) for x in reasons)
     return BatchQuality(eps, vol, reasons, counts)
 

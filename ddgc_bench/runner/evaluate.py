@@ -9,8 +9,8 @@ Given the N grasps a method returned for one target, in this order:
    a hand that starts inside the target is not closed and scores ε = −1;
 3. **collision-free** = the hand in its final configuration (python-fcl, link meshes) touches
    neither the table nor any other object (the paper removes the others);
-4. ε and GWS volume of the target contacts (:func:`~ddgc_bench.metrics.quality.epsilon_batch`:
-   μ = 1, 8-edge cones, torques ÷ the target's max radius);
+4. ε of the target contacts (:func:`~ddgc_bench.metrics.quality.epsilon_batch`: μ = 1, 8-edge
+   cones, torques ÷ the target's max radius; the GWS volume is not needed and not computed);
 5. **score** = ε for collision-free force-closure grasps, else 0; grasps are ranked by score
    (ties keep the method's order); **top-k epsilon** = the mean score of the k best, so a method
    with fewer than k usable grasps is charged 0 for each missing one;
@@ -41,7 +41,6 @@ class TargetScores:
     """Per-grasp and aggregate scores of one target (arrays are ``(N,)`` unless noted)."""
 
     epsilon: np.ndarray
-    volume: np.ndarray
     collision_free: np.ndarray
     below_table: np.ndarray
     score: np.ndarray
@@ -110,11 +109,13 @@ def target_frame(scene: SceneInput, geometry: list[ObjectGeometry]):
 
 def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obstacles, *,
                     closed: bool = False, close_from_dofs: bool = False,
-                    tolerances: Tolerances = DEFAULT_TOLERANCES, quality: QualityConfig = DEFAULT_QUALITY):
+                    tolerances: Tolerances = DEFAULT_TOLERANCES, quality: QualityConfig = DEFAULT_QUALITY,
+                   volume: bool = True):
     """Steps 2 and 4 of the module notes for hands ``obj_T_hand (n, 4, 4)`` (target frame) with
     ``dofs (n, 4)``: ``(joints (n, 8), final dofs (n, 4), epsilon (n,), volume (n,), reasons (n,),
     start_collision (n,) bool)``. ``closed``: the dofs are final (contacts taken there);
-    ``close_from_dofs``: autograsp starts from the dofs' flexions instead of fully open.
+    ``close_from_dofs``: autograsp starts from the dofs' flexions instead of fully open;
+    ``volume``: False skips the GWS volume (NaN), which makes the quality several times faster.
     Methods that search on the harness's own score (GraspIt!'s strict auto-grasp energy) call this."""
     from ddgc_bench.grasps.canonical import contact_quality
     from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
@@ -134,7 +135,7 @@ def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeom
         r = autograsp(obj_T_hand, dofs[:, 0], target.field, obstacles, tolerances=tolerances,
                       start_flexion=start_flexion)
         joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
-    eps, vol, why = contact_quality(contacts, start, np.zeros(3), target.max_radius, quality)
+    eps, vol, why = contact_quality(contacts, start, np.zeros(3), target.max_radius, quality, volume)
     return joints, dofs, eps, vol, why, start
 
 
@@ -154,12 +155,12 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     others = [j for j in range(len(geometry)) if j != k]
     if n == 0:
         empty = np.zeros(0)
-        return TargetScores(empty, empty, empty.astype(bool), empty.astype(bool), empty,
+        return TargetScores(empty, empty.astype(bool), empty.astype(bool), empty,
                             np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
 
-    joints, dofs, eps, vol, why, start = close_and_score(
+    joints, dofs, eps, _, why, start = close_and_score(
         obj_T_hand, out.dofs, target, obstacles, closed=out.closed, close_from_dofs=out.close_from_dofs,
-        tolerances=tolerances, quality=quality)
+        tolerances=tolerances, quality=quality, volume=False)
     reasons = Counter(why.tolist())
 
     world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
@@ -184,6 +185,6 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
                  for l, link in enumerate(BARRETT.links)]
         pen = hand_interpenetration(posed, world_objs, scene.table_height)
         volumes.append(float(pen.objects.sum() + pen.table) * 1e6)  # m³ -> cm³
-    return TargetScores(eps, vol, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
+    return TargetScores(eps, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
                         top_k, float(padded.mean()), float(np.mean(volumes)) if volumes else 0.0,
                         reasons)

@@ -9,6 +9,7 @@ import pytest
 
 from ddgc_bench.config import QualityConfig
 from ddgc_bench.errors import InputError
+from ddgc_bench.metrics import wrench_hull
 from ddgc_bench.metrics.quality import (
     Reason,
     epsilon_batch,
@@ -133,7 +134,7 @@ def _cap(n: int, polar_deg: float) -> np.ndarray:
     return np.stack([np.sin(a) * np.cos(t), np.sin(a) * np.sin(t), np.full(n, math.cos(a))], 1)
 
 
-def test_degenerate_sets_inside_batch_never_raise():
+def test_degenerate_sets_inside_batch_never_raise(monkeypatch):
     """Each bad set gives −1 with its counted reason; the good one in the same batch is unharmed.
 
     one contact: its 8 wrenches span 3 dimensions → degenerate.
@@ -163,11 +164,20 @@ def test_degenerate_sets_inside_batch_never_raise():
     assert list(res.reasons) == [Reason.OK, Reason.DEGENERATE, Reason.DEGENERATE,
                                  Reason.ORIGIN_OUTSIDE, Reason.NO_CONTACTS]
     assert res.counts == {"ok": 1, "degenerate": 2, "origin_outside": 1, "no_contacts": 1}
-    # qhull failure (forced by an option qhull rejects) is caught and counted
+
+    # qhull failure (forced by an option qhull rejects) is caught and counted where qhull
+    # decides epsilon (no numba, or a set the wrench hull cannot certify) ...
+    monkeypatch.setattr(wrench_hull, "AVAILABLE", False)
     bad = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0,
                         config=QualityConfig(qhull_options="E-1"))
     assert bad.reasons[0] == Reason.QHULL_ERROR and bad.epsilon[0] == -1.0
     assert bad.counts == {"qhull_error": 1}
+    monkeypatch.undo()
+    # ... and costs only the volume where the compiled wrench hull gave epsilon
+    good = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0)
+    bad = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0,
+                        config=QualityConfig(qhull_options="E-1"))
+    assert bad.reasons[0] == Reason.OK and bad.epsilon[0] == good.epsilon[0] and bad.volume[0] == 0.0
 
 
 def test_padded_batch_matches_single_calls(rng):
