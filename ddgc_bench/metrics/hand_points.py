@@ -39,6 +39,7 @@ from ddgc_bench.errors import InputError
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
 from ddgc_bench.jit import AVAILABLE as JIT
+from ddgc_bench.jit import jit
 from ddgc_bench.metrics.fields import field_lower_bound
 from ddgc_bench.metrics.packed_fields import pack_of, walk_nodes
 
@@ -99,6 +100,32 @@ def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
     here and of the compiled walk (:func:`~ddgc_bench.metrics.packed_fields.walk_nodes`), so both
     paths round alike."""
     return (R[:, :, 0] * v[:, None, 0] + R[:, :, 2] * v[:, None, 2]) + R[:, :, 1] * v[:, None, 1]
+
+
+def leaf_points(points: np.ndarray, leaf: int, nodes: np.ndarray, r_idx: np.ndarray,
+                rot: np.ndarray, tr: np.ndarray) -> np.ndarray:
+    """The points of leaf blocks ``nodes (N,)`` posed by ``rot[r_idx] (N, 3, 3)``, ``tr[r_idx]``:
+    ``(N, leaf, 3)``, summed in :func:`_rotate`'s order (compiled when numba is there; the
+    numpy path gives the same bits). points ``(P, 3)``, blocks of ``leaf`` consecutive rows."""
+    if JIT:
+        return _leaf_points_kernel(points, leaf, nodes, r_idx, rot, tr)
+    b = points.reshape(-1, leaf, 3)[nodes]
+    R = rot[r_idx][:, None]  # (N, 1, 3, 3)
+    return ((R[..., 0] * b[..., 0, None] + R[..., 2] * b[..., 2, None]) + R[..., 1] * b[..., 1, None]
+            + tr[r_idx, None, :])
+
+
+@jit
+def _leaf_points_kernel(points, leaf, nodes, r_idx, rot, tr):
+    w = np.empty((len(nodes), leaf, 3))
+    for a in range(len(nodes)):
+        r = r_idx[a]
+        base = nodes[a] * leaf
+        for p in range(leaf):
+            x, y, z = points[base + p, 0], points[base + p, 1], points[base + p, 2]
+            for i in range(3):
+                w[a, p, i] = ((rot[r, i, 0] * x + rot[r, i, 2] * z) + rot[r, i, 1] * y) + tr[r, i]
+    return w
 
 
 class NodeLevels(NamedTuple):
@@ -217,8 +244,7 @@ class PointTree:
         empty = (np.zeros(0, np.int64), np.zeros((0, 3)), np.zeros(0))
         if len(r_idx) == 0:
             return lower, (empty if collect_below is not None else None)
-        blocks = self.points.reshape(-1, self.leaf, 3)[nodes]  # (N, leaf, 3)
-        w = np.matmul(blocks, np.swapaxes(rot[r_idx], 1, 2)) + tr[r_idx, None, :]
+        w = leaf_points(self.points, self.leaf, nodes, r_idx, rot, tr)  # (N, leaf, 3)
         flat = w.reshape(-1, 3)
         coarse = getattr(field, "coarse_distance", None)
         if coarse is None:

@@ -90,3 +90,26 @@ def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monk
     np.testing.assert_array_equal(pts, pts_np)
     np.testing.assert_array_equal(d, d_np)
     assert np.isfinite(lo).all() and (lo < 1e-3).any()  # some poses reach the leaves
+
+
+def test_leaf_points_compiled_equals_numpy(rng, monkeypatch):
+    """The posed leaf blocks: compiled and numpy paths bit for bit, and equal to R·p + t."""
+    from scipy.spatial.transform import Rotation
+
+    from ddgc_bench.metrics import hand_points as hp
+
+    tree = hand_points().trees["distal"]
+    R = 40
+    poses = np.tile(np.eye(4), (R, 1, 1))
+    poses[:, :3, :3] = Rotation.random(R, random_state=3).as_matrix()
+    poses[:, :3, 3] = rng.normal(scale=0.1, size=(R, 3))
+    nodes = rng.integers(0, len(tree.points) // tree.leaf, 300)
+    r_idx = rng.integers(0, R, 300)
+    rot, tr = poses[:, :3, :3], poses[:, :3, 3]  # strided views, as the query passes them
+    got = hp.leaf_points(tree.points, tree.leaf, nodes, r_idx, rot, tr)
+    monkeypatch.setattr(hp, "JIT", False)
+    ref = hp.leaf_points(tree.points, tree.leaf, nodes, r_idx, rot, tr)
+    assert got.shape == (300, tree.leaf, 3) and np.array_equal(got, ref)
+    blocks = tree.points.reshape(-1, tree.leaf, 3)[nodes]
+    direct = np.einsum("nij,nkj->nki", rot[r_idx], blocks) + tr[r_idx, None, :]
+    np.testing.assert_allclose(got, direct, rtol=0, atol=1e-15)
