@@ -22,63 +22,69 @@ import numpy as np
 
 from ddgc_bench.jit import AVAILABLE as JIT, jit
 
-__all__ = ["BucketGrid"]
+__all__ = ["BucketGrid", "knn_point"]
 
 
 @jit
 def _knn_kernel(P, k, origin, h, dims, start, order, pts, out_idx, out_d2):
     # pts: the points in cell order (order[s] is the index of pts[s])
+    for i in range(P.shape[0]):
+        knn_point(P[i, 0], P[i, 1], P[i, 2], k, origin, h, dims, start, order, pts, out_idx[i], out_d2[i])
+
+
+@jit
+def knn_point(px, py, pz, k, origin, h, dims, start, order, pts, out_idx, out_d2):
+    """The k nearest of one point (px, py, pz) into ``out_idx (k,)``, ``out_d2 (k,)`` (squared
+    distances), nearest first; the arrays are a :class:`BucketGrid`'s (``grid.arrays``)."""
     nx, ny, nz = dims[0], dims[1], dims[2]
     rmax = max(nx, ny, nz)
-    for i in range(P.shape[0]):
-        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
-        cx = min(max(int(math.floor((px - origin[0]) / h)), 0), nx - 1)
-        cy = min(max(int(math.floor((py - origin[1]) / h)), 0), ny - 1)
-        cz = min(max(int(math.floor((pz - origin[2]) / h)), 0), nz - 1)
-        for j in range(k):
-            out_idx[i, j] = -1
-            out_d2[i, j] = np.inf
-        for r in range(rmax + 1):
-            for ix in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
-                ex = ix == cx - r or ix == cx + r
-                for iy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
-                    ey = ex or iy == cy - r or iy == cy + r
-                    for iz in range(max(cz - r, 0), min(cz + r, nz - 1) + 1):
-                        if not (ey or iz == cz - r or iz == cz + r):
-                            continue  # inside the shell: visited at a smaller r
-                        c = (ix * ny + iy) * nz + iz
-                        for s in range(start[c], start[c + 1]):
-                            dx, dy, dz = px - pts[s, 0], py - pts[s, 1], pz - pts[s, 2]
-                            d2 = dx * dx + dy * dy + dz * dz
-                            if d2 < out_d2[i, k - 1]:
-                                j = k - 1
-                                while j > 0 and out_d2[i, j - 1] > d2:
-                                    out_d2[i, j] = out_d2[i, j - 1]
-                                    out_idx[i, j] = out_idx[i, j - 1]
-                                    j -= 1
-                                out_d2[i, j] = d2
-                                out_idx[i, j] = order[s]
-            # every unvisited point lies beyond a face of the visited block of cells (no face
-            # where the block reaches the grid's edge); shrunk for the rounding of the cells
-            qx = min(max(px, origin[0]), origin[0] + nx * h)
-            qy = min(max(py, origin[1]), origin[1] + ny * h)
-            qz = min(max(pz, origin[2]), origin[2] + nz * h)
-            bound = np.inf
-            if cx - r > 0:
-                bound = min(bound, qx - (origin[0] + (cx - r) * h))
-            if cx + r < nx - 1:
-                bound = min(bound, origin[0] + (cx + r + 1) * h - qx)
-            if cy - r > 0:
-                bound = min(bound, qy - (origin[1] + (cy - r) * h))
-            if cy + r < ny - 1:
-                bound = min(bound, origin[1] + (cy + r + 1) * h - qy)
-            if cz - r > 0:
-                bound = min(bound, qz - (origin[2] + (cz - r) * h))
-            if cz + r < nz - 1:
-                bound = min(bound, origin[2] + (cz + r + 1) * h - qz)
-            bound = max(bound - 1e-9 * h, 0.0)
-            if out_d2[i, k - 1] <= bound * bound:
-                break
+    cx = min(max(int(math.floor((px - origin[0]) / h)), 0), nx - 1)
+    cy = min(max(int(math.floor((py - origin[1]) / h)), 0), ny - 1)
+    cz = min(max(int(math.floor((pz - origin[2]) / h)), 0), nz - 1)
+    for j in range(k):
+        out_idx[j] = -1
+        out_d2[j] = np.inf
+    for r in range(rmax + 1):
+        for ix in range(max(cx - r, 0), min(cx + r, nx - 1) + 1):
+            ex = ix == cx - r or ix == cx + r
+            for iy in range(max(cy - r, 0), min(cy + r, ny - 1) + 1):
+                ey = ex or iy == cy - r or iy == cy + r
+                for iz in range(max(cz - r, 0), min(cz + r, nz - 1) + 1):
+                    if not (ey or iz == cz - r or iz == cz + r):
+                        continue  # inside the shell: visited at a smaller r
+                    c = (ix * ny + iy) * nz + iz
+                    for s in range(start[c], start[c + 1]):
+                        dx, dy, dz = px - pts[s, 0], py - pts[s, 1], pz - pts[s, 2]
+                        d2 = dx * dx + dy * dy + dz * dz
+                        if d2 < out_d2[k - 1]:
+                            j = k - 1
+                            while j > 0 and out_d2[j - 1] > d2:
+                                out_d2[j] = out_d2[j - 1]
+                                out_idx[j] = out_idx[j - 1]
+                                j -= 1
+                            out_d2[j] = d2
+                            out_idx[j] = order[s]
+        # every unvisited point lies beyond a face of the visited block of cells (no face
+        # where the block reaches the grid's edge); shrunk for the rounding of the cells
+        qx = min(max(px, origin[0]), origin[0] + nx * h)
+        qy = min(max(py, origin[1]), origin[1] + ny * h)
+        qz = min(max(pz, origin[2]), origin[2] + nz * h)
+        bound = np.inf
+        if cx - r > 0:
+            bound = min(bound, qx - (origin[0] + (cx - r) * h))
+        if cx + r < nx - 1:
+            bound = min(bound, origin[0] + (cx + r + 1) * h - qx)
+        if cy - r > 0:
+            bound = min(bound, qy - (origin[1] + (cy - r) * h))
+        if cy + r < ny - 1:
+            bound = min(bound, origin[1] + (cy + r + 1) * h - qy)
+        if cz - r > 0:
+            bound = min(bound, qz - (origin[2] + (cz - r) * h))
+        if cz + r < nz - 1:
+            bound = min(bound, origin[2] + (cz + r + 1) * h - qz)
+        bound = max(bound - 1e-9 * h, 0.0)
+        if out_d2[k - 1] <= bound * bound:
+            break
 
 
 class BucketGrid:
@@ -121,5 +127,11 @@ class BucketGrid:
         idx = np.empty((len(P), k), np.int64)
         d2 = np.empty((len(P), k))
         if len(P):
-            _knn_kernel(P, k, self.origin, self.cell, self.dims, self.start, self.order, self._sorted, idx, d2)
+            _knn_kernel(P, k, *self.arrays, idx, d2)
         return np.sqrt(d2), idx
+
+    @property
+    def arrays(self) -> tuple:
+        """``(origin, cell, dims, start, order, sorted points)``: the arguments of
+        :func:`knn_point` after k."""
+        return self.origin, self.cell, self.dims, self.start, self.order, self._sorted

@@ -6,9 +6,11 @@ import math
 
 import numpy as np
 
+from ddgc_bench.geometry.nearest import knn_point
 from ddgc_bench.jit import AVAILABLE as JIT, jit
 
-__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances", "nearest_faces"]
+__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances", "nearest_faces",
+           "nearest_faces_of_samples"]
 
 
 def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -115,25 +117,64 @@ def triangle_distances(points: np.ndarray, table: np.ndarray, faces: np.ndarray
 
 @jit
 def _nearest_kernel(P, F, T, sd, face):
-    n, k = F.shape
-    for i in range(n):
-        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
-        best = np.inf
-        for j in range(k):  # pass 1: the smallest distance
-            f = F[i, j]
-            d = math.sqrt(_pair(px, py, pz, T, f)[0])
-            best = min(best, d)
-        lim = best * (1 + 1e-6) + 1e-12
-        pick, score, sgn, dist = -1, -np.inf, 0.0, 0.0
-        for j in range(k):  # pass 2: among the ties, the face that faces the point most squarely
-            f = F[i, j]
-            dd, s = _pair(px, py, pz, T, f)
-            d = math.sqrt(dd)
-            sc = abs(s) if d <= lim else -1.0
-            if sc > score:
-                pick, score, sgn, dist = j, sc, s, d
-        face[i] = F[i, pick]
-        sd[i] = -dist if sgn < 0 else dist
+    k = F.shape[1]
+    dist = np.empty(k)
+    off = np.empty(k)
+    for i in range(F.shape[0]):
+        face[i], sd[i] = _nearest_one(P[i, 0], P[i, 1], P[i, 2], F[i], T, dist, off)
+
+
+@jit
+def _nearest_one(px, py, pz, cand, T, dist, off):
+    """(face, signed distance) of one point among its candidate faces ``cand (K,)``;
+    dist, off: ``(K,)`` scratch."""
+    best = np.inf
+    for j in range(len(cand)):  # pass 1: the smallest distance
+        dd, off[j] = _pair(px, py, pz, T, cand[j])
+        dist[j] = math.sqrt(dd)
+        best = min(best, dist[j])
+    lim = best * (1 + 1e-6) + 1e-12
+    pick, score = -1, -np.inf
+    for j in range(len(cand)):  # pass 2: among the ties, the face that faces the point most squarely
+        sc = abs(off[j]) if dist[j] <= lim else -1.0
+        if sc > score:
+            pick, score = j, sc
+    return cand[pick], (-dist[pick] if off[pick] < 0 else dist[pick])
+
+
+@jit
+def _sampled_kernel(P, k, origin, h, dims, start, order, pts, sample_face, neighbours, T, sd, face):
+    nb = neighbours.shape[1]
+    idx, d2 = np.empty(k, np.int64), np.empty(k)
+    cand = np.empty(k * (1 + nb), np.int64)
+    dist, off = np.empty(len(cand)), np.empty(len(cand))
+    for i in range(P.shape[0]):
+        knn_point(P[i, 0], P[i, 1], P[i, 2], k, origin, h, dims, start, order, pts, idx, d2)
+        for j in range(k):
+            cand[j] = sample_face[idx[j]]
+        for j in range(k):
+            for m in range(nb):
+                cand[k + j * nb + m] = neighbours[cand[j], m]
+        face[i], sd[i] = _nearest_one(P[i, 0], P[i, 1], P[i, 2], cand, T, dist, off)
+
+
+def nearest_faces_of_samples(points: np.ndarray, table: np.ndarray, grid, k: int,
+                             sample_face: np.ndarray, neighbours: np.ndarray
+                             ) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`nearest_faces` with the candidates of each point = the faces of its ``k`` nearest
+    surface samples (``grid``: a :class:`~ddgc_bench.geometry.nearest.BucketGrid` of them;
+    ``sample_face (S,) int``) followed by those faces' ``neighbours (F, m) int``, in one compiled
+    pass (the same candidates, order and numbers as building them with ``grid.query``).
+    Returns ``signed distance (n,)`` and ``face (n,) int64``."""
+    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(p)
+    if not JIT or n == 0:
+        _, nn = grid.query(p, k=k)
+        base = sample_face[nn.reshape(n, k)]
+        return nearest_faces(p, table, np.concatenate([base, neighbours[base].reshape(n, -1)], axis=1))
+    sd, face = np.empty(n), np.empty(n, np.int64)
+    _sampled_kernel(p, int(k), *grid.arrays, sample_face, neighbours, table, sd, face)
+    return sd, face
 
 
 @jit

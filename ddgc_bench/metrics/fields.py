@@ -21,7 +21,7 @@ uses to skip steps safely. Implementations:
 
 With numba, grids and unions of grids and planes are evaluated by compiled kernels
 (:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.nearest`,
-:func:`~ddgc_bench.geometry.triangles.nearest_faces`) that give the numpy code's values.
+:func:`~ddgc_bench.geometry.triangles.nearest_faces_of_samples`) that give the numpy code's values.
 """
 
 from __future__ import annotations
@@ -35,7 +35,7 @@ import trimesh
 from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.nearest import BucketGrid
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
-from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, nearest_faces
+from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, nearest_faces_of_samples
 from ddgc_bench.jit import AVAILABLE as JIT
 from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields, union_value
 
@@ -266,16 +266,11 @@ class RefinedGridField(GridDistanceField):
         """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
         return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
 
-    def _candidates(self, p: np.ndarray) -> np.ndarray:
-        """Candidate faces ``(n, K)`` of points ``p (n, 3)``."""
-        _, nn = self._buckets.query(p, k=self._k)
-        base = self._sface[nn.reshape(len(p), self._k)]  # faces of the nearest samples
-        return np.concatenate([base, self._nb[base].reshape(len(p), -1)], axis=1)
-
     def _exact(self, p: np.ndarray, need_point: bool = True):
         """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` (None unless
         ``need_point``) and nearest face ``(n,)`` of points ``p (n, 3)``."""
-        sd, face = nearest_faces(p, self._table, self._candidates(p))
+        # candidates: the faces of the k nearest samples and their edge neighbours
+        sd, face = nearest_faces_of_samples(p, self._table, self._buckets, self._k, self._sface, self._nb)
         c = closest_point_on_triangles(p, self._tri[face]) if need_point else None
         return sd, c, face
 

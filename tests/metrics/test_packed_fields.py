@@ -113,12 +113,17 @@ def test_nearest_faces_compiled_equals_numpy(rng, monkeypatch):
     f = _refined(trimesh.creation.capsule(height=0.05, radius=0.02))
     s, _ = trimesh.sample.sample_surface(f.mesh, 3000, seed=1)
     p = np.concatenate([s + rng.normal(scale=0.003, size=s.shape), f.mesh.vertices])  # incl. vertex ties
-    cand = f._candidates(p)
-    sd, face = triangles.nearest_faces(p, f._table, cand)
+    args = (f._table, f._buckets, f._k, f._sface, f._nb)
+    sd, face = triangles.nearest_faces_of_samples(p, *args)  # one compiled pass
+    _, nn = f._buckets.query(p, k=f._k)
+    base = f._sface[nn]
+    cand = np.concatenate([base, f._nb[base].reshape(len(p), -1)], axis=1)
+    sd_c, face_c = triangles.nearest_faces(p, f._table, cand)  # compiled, explicit candidates
     monkeypatch.setattr(triangles, "JIT", False)
-    sd_np, face_np = triangles.nearest_faces(p, f._table, cand)
-    np.testing.assert_array_equal(sd, sd_np)
-    np.testing.assert_array_equal(face, face_np)
+    sd_np, face_np = triangles.nearest_faces_of_samples(p, *args)  # candidates, then numpy
+    for s_, f_ in ((sd_c, face_c), (sd_np, face_np)):
+        np.testing.assert_array_equal(sd, s_)
+        np.testing.assert_array_equal(face, f_)
 
 
 def test_object_field_and_hand_points_are_cached_per_content():
