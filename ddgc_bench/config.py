@@ -46,13 +46,15 @@ class QualityConfig:
     mu: static friction coefficient; GraspIt!'s rubber (BH8-280 links) on its default wood = 1.0.
     cone: ``"point8"`` (point contact with friction, 8 edges) or ``"soft20"`` (soft contact,
         20 edges, needs per-contact torsion limits).
-    qhull_options: options passed to qhull for the 6-D hull. ``QJ`` (joggled input) as on the
-        reference sheet; ``Pp`` silences precision warnings. scipy always adds ``Qt``.
+    qhull_options: options passed to qhull for the 6-D hull (the volume, and epsilon where the
+        compiled wrench hull cannot certify a set). ``QJ`` (joggled input) as on the reference
+        sheet; ``Pp`` silences precision warnings. scipy always adds ``Qt``.
     closure_tol: epsilon at or below this counts as "origin not strictly inside" (→ −1).
     rank_rtol: wrench sets whose smallest/largest singular value (after centring) is below this
         do not span 6-D and give −1 "degenerate" without calling qhull.
     precheck_iterations: Gilbert (Frank–Wolfe) iterations used to certify cheaply that the
-        origin lies outside the hull; certified sets skip qhull. 0 disables the pre-check.
+        origin lies outside the hull; certified sets skip qhull. 0 disables the pre-check. Used
+        where the volume is computed (or numba is missing); epsilon alone does not need it.
     volume_when_outside: GraspIt! reports the hull volume even for non-force-closure grasps;
         set True to reproduce that (costs one qhull per grasp). False: volume 0.0 for grasps
         certified outside by the pre-check.

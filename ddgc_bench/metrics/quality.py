@@ -98,7 +98,7 @@ class QualityResult:
 
 
 class BatchQuality(NamedTuple):
-    """Qualities of a batch: ``epsilon (B,) float64``, ``volume (B,) float64``,
+    """Qualities of a batch: ``epsilon (B,) float64``, ``volume (B,) float64`` (NaN when not asked for),
     ``reasons (B,) object`` (:class:`Reason` per grasp), ``counts`` (Counter of reason values)."""
 
     epsilon: np.ndarray
@@ -338,7 +338,9 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
         reasons[todo[flat]] = Reason.DEGENERATE
         todo, mean = todo[~flat], mean[~flat]
 
-    if todo.size and config.precheck_iterations > 0 and not config.volume_when_outside:
+    # the pre-check spares qhull's full hull; the compiled wrench hull finds "outside" faster itself
+    precheck = volume or not wrench_hull.AVAILABLE
+    if todo.size and precheck and config.precheck_iterations > 0 and not config.volume_when_outside:
         outside = _certify_outside(W[todo], wmask[todo], mean, config.precheck_iterations)
         reasons[todo[outside]] = Reason.ORIGIN_OUTSIDE
         todo = todo[~outside]
@@ -368,7 +370,8 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
             if b in fallback:
                 reasons[b] = Reason.QHULL_ERROR
             continue
-        vol[b] = hull.volume
+        if volume:
+            vol[b] = hull.volume
         if b in fallback:
             e = float(-hull.equations[:, -1].max())
             if e > config.closure_tol:
