@@ -38,8 +38,7 @@ from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.jit import AVAILABLE as JIT
-from ddgc_bench.jit import jit
+from ddgc_bench.jit import AVAILABLE as JIT, jit
 from ddgc_bench.metrics.fields import field_lower_bound
 from ddgc_bench.metrics.packed_fields import pack_of, walk_nodes
 

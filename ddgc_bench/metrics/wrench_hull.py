@@ -15,9 +15,11 @@ from a full-dimensional simplex of the wrenches (beneath–beyond, as EPA does f
 
 The answer is certified before it is returned: every facet of P has every vertex of P beneath it
 (within tol), every ridge joins exactly two facets, and every new facet passes through its six
-vertices. Where a check fails (near-degenerate facets, scratch overflow) the status is ``FAIL``
-and the caller falls back to qhull. ``tol = TOL_REL ×`` the largest wrench norm, so epsilon is exact
-to about that (qhull's joggled ``QJ`` hull differs from the exact one by the same order).
+vertices. Where a check fails (coplanar wrenches, as on a box's flat faces; scratch overflow) the
+set is tried once more with every wrench moved by at most ``JOGGLE_REL ×`` the largest coordinate
+(qhull's ``QJ`` idea); if that fails too the status is ``FAIL`` and the caller falls back to qhull.
+``tol = TOL_REL ×`` the largest wrench norm, so epsilon is exact to about that (1e-9 after a joggle;
+qhull's joggled ``QJ`` hull is about 3e-11 off on autograsp contact sets).
 """
 
 from __future__ import annotations

@@ -110,7 +110,7 @@ def target_frame(scene: SceneInput, geometry: list[ObjectGeometry]):
 def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obstacles, *,
                     closed: bool = False, close_from_dofs: bool = False,
                     tolerances: Tolerances = DEFAULT_TOLERANCES, quality: QualityConfig = DEFAULT_QUALITY,
-                   volume: bool = True):
+                    volume: bool = True):
     """Steps 2 and 4 of the module notes for hands ``obj_T_hand (n, 4, 4)`` (target frame) with
     ``dofs (n, 4)``: ``(joints (n, 8), final dofs (n, 4), epsilon (n,), volume (n,), reasons (n,),
     start_collision (n,) bool)``. ``closed``: the dofs are final (contacts taken there);
