@@ -147,6 +147,15 @@ def _add_facet(W, v, c, tol, fv, fn, fd, alive, f):
 
 
 @jit
+def _height(W, i, fn, fd, g):
+    """Signed distance of wrench ``W[i]`` above the plane of facet g (positive: beyond it)."""
+    s = -fd[g]
+    for k in range(6):
+        s += fn[g, k] * W[i, k]
+    return s
+
+
+@jit
 def _ridge_key(fv, g, omit):
     key = 0
     for k in range(6):
@@ -238,13 +247,9 @@ def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis):
             return -1.0, FAIL  # a vertex of P beyond one of its facets: numerically inconsistent
         nv = 0
         for g in range(nf):
-            if alive[g]:
-                s = -fd[g]
-                for k in range(6):
-                    s += fn[g, k] * W[j, k]
-                if s > tol:
-                    vis[nv] = g
-                    nv += 1
+            if alive[g] and _height(W, j, fn, fd, g) > tol:
+                vis[nv] = g
+                nv += 1
         if 6 * nv > keys.shape[0]:
             return -1.0, FAIL
         nk = 0
@@ -304,12 +309,8 @@ def _certified(W, n, added, fv, fn, fd, alive, nf, keys, tol):
         if not alive[g]:
             continue
         for i in range(n):
-            if added[i]:
-                s = -fd[g]
-                for k in range(6):
-                    s += fn[g, k] * W[i, k]
-                if s > tol:
-                    return False
+            if added[i] and _height(W, i, fn, fd, g) > tol:
+                return False
         if nk + 6 > keys.shape[0]:
             return False
         for omit in range(6):
