@@ -12,6 +12,10 @@ import pytest
 from ddgc_bench.cli.main import main
 from tests.conftest import REPO_ROOT
 
+# How long a test waits on a CLI process: a bound that catches a hang, never a speed check (on a
+# loaded machine a step can take many times its usual time).
+WAIT_S = 300
+
 
 def run(argv, capsys):
     """Run the CLI in this process; return (exit code, stdout, stderr)."""

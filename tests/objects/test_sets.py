@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import time
-
 import numpy as np
 import pytest
 
@@ -51,19 +49,23 @@ def test_stand_ins_are_disjoint_across_sets(library):
     assert {r.id.rsplit(":", 1)[1] for r in val} == {f"{c}{d}" for c in "ABCDEFG" for d in range(7)}
 
 
-def test_egad_val_extents_fast_and_real_a0_replaces_stand_in(tmp_path, monkeypatch):
+def test_egad_val_extents_cached_and_real_a0_replaces_stand_in(tmp_path, monkeypatch):
     monkeypatch.setenv("DDGC_BENCH_HOME", str(tmp_path / "home"))
-    t0 = time.perf_counter()
     val = get_object_set("egad-val")
     extents = np.array([r.extents for r in val])
-    cold = time.perf_counter() - t0
-    assert cold < 20.0, f"egad-val cold listing took {cold:.1f} s"
     np.testing.assert_allclose(extents.max(axis=1), 0.10, atol=1e-6)
-    t0 = time.perf_counter()
+    # A second listing is served from the on-disk cache: the generator never runs again.
+    from ddgc_bench.objects import egad_gen
+
+    def _no_generation(*args, **kwargs):
+        raise AssertionError("egad-val listing regenerated a cached mesh")
+
+    monkeypatch.setattr(egad_gen, "generate_mesh", _no_generation)
+    monkeypatch.setattr(egad_gen, "_generate_voxel_mesh", _no_generation)
     extents2 = np.array([r.extents for r in get_object_set("egad-val")])
-    warm = time.perf_counter() - t0
-    assert warm < 2.0, f"egad-val warm listing took {warm:.1f} s"
     np.testing.assert_array_equal(extents, extents2)
+    monkeypatch.undo()
+    monkeypatch.setenv("DDGC_BENCH_HOME", str(tmp_path / "home"))
 
     write_obj(tmp_path / "egad" / "A0.obj", box((0.05, 0.1, 0.07)))
     import_objects("egad", tmp_path / "egad")

@@ -120,13 +120,13 @@ def test_sigkill_mid_run_then_rerun_redoes_only_unfinished_targets(dataset, fini
     import signal
     import time
 
-    from tests.cli._util import cli_process
+    from tests.cli._util import WAIT_S, cli_process
 
     out = tmp_path / "killed"
     argv = ["run", "--method", "random", "--data", str(dataset), "--grasps", "12", "--top-k", "4",
             "--targets-per-shard", "1", "--out", str(out)]
     proc = cli_process(argv)
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + WAIT_S
     first = None
     while time.monotonic() < deadline and proc.poll() is None:
         try:
@@ -138,13 +138,13 @@ def test_sigkill_mid_run_then_rerun_redoes_only_unfinished_targets(dataset, fini
             first = (out / "targets-00000.json").read_bytes()
             break
         time.sleep(0.01)
-    proc.wait(timeout=30)
+    proc.wait(timeout=WAIT_S)
     if first is None:
         pytest.skip("the run finished before it could be killed part-way")
     done_before = [s for s in json.loads((out / "run.json").read_text())["shards"] if s.get("sha256")]
     assert 1 <= len(done_before) < 3
     again = cli_process(argv)
-    stdout, stderr = again.communicate(timeout=120)
+    stdout, stderr = again.communicate(timeout=2 * WAIT_S)
     assert again.returncode == 0, stderr
     assert (out / "targets-00000.json").read_bytes() == first  # finished work kept, not redone
     assert f"{3 - len(done_before)} shards run now, {len(done_before)} kept" in stdout

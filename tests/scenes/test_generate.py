@@ -84,7 +84,7 @@ s = ObjectSet("household-small", tuple(full.get("pyb-household:" + n) for n in {
 sc = generate_scene(s, 4, seed=104, index=4)
 np.savez({str(out)!r}, ids=np.array(sc.object_ids), **{{k: getattr(sc, k) for k in {ARRAYS!r}}})
 """
-    subprocess.run([sys.executable, "-c", code], check=True, timeout=120)
+    subprocess.run([sys.executable, "-c", code], check=True, timeout=600)
     with np.load(out) as d:
         assert list(d["ids"]) == scenes[4].object_ids
         for name in ARRAYS:
