@@ -58,6 +58,11 @@ class QualityConfig:
     volume_when_outside: GraspIt! reports the hull volume even for non-force-closure grasps;
         set True to reproduce that (costs one qhull per grasp). False: volume 0.0 for grasps
         certified outside by the pre-check.
+    hull: ``"exact"`` (default): epsilon of the exact hull. ``"graspit"``: GraspIt!'s own
+        computation, qhull with :attr:`graspit_qhull_options` on every set; where that qhull
+        stops with an error (it does on many soft-contact sets, whose exact hull is often force
+        closure) epsilon is −1 and the volume 0, as GraspIt! reports them.
+    graspit_qhull_options: GraspIt!'s ``gws.cpp`` options (its ``n`` only asks for normals).
     """
 
     mu: float = 1.0
@@ -67,6 +72,8 @@ class QualityConfig:
     rank_rtol: float = 1.0e-9
     precheck_iterations: int = 200
     volume_when_outside: bool = False
+    hull: str = "exact"
+    graspit_qhull_options: str = "Pp Qx QJ C-0.0001"
 
 
 DEFAULT_QUALITY = QualityConfig()

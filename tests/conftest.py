@@ -51,3 +51,23 @@ def graspit_ref() -> Path:
     if d is None:
         pytest.skip("GraspIt! reference data (shared/reference-data/graspit-meshes) not present")
     return d
+
+
+def graspit_golden_dir() -> Path | None:
+    """What the real GraspIt! did from given pre-grasps (reference data for tests only)."""
+    env = os.environ.get("DDGC_BENCH_GRASPIT_GOLDEN")
+    candidates = [Path(env)] if env else []
+    candidates.append(REPO_ROOT.parent / "shared" / "reference-data" / "graspit-golden")
+    for c in candidates:
+        if (c / "box.json").is_file():
+            return c
+    return None
+
+
+@pytest.fixture(scope="session")
+def graspit_golden() -> Path:
+    """Path of the GraspIt! golden results; skips the test when they are absent."""
+    d = graspit_golden_dir()
+    if d is None:
+        pytest.skip("GraspIt! golden data (shared/reference-data/graspit-golden) not present")
+    return d

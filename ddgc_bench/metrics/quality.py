@@ -34,6 +34,11 @@ Definitions (``shared/reference/grasp-quality.md`` Part A; GraspIt! ``contact.cp
   :mod:`~ddgc_bench.metrics.wrench_hull` (only the nearest facet, certified; exact to ~1e-11 of
   the largest wrench); the few sets it cannot certify, and every set without numba, go to qhull
   (options :attr:`QualityConfig.qhull_options`, joggled: within ~1e-9 of exact).
+* ``hull="graspit"`` computes what GraspIt! computes instead: qhull with its options
+  (``Pp Qx QJ C-0.0001``) on every set, ε = −1 unless every facet has the origin strictly
+  inside, and ε = −1, volume 0 where that qhull stops with an error. It does stop on many
+  soft-contact sets whose exact hull is force closure (BENCHMARK.md, metric section); the
+  default ``"exact"`` hull does not.
 * volume = 6-D hull volume (qhull); 0.0 without a hull. For grasps whose origin is certified outside
   by the cheap pre-check the volume is reported as 0.0 unless
   :attr:`QualityConfig.volume_when_outside` (GraspIt! reports the hull volume there too).
@@ -68,6 +73,7 @@ log = logging.getLogger(__name__)
 _ALONG_X = 1.0 - 1.0e-9
 
 CONES = ("point8", "soft20")
+HULLS = ("exact", "graspit")
 
 #: pre-check stops after this many iterations without a new "outside" certificate
 _PATIENCE = 16
@@ -249,7 +255,8 @@ def _as_padded(points, normals, mask, torsion_limits):
             raise InputError(f"normals: set {b} has shape {sn.shape}, points {sp.shape}")
         p[b, :len(sp)], n[b, :len(sp)], m[b, :len(sp)] = sp, sn, True
         if tau is not None:
-            tl = torsion_limits if np.ndim(torsion_limits) == 0 else torsion_limits[b]
+            ragged = isinstance(torsion_limits, (list, tuple))  # np.ndim fails on ragged lists
+            tl = torsion_limits[b] if ragged or np.ndim(torsion_limits) else torsion_limits
             tau[b, :len(sp)] = np.broadcast_to(np.asarray(tl, dtype=np.float64), (len(sp),))
     return p, n, m, tau
 
@@ -268,7 +275,8 @@ def _check_finite(name: str, arr: np.ndarray, where: np.ndarray | None = None) -
 
 def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None = None,
                   cone: str | None = None, torsion_limits=None,
-                  config: QualityConfig = DEFAULT_QUALITY, volume: bool = True) -> BatchQuality:
+                  config: QualityConfig = DEFAULT_QUALITY, volume: bool = True,
+                  hull: str | None = None) -> BatchQuality:
     """Epsilon and volume of B contact sets; never raises for degenerate sets.
 
     points, normals: ``(B, n_max, 3) float64`` with ``mask (B, n_max) bool`` (True = real
@@ -278,14 +286,19 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
     torsion_limits: soft20 only; scalar, ``(B, n_max)`` or a list of ``(n_i,)`` (metres).
     volume: also compute the hull volume (qhull); False skips it (volume NaN) and is several
         times faster: epsilon alone comes from :mod:`~ddgc_bench.metrics.wrench_hull`.
+    hull: ``"exact"`` or ``"graspit"`` (GraspIt!'s qhull call, failures included; see
+        :class:`~ddgc_bench.config.QualityConfig`); default from ``config``.
     Returns :class:`BatchQuality` (epsilon (B,), volume (B,), reasons (B,), counts).
     Raises :class:`InputError` for NaN/inf inputs (naming the argument), bad shapes, μ < 0,
     max_radius ≤ 0, unknown cone.
     """
     mu = float(config.mu if mu is None else mu)
     cone = config.cone if cone is None else cone
+    hull = config.hull if hull is None else hull
     if cone not in CONES:
         raise unknown_name_error("friction cone", str(cone), CONES)
+    if hull not in HULLS:
+        raise unknown_name_error("hull", str(hull), HULLS)
     if not np.isfinite(mu) or mu < 0:
         raise InputError(f"mu: friction coefficient must be finite and >= 0, got {mu}")
     p, n, m, tau = _as_padded(points, normals, mask, torsion_limits)
@@ -319,6 +332,9 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
     W = W.reshape(B, N * E, 6)
     wmask = np.repeat(m, E, axis=1)  # (B, N*E)
     n_w = wmask.sum(axis=1)
+
+    if hull == "graspit":
+        return _graspit_hulls(W, wmask, m.sum(axis=1) > 0, config.graspit_qhull_options, volume)
 
     eps = np.full(B, -1.0)
     vol = np.zeros(B) if volume else np.full(B, np.nan)
@@ -380,6 +396,32 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
                 reasons[b] = Reason.ORIGIN_OUTSIDE
     counts = Counter(str(x) for x in reasons)
     return BatchQuality(eps, vol, reasons, counts)
+
+
+def _graspit_hulls(W: np.ndarray, wmask: np.ndarray, has_contacts: np.ndarray, options: str,
+                   volume: bool) -> BatchQuality:
+    """GraspIt!'s GWS (``gws.cpp``) and epsilon (``qualEpsilon.cpp``) on wrenches ``W (B, M, 6)``:
+    qhull with GraspIt!'s options on every set that has contacts; a qhull error clears the hull
+    (epsilon −1, volume 0); epsilon is −1 unless every facet has the origin strictly inside."""
+    B = len(W)
+    eps = np.full(B, -1.0)
+    vol = np.zeros(B) if volume else np.full(B, np.nan)
+    reasons = np.empty(B, dtype=object)
+    reasons[:] = Reason.NO_CONTACTS
+    for b in np.flatnonzero(has_contacts):
+        try:
+            h = ConvexHull(W[b][wmask[b]], qhull_options=options)
+        except (QhullError, ValueError):
+            reasons[b] = Reason.QHULL_ERROR
+            continue
+        offsets = h.equations[:, -1]
+        if volume:
+            vol[b] = h.volume
+        if (offsets < 0).all():
+            eps[b], reasons[b] = float(-offsets.max()), Reason.OK
+        else:
+            reasons[b] = Reason.ORIGIN_OUTSIDE
+    return BatchQuality(eps, vol, reasons, Counter(str(x) for x in reasons))
 
 
 def epsilon_quality(points, normals, com, max_radius: float, mu: float | None = None,
