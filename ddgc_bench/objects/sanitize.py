@@ -212,8 +212,7 @@ def _keep_touching(parts: list[trimesh.Trimesh], actions: list[str]) -> list[tri
             for k in kept:
                 if not _boxes_close(parts[j], parts[k]):
                     continue
-                _, dist, _ = trimesh.proximity.closest_point(parts[k], parts[j].vertices)
-                if dist.min() <= TOUCH_GAP:
+                if _distance(parts[k], parts[j].vertices) <= TOUCH_GAP:
                     kept.append(j)
                     pending.remove(j)
                     changed = True
@@ -224,6 +223,29 @@ def _keep_touching(parts: list[trimesh.Trimesh], actions: list[str]) -> list[tri
         actions.append(f"dropped {len(pending)} separate piece(s), {100 * dropped / total:.1f}% "
                        "of the volume")
     return [parts[k] for k in sorted(kept)]
+
+
+def _distance(target: trimesh.Trimesh, points: np.ndarray) -> float:
+    """Smallest distance from ``points`` ``(p, 3)`` to the surface of ``target`` (metres).
+
+    Only the faces of ``target`` whose boxes come within TOUCH_GAP of the points' box are looked
+    at: beyond TOUCH_GAP the exact distance does not matter (``inf`` when there are none). Asking
+    trimesh's ``closest_point`` on the whole of a 2-million-face scan for the vertices of a small
+    piece beside it built an r-tree of every face and ran out of memory (tens of millions of
+    candidate faces); on the faces near the piece it is a small query.
+    """
+    lo = points.min(axis=0) - TOUCH_GAP
+    hi = points.max(axis=0) + TOUCH_GAP
+    corners = target.vertices[target.faces]  # (m, 3, 3)
+    near = ((corners.max(axis=1) >= lo) & (corners.min(axis=1) <= hi)).all(axis=1)
+    if not near.any():
+        return float("inf")
+    crop = trimesh.Trimesh(target.vertices, target.faces[near], process=False)
+    inside = ((points >= crop.bounds[0] - TOUCH_GAP) & (points <= crop.bounds[1] + TOUCH_GAP)).all(axis=1)
+    if not inside.any():
+        return float("inf")
+    _, dist, _ = trimesh.proximity.closest_point(crop, points[inside])
+    return float(dist.min())
 
 
 def _boxes_close(a: trimesh.Trimesh, b: trimesh.Trimesh) -> bool:

@@ -170,3 +170,23 @@ def test_bad_scale_argument(tmp_path):
     with pytest.raises(MeshError, match="scale") as exc:
         load_mesh_file(path, scale=-1.0)
     _assert_one_line_naming(exc, path)
+
+
+def test_touching_test_looks_only_at_faces_near_the_piece(monkeypatch):
+    # Debris beside a dense solid: the distance query must not run on every face of the solid
+    # (on a 2-million-face scan that built an r-tree of all faces and ran out of memory).
+    big = trimesh.creation.icosphere(5, 0.05)  # 20,480 faces
+    near = box((0.004, 0.004, 0.004), offset=(0.0525, 0.0, 0.0))  # 0.5 mm off the sphere
+    far = box((0.004, 0.004, 0.004), offset=(0.045, 0.045, 0.045))  # in its bounding box, 2 cm off
+    seen = []
+    real = trimesh.proximity.closest_point
+
+    def spy(mesh, points):
+        seen.append(len(mesh.faces))
+        return real(mesh, points)
+
+    monkeypatch.setattr(trimesh.proximity, "closest_point", spy)
+    mesh = sanitize_mesh(trimesh.util.concatenate([big, near, far]), "debris")
+    assert any("dropped 1 separate piece" in a for a in mesh.metadata["sanitize"])
+    assert len(mesh.faces) == len(big.faces) + 12  # the touching cube is kept
+    assert seen and max(seen) < len(big.faces) // 20
