@@ -70,3 +70,18 @@ class QualityConfig:
 
 
 DEFAULT_QUALITY = QualityConfig()
+
+
+@dataclass(frozen=True)
+class ImportConfig:
+    """Limits of sanitising large meshes (``ddgc-bench objects import``, user mesh sets).
+
+    large_mesh_faces: a mesh with more faces than this gets a warning before it is sanitised
+        (about 5 s and 0.2 GB per 100,000 faces on one core, see ``objects import --help``) and
+        a status line per sanitising stage; ``max_faces`` / ``--max-faces`` decimates it first.
+    """
+
+    large_mesh_faces: int = 200_000
+
+
+DEFAULT_IMPORT = ImportConfig()

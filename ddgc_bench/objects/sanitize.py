@@ -9,20 +9,29 @@ Sanitising, in order: finite check, merge vertices, drop degenerate and duplicat
 check, close holes (trimesh's filler, then a fan over each remaining simple boundary loop), fix
 winding and normals per component, union overlapping pieces (convex decompositions), keep the
 largest piece and the pieces touching it (floating debris is dropped and logged), and translate so
-that the centre of mass is the origin. What was done is recorded in ``mesh.metadata["sanitize"]``.
+that the centre of mass is the origin. What was done is recorded in ``mesh.metadata["sanitize"]``
+(with a unit conversion or scaling done while loading, by :func:`load_and_sanitize`).
+
+Large meshes (over :attr:`ddgc_bench.config.ImportConfig.large_mesh_faces` faces) are warned about
+before the slow steps, and each stage is logged and passed to an ``on_stage`` callback; with
+``max_faces`` a mesh above that many faces is decimated (:mod:`.decimate`) right after the first
+clean-up, before the expensive steps.
 """
 
 from __future__ import annotations
 
 import logging
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
 import trimesh
 
+from ddgc_bench import config
 from ddgc_bench.errors import MeshError
+
+from .decimate import decimate
 
 log = logging.getLogger(__name__)
 
@@ -67,6 +76,8 @@ def load_mesh_file(path: str | os.PathLike, scale: float | Sequence[float] | Non
 
     Raises MeshError (missing, unreadable, not a mesh, empty, NaN vertices, ambiguous units).
     Vertices are not merged here, so NaN vertices are seen rather than silently dropped.
+    ``metadata["load_actions"]`` lists a unit conversion or scaling done here (for the record of
+    what was changed), ``metadata["scale"]`` the ``(3,)`` factors applied.
     """
     path = Path(path)
     name = str(path)
@@ -93,30 +104,35 @@ def load_mesh_file(path: str | os.PathLike, scale: float | Sequence[float] | Non
     if not np.isfinite(vertices).all():
         n_bad = int((~np.isfinite(vertices).all(axis=1)).sum())
         raise _fail(name, f"{n_bad} of {len(vertices)} vertices are NaN or infinite")
-    factor = _unit_factor(name, vertices, units)
+    factor, actions = _unit_factor(name, vertices, units)
     if scale is not None:
         s = np.asarray(scale, dtype=np.float64).reshape(-1)
         if s.size not in (1, 3) or not np.isfinite(s).all() or (s <= 0).any():
             raise _fail(name, f"scale must be a positive number or 3 positive numbers, got {scale!r}")
         factor = factor * (s if s.size == 3 else s[0])
+        shown = f"{s[0]:g}" if s.size == 1 else "(" + ", ".join(f"{x:g}" for x in s) + ")"
+        actions.append(f"scaled ×{shown} as asked")
     mesh = trimesh.Trimesh(vertices * factor, faces, process=False)
     mesh.metadata["file"] = name
+    mesh.metadata["load_actions"] = actions
     mesh.metadata["scale"] = (np.broadcast_to(factor, (3,)).tolist())
     return mesh
 
 
-def _unit_factor(name: str, vertices: np.ndarray, units: str | None) -> float:
-    if units is None:
-        return 1.0
+def _unit_factor(name: str, vertices: np.ndarray, units: str | None) -> tuple[float, list[str]]:
+    """The factor to metres for ``units``, and the action to record when it is not 1."""
+    if units is None or units == "m":
+        return 1.0, []
     if units in UNIT_SCALES:
-        return UNIT_SCALES[units]
+        return UNIT_SCALES[units], [f"rescaled {units} → m (×{UNIT_SCALES[units]:g})"]
     if units != "auto":
         raise _fail(name, f"unknown units {units!r}; use m, cm, mm or auto")
     extent = float(np.ptp(vertices, axis=0).max())
     if extent <= MAX_EXTENT:
-        return 1.0
+        return 1.0, []
     if extent >= 5.0:
-        return 0.001
+        return 0.001, [f"rescaled mm → m (×0.001; largest extent {extent:.4g} file units, "
+                       "so taken as millimetres)"]
     raise _fail(name, f"units are ambiguous (largest extent {extent:.3g} file units); "
                       "give units='m', 'cm' or 'mm'")
 
@@ -269,7 +285,8 @@ def _union(name: str, parts: list[trimesh.Trimesh], actions: list[str]) -> list[
 
 
 def sanitize_mesh(mesh: trimesh.Trimesh, name: str, *, convex_parts: bool = False,
-                  keep: str = "touching") -> trimesh.Trimesh:
+                  keep: str = "touching", max_faces: int | None = None,
+                  on_stage: Callable[[str], None] | None = None) -> trimesh.Trimesh:
     """Clean a raw mesh (metres) into a watertight solid with its centre of mass at the origin.
 
     mesh: raw mesh, vertices ``(n, 3) float64`` in metres.
@@ -277,6 +294,11 @@ def sanitize_mesh(mesh: trimesh.Trimesh, name: str, *, convex_parts: bool = Fals
     convex_parts: the pieces are convex (a convex decomposition, e.g. pybullet_data's
         random_urdfs); each piece is replaced by its hull, which also closes open pieces.
     keep: ``'touching'`` keeps the largest piece and the pieces touching it; ``'all'`` keeps all.
+    max_faces: decimate a mesh with more faces than this (after merging vertices, before the
+        expensive steps; :func:`~ddgc_bench.objects.decimate.decimate`). None: never.
+    on_stage: called with a one-line status (``"<name>: <stage> (<n> faces)"``) as each stage of a
+        large mesh begins (over :attr:`~ddgc_bench.config.ImportConfig.large_mesh_faces` faces);
+        the same lines are logged at INFO. A large mesh is also warned about (WARNING) first.
 
     Returns a new mesh, ``metadata["sanitize"]`` listing what was done and
     ``metadata["com_offset"]`` the translation applied (metres, ``(3,)``).
@@ -289,7 +311,8 @@ def sanitize_mesh(mesh: trimesh.Trimesh, name: str, *, convex_parts: bool = Fals
     if not np.isfinite(vertices).all():
         raise _fail(name, "vertices contain NaN or infinite values")
     try:
-        return _sanitize(mesh, name, actions, convex_parts, keep)
+        return _sanitize(mesh, name, actions, convex_parts, keep, max_faces,
+                         _Stages(name, len(mesh.faces), max_faces, on_stage))
     except MeshError:
         raise
     except Exception as exc:  # noqa: BLE001 - never a library traceback for bad input
@@ -297,9 +320,35 @@ def sanitize_mesh(mesh: trimesh.Trimesh, name: str, *, convex_parts: bool = Fals
                           f"{str(exc).splitlines()[0][:100] if str(exc) else ''})") from None
 
 
+class _Stages:
+    """Status lines for the stages of a large mesh: logged, and passed to ``on_stage``."""
+
+    def __init__(self, name: str, n_faces: int, max_faces: int | None,
+                 on_stage: Callable[[str], None] | None) -> None:
+        limit = config.DEFAULT_IMPORT.large_mesh_faces
+        self.name, self.n_faces, self.on_stage = name, n_faces, on_stage
+        self.large = n_faces > limit
+        if self.large and (max_faces is None or max_faces > limit):
+            log.warning("%s: %s faces, over %s (ImportConfig.large_mesh_faces): sanitising is slow "
+                        "(about 5 s and 0.2 GB per 100,000 faces); decimate it first with "
+                        "max_faces (ddgc-bench objects import --max-faces N)",
+                        name, f"{n_faces:,}", f"{limit:,}")
+
+    def __call__(self, stage: str, n_faces: int | None = None) -> None:
+        if n_faces is not None:
+            self.n_faces = n_faces
+        if not self.large:
+            return
+        line = f"{self.name}: {stage} ({self.n_faces:,} faces)"
+        log.info("%s", line)
+        if self.on_stage is not None:
+            self.on_stage(line)
+
+
 def _sanitize(mesh: trimesh.Trimesh, name: str, actions: list[str], convex_parts: bool,
-              keep: str) -> trimesh.Trimesh:
+              keep: str, max_faces: int | None, stage: _Stages) -> trimesh.Trimesh:
     n_faces_in = len(mesh.faces)
+    stage("merging vertices, dropping degenerate faces")
     mesh = _clean(mesh)
     if len(mesh.faces) < n_faces_in:
         actions.append(f"removed {n_faces_in - len(mesh.faces)} degenerate/duplicate faces")
@@ -314,6 +363,12 @@ def _sanitize(mesh: trimesh.Trimesh, name: str, actions: list[str], convex_parts
     sv = np.linalg.svd(centred, compute_uv=False)
     if sv[-1] <= 1e-6 * sv[0] or float(extents.min()) < 1e-6:
         raise _fail(name, "degenerate mesh: flat (all vertices on a plane, zero volume)")
+    if max_faces is not None and len(mesh.faces) > max_faces:
+        stage(f"decimating to {max_faces:,} faces")
+        n_before = len(mesh.faces)
+        mesh = _clean(decimate(mesh, max_faces, name))
+        actions.append(f"decimated {n_before:,} → {len(mesh.faces):,} faces (max_faces {max_faces:,})")
+        stage("decimated", len(mesh.faces))
 
     if convex_parts:
         parts = [p.convex_hull for p in mesh.split(only_watertight=False) if len(p.faces) >= 4]
@@ -321,11 +376,15 @@ def _sanitize(mesh: trimesh.Trimesh, name: str, actions: list[str], convex_parts
         if not parts:
             raise _fail(name, "degenerate mesh: no piece has a volume")
     else:
+        stage("closing holes")
         mesh = _repair(name, mesh, actions)
+        stage("orienting pieces")
         parts = [_orient(name, p) for p in mesh.split(only_watertight=False)]
         parts = [p for p in parts if abs(p.volume) > 0]
         if not parts:
             raise _fail(name, "degenerate mesh: zero volume")
+    if len(parts) > 1:
+        stage(f"uniting and sorting {len(parts)} pieces")
     parts = _union(name, parts, actions)
     if keep == "touching":
         parts = _keep_touching(parts, actions)
@@ -339,6 +398,7 @@ def _sanitize(mesh: trimesh.Trimesh, name: str, actions: list[str], convex_parts
         raise _fail(name, "not a closed solid after repair")
     if volume < 1e-9 * float(solid.extents.max()) ** 3 or volume < 1e-12:
         raise _fail(name, f"degenerate mesh: volume {volume:.3g} m³ is ~zero (flat)")
+    stage("centring on the centre of mass", len(solid.faces))
     com = np.asarray(solid.center_mass, dtype=np.float64)
     solid.apply_translation(-com)
     solid.metadata["sanitize"] = actions
@@ -350,9 +410,14 @@ def _sanitize(mesh: trimesh.Trimesh, name: str, actions: list[str], convex_parts
 
 def load_and_sanitize(path: str | os.PathLike, scale: float | Sequence[float] | None = None,
                       units: str | None = None, **kwargs) -> trimesh.Trimesh:
-    """:func:`load_mesh_file` then :func:`sanitize_mesh` under the file's name."""
+    """:func:`load_mesh_file` then :func:`sanitize_mesh` under the file's name.
+
+    ``metadata["sanitize"]`` starts with what loading did (a unit conversion or scaling), then
+    what sanitising did; ``kwargs`` go to :func:`sanitize_mesh`.
+    """
     raw = load_mesh_file(path, scale=scale, units=units)
     mesh = sanitize_mesh(raw, str(path), **kwargs)
+    mesh.metadata["sanitize"] = raw.metadata["load_actions"] + mesh.metadata["sanitize"]
     mesh.metadata["file"] = str(path)
     mesh.metadata["scale"] = raw.metadata["scale"]
     return mesh

@@ -172,6 +172,32 @@ def test_bad_scale_argument(tmp_path):
     _assert_one_line_naming(exc, path)
 
 
+def test_unit_conversion_is_recorded_with_the_repairs(tmp_path):
+    path = write_obj(tmp_path / "mm.obj", box(extents=(80.0, 50.0, 30.0)))
+    actions = load_and_sanitize(path, units="auto").metadata["sanitize"]
+    assert actions[0].startswith("rescaled mm → m (×0.001; largest extent 80 file units")
+    assert load_and_sanitize(path, units="mm").metadata["sanitize"] == ["rescaled mm → m (×0.001)"]
+    metres = write_obj(tmp_path / "m.obj", box())
+    assert load_and_sanitize(metres, units="auto").metadata["sanitize"] == []
+
+
+@pytest.mark.parametrize("max_faces", [100, 150, 300])
+def test_decimated_box_is_still_a_closed_solid(max_faces):
+    # flat sides decimate into a few degenerate faces (at 100 faces: 2, and an edge with 6
+    # faces), which the clean-up after decimation removes
+    dense = box().subdivide().subdivide().subdivide()  # 768 faces
+    mesh = sanitize_mesh(dense, "dense box", max_faces=max_faces)
+    assert len(mesh.faces) <= max_faces
+    assert mesh.is_watertight and mesh.is_winding_consistent
+    np.testing.assert_allclose(mesh.volume, 0.08 * 0.05 * 0.03, rtol=1e-6)
+    assert any(a.startswith("decimated 768 → ") for a in mesh.metadata["sanitize"])
+
+
+def test_mesh_under_max_faces_is_not_decimated():
+    mesh = sanitize_mesh(trimesh.creation.icosphere(2, 0.04), "sphere", max_faces=320)
+    assert len(mesh.faces) == 320 and not any("decimated" in a for a in mesh.metadata["sanitize"])
+
+
 def test_touching_test_looks_only_at_faces_near_the_piece(monkeypatch):
     # Debris beside a dense solid: the distance query must not run on every face of the solid
     # (on a 2-million-face scan that built an r-tree of all faces and ran out of memory).
