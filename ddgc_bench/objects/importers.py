@@ -11,8 +11,11 @@ Layouts recognised (searched recursively under the given folder):
   ``ycb:<id>_<name>``. The textured visual mesh is kept, moved into the sanitised frame.
 
 Each object is sanitised and written to ``<home>/objects/<source>/<name>/`` as ``mesh.obj`` and
-``provenance.json`` (atomically, provenance last). A bad object is skipped with a warning and
-listed in the summary; re-running skips objects whose source file and settings are unchanged.
+``provenance.json`` (atomically, provenance last). A bad object is skipped and listed in the
+summary, which also lists every repair made (unit conversion, hole filling, decimation, ...); when
+nothing at all could be imported, :class:`NothingImportedError` says why. Re-running skips
+objects whose source file and settings are unchanged. ``max_faces`` decimates dense meshes before
+sanitising; an :class:`ImportProgress` follows the import object by object.
 """
 
 from __future__ import annotations
@@ -33,6 +36,7 @@ from ddgc_bench.errors import DdgcBenchError, InputError, MeshError, unknown_nam
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text
 
 from . import cache
+from .decimate import check_max_faces
 from .sanitize import SANITIZE_VERSION, load_and_sanitize
 from .sources import MESH_FILE, PROVENANCE_FILE, library_root
 
@@ -61,6 +65,8 @@ class ImportSummary:
 
     imported: ids written (new or changed). unchanged: ids already up to date.
     skipped: ``(name, reason)`` for each object that could not be used.
+    repairs: id → what loading and sanitising changed (as in provenance.json's ``sanitize``),
+        for each imported object that needed any.
     """
 
     source: str
@@ -68,6 +74,7 @@ class ImportSummary:
     imported: list[str] = field(default_factory=list)
     unchanged: list[str] = field(default_factory=list)
     skipped: list[tuple[str, str]] = field(default_factory=list)
+    repairs: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def n_ok(self) -> int:
@@ -76,8 +83,38 @@ class ImportSummary:
     def lines(self) -> list[str]:
         out = [f"{self.source}: {len(self.imported)} imported, {len(self.unchanged)} unchanged, "
                f"{len(self.skipped)} skipped (from {self.path})"]
+        out += [f"  repaired {oid}: {'; '.join(acts)}" for oid, acts in self.repairs.items()]
         out += [f"  skipped {name}: {reason}" for name, reason in self.skipped]
         return out
+
+
+class NothingImportedError(MeshError):
+    """Every object found was skipped: one line naming the folder, the first reason, what to do.
+
+    ``summary`` holds the full :class:`ImportSummary` (every object and its reason).
+    """
+
+    def __init__(self, summary: ImportSummary) -> None:
+        name, reason = summary.skipped[0]
+        n = len(summary.skipped)
+        super().__init__(
+            f"{summary.path}: nothing imported, all {n} {summary.source} object(s) were skipped "
+            f"(first: {name}: {reason}); fix or replace those meshes, or give the folder that "
+            f"holds the {summary.source} meshes (see 'ddgc-bench objects import --help')")
+        self.summary = summary
+
+
+class ImportProgress:
+    """Hooks to follow an import (the CLI draws a progress bar with them); here they do nothing."""
+
+    def start(self, total: int) -> None:
+        """The import found ``total`` objects."""
+
+    def stage(self, line: str) -> None:
+        """A stage of a large mesh begins (``"<file>: <stage> (<n> faces)"``)."""
+
+    def done(self, object_id: str) -> None:
+        """One object is finished (imported, unchanged or skipped)."""
 
 
 def _discover_egad(root: Path) -> list[_Candidate]:
@@ -129,10 +166,12 @@ def _discover_ycb(root: Path) -> list[_Candidate]:
 _DISCOVER = {"egad": _discover_egad, "kit": _discover_kit, "ycb": _discover_ycb}
 
 
-def _source_digest(c: _Candidate) -> str:
+def _source_digest(c: _Candidate, max_faces: int | None) -> str:
     parts = {"mesh": cache.file_digest(c.mesh_file), "units": c.units,
              "sanitize": SANITIZE_VERSION, "schema": PROVENANCE_SCHEMA,
              "texture": cache.file_digest(c.texture) if c.texture else None}
+    if max_faces is not None:  # only then, so earlier imports stay up to date
+        parts["max_faces"] = int(max_faces)
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()
 
 
@@ -165,8 +204,11 @@ def _write_visual(c: _Candidate, folder: Path, factor: list[float], offset: list
     return "visual/visual.obj"
 
 
-def _import_one(source: str, c: _Candidate, folder: Path, digest: str) -> None:
-    mesh = load_and_sanitize(c.mesh_file, units=c.units)
+def _import_one(source: str, c: _Candidate, folder: Path, digest: str, max_faces: int | None,
+                progress: ImportProgress) -> list[str]:
+    """Sanitise and write one object; return what was repaired."""
+    mesh = load_and_sanitize(c.mesh_file, units=c.units, max_faces=max_faces,
+                             on_stage=progress.stage)
     atomic_write_text(folder / MESH_FILE, trimesh.exchange.obj.export_obj(
         mesh, include_normals=False, include_texture=False, digits=10))
     prov = {
@@ -176,6 +218,7 @@ def _import_one(source: str, c: _Candidate, folder: Path, digest: str) -> None:
         "sanitize": mesh.metadata.get("sanitize", []), "n_vertices": len(mesh.vertices),
         "n_faces": len(mesh.faces), "extents_m": [float(x) for x in mesh.extents],
         "source_digest": digest, "package_version": ddgc_bench.__version__,
+        "max_faces": max_faces,
     }
     if c.texture is not None:
         shutil.copyfile(c.texture, folder / ".texture.tmp")
@@ -185,16 +228,27 @@ def _import_one(source: str, c: _Candidate, folder: Path, digest: str) -> None:
         if visual:
             prov["visual_mesh"] = visual
     atomic_write_text(folder / PROVENANCE_FILE, json.dumps(prov, indent=1, sort_keys=True))
+    return list(prov["sanitize"])
 
 
-def import_objects(source: str, path: str | Path, *, overwrite: bool = False) -> ImportSummary:
+def import_objects(source: str, path: str | Path, *, overwrite: bool = False,
+                   max_faces: int | None = None,
+                   progress: ImportProgress | None = None) -> ImportSummary:
     """Import the real objects of ``source`` (``egad``, ``kit``, ``ycb``) found under ``path``.
 
-    Returns an :class:`ImportSummary`. Raises InputError for an unknown source, a missing folder
-    or a folder with no object of that layout; a bad object is skipped and reported instead.
+    max_faces: decimate meshes with more faces than this before sanitising (None: never; see
+        :mod:`ddgc_bench.objects.decimate`). Objects imported with another value are re-imported.
+    progress: hooks called as the import goes (:class:`ImportProgress`).
+
+    Returns an :class:`ImportSummary`. Raises InputError for an unknown source, a missing folder,
+    a folder with no object of that layout or a bad ``max_faces``; a bad object is skipped and
+    reported instead, and :class:`NothingImportedError` (a MeshError) when every object was.
     """
     if source not in _DISCOVER:
         raise unknown_name_error("object source", source, IMPORT_SOURCES)
+    if max_faces is not None:
+        check_max_faces(max_faces)
+    progress = progress or ImportProgress()
     root = Path(path)
     if not root.is_dir():
         raise InputError(f"{root}: not a folder; give the folder that holds the {source} meshes")
@@ -204,22 +258,28 @@ def import_objects(source: str, path: str | Path, *, overwrite: bool = False) ->
                          f"(see 'ddgc-bench objects import --help')")
     summary = ImportSummary(source=source, path=root)
     lib = library_root(source)
+    progress.start(len(candidates))
     for c in candidates:
         name = c.object_id.split(":", 1)[1]
         folder = lib / c.rel_dir
         try:
             if not c.mesh_file.is_file():
                 raise MeshError(f"{c.mesh_file}: file not found")
-            digest = _source_digest(c)
+            digest = _source_digest(c, max_faces)
             if not overwrite and _up_to_date(folder, digest):
                 summary.unchanged.append(c.object_id)
-                continue
-            _import_one(source, c, folder, digest)
+            else:
+                repairs = _import_one(source, c, folder, digest, max_faces, progress)
+                summary.imported.append(c.object_id)
+                if repairs:
+                    summary.repairs[c.object_id] = repairs
         except (DdgcBenchError, OSError) as exc:
             reason = str(exc) if isinstance(exc, DdgcBenchError) else f"{c.mesh_file}: {exc}"
-            log.warning("skipping %s: %s", name, reason)
+            # INFO, not WARNING: the summary lists every skipped object with its reason.
+            log.info("skipping %s: %s", name, reason)
             summary.skipped.append((name, reason))
-            continue
-        summary.imported.append(c.object_id)
+        progress.done(c.object_id)
     log.info("%s", summary.lines()[0])
+    if summary.n_ok == 0:
+        raise NothingImportedError(summary)
     return summary

@@ -8,8 +8,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from ddgc_bench.errors import InputError
-from ddgc_bench.objects import get_object_set, import_objects, library_records
+from ddgc_bench import config
+from ddgc_bench.errors import InputError, MeshError
+from ddgc_bench.objects import (ImportProgress, NothingImportedError, get_object_set,
+                                import_objects, library_records)
 from tests.objects._fixtures import box, textured_box, write_obj, write_textured_obj
 
 
@@ -133,3 +135,103 @@ def test_real_objects_replace_their_stand_ins(tmp_path, library):
     kit = get_object_set("kit")
     assert len(kit) == 152 and kit[0].id == "kit:Amicelli" and kit[0].real
     assert sum(r.real for r in kit) == 1
+
+
+def _open_box(extents=(0.08, 0.05, 0.03)) -> trimesh.Trimesh:
+    """A box without its top face pair: a hole that sanitising must close."""
+    m = box(extents)
+    m.update_faces(np.where(m.face_normals[:, 2] < 0.9)[0])
+    m.remove_unreferenced_vertices()
+    return m
+
+
+def test_nothing_imported_is_one_line_error_naming_folder_and_reason(tmp_path, library):
+    root = tmp_path / "egad"
+    (root / "A0.obj").parent.mkdir(parents=True)
+    (root / "A0.obj").write_text("not a mesh at all\n")
+    with pytest.raises(NothingImportedError) as exc:
+        import_objects("egad", root)
+    msg = str(exc.value)
+    assert isinstance(exc.value, MeshError) and "\n" not in msg
+    assert msg.startswith(f"{root}: nothing imported") and "A0.obj: not a mesh" in msg
+    assert "fix or replace" in msg
+    assert exc.value.summary.skipped[0][0] == "val:A0" and exc.value.summary.imported == []
+
+
+def test_unchanged_objects_are_not_nothing_imported(tmp_path, library):
+    root = tmp_path / "egad"
+    write_obj(root / "A0.obj", box())
+    import_objects("egad", root)
+    again = import_objects("egad", root)  # nothing new, but the object is there: no error
+    assert again.unchanged == ["egad:val:A0"] and again.imported == []
+
+
+def test_every_repair_is_in_the_summary(tmp_path, library):
+    root = tmp_path / "kit"
+    write_obj(root / "Amicelli" / "Amicelli_5k.obj", box((120.0, 50.0, 30.0)))  # millimetres
+    write_obj(root / "Cup" / "Cup_5k.obj", _open_box((80.0, 70.0, 90.0)))  # mm and a hole
+    summary = import_objects("kit", root)
+    assert any(a.startswith("rescaled mm → m (×0.001") for a in summary.repairs["kit:Amicelli"])
+    cup = summary.repairs["kit:Cup"]
+    assert any(a.startswith("rescaled mm → m") for a in cup) and "filled holes" in cup
+    lines = summary.lines()
+    assert any(line.startswith("  repaired kit:Cup: rescaled mm → m") and "filled holes" in line
+               for line in lines)
+    prov = library_records("kit")["kit:Cup"].provenance
+    assert prov["sanitize"] == cup
+
+
+def test_large_mesh_is_warned_about_with_a_line_per_stage(tmp_path, library, monkeypatch, caplog):
+    monkeypatch.setattr(config, "DEFAULT_IMPORT", config.ImportConfig(large_mesh_faces=100))
+    root = tmp_path / "egad"
+    write_obj(root / "A0.obj", trimesh.creation.icosphere(2, 0.04))  # 320 faces: large here
+    write_obj(root / "A1.obj", box())  # 12 faces: not large
+
+    class Recorder(ImportProgress):
+        def __init__(self):
+            self.events = []
+
+        def start(self, total):
+            self.events.append(("start", total))
+
+        def stage(self, line):
+            self.events.append(("stage", line))
+
+        def done(self, object_id):
+            self.events.append(("done", object_id))
+
+    rec = Recorder()
+    with caplog.at_level("WARNING"):
+        import_objects("egad", root, progress=rec)
+    warnings = [r.getMessage() for r in caplog.records if r.levelname == "WARNING"]
+    assert len(warnings) == 1
+    assert "A0.obj: 320 faces, over 100" in warnings[0] and "--max-faces" in warnings[0]
+    assert rec.events[0] == ("start", 2) and rec.events[-1] == ("done", "egad:val:A1")
+    stages = [line for kind, line in rec.events if kind == "stage"]
+    assert len(stages) >= 3 and all("A0.obj: " in line and "faces)" in line for line in stages)
+    assert any("closing holes" in line for line in stages)
+
+
+def test_max_faces_decimates_into_a_valid_library_object(tmp_path, library):
+    root = tmp_path / "egad"
+    sphere = trimesh.creation.icosphere(4, 0.04)  # 5,120 faces
+    write_obj(root / "A0.obj", sphere)
+    summary = import_objects("egad", root, max_faces=500)
+    assert any(a.startswith("decimated 5,120 → ") for a in summary.repairs["egad:val:A0"])
+    rec = library_records("egad")["egad:val:A0"]
+    mesh = rec.mesh()
+    assert 100 < len(mesh.faces) <= 500
+    assert mesh.is_watertight and mesh.is_winding_consistent and mesh.volume > 0
+    np.testing.assert_allclose(mesh.volume, sphere.volume, rtol=0.03)
+    np.testing.assert_allclose(mesh.center_mass, 0.0, atol=1e-7)
+    assert rec.provenance["max_faces"] == 500 and rec.provenance["n_faces"] == len(mesh.faces)
+    # the same setting is up to date; another one re-imports
+    assert import_objects("egad", root, max_faces=500).unchanged == ["egad:val:A0"]
+    assert import_objects("egad", root).imported == ["egad:val:A0"]
+    assert len(library_records("egad")["egad:val:A0"].mesh().faces) == 5120
+
+
+def test_max_faces_too_small_is_input_error(tmp_path, library):
+    write_obj(tmp_path / "egad" / "A0.obj", box())
+    with pytest.raises(InputError, match="max_faces 10 is too small"):
+        import_objects("egad", tmp_path / "egad", max_faces=10)
