@@ -97,19 +97,54 @@ def show_cmd(object_id: str, set_name: str | None, out_path: Path, size: int) ->
 @click.argument("source", type=click.Choice(IMPORT_SOURCES))
 @click.argument("path", type=click.Path(path_type=Path))
 @click.option("--overwrite", is_flag=True, help="Re-import objects that are already up to date.")
-def import_cmd(source: str, path: Path, overwrite: bool) -> None:
+@click.option("--max-faces", type=click.IntRange(min=100), default=None, metavar="N",
+              help="Decimate (quadric edge collapse) meshes with more than N faces to N faces "
+                   "before sanitising; e.g. 100000. Default: keep every face.")
+def import_cmd(source: str, path: Path, overwrite: bool, max_faces: int | None) -> None:
     """Import a real object set from disk into the library (sanitised, with provenance).
 
     \b
     egad: a folder of EGAD .obj files (train set and/or the evaluation set A0..G6)
     kit:  the KIT object models folder, one sub-folder per object (<Name>_5k.obj etc., millimetres)
     ycb:  the YCB folder with <id>_<name>/google_16k/textured.obj
-    Objects that cannot be used are skipped, listed, and nothing else is lost.
+    Objects that cannot be used are skipped, listed, and nothing else is lost; when none can be
+    used the command fails (exit code 3) with the first reason. Every repair (unit conversion,
+    hole filling, dropped pieces, decimation, ...) is listed, and recorded in provenance.json.
+
+    \b
+    Large meshes: sanitising takes about 5 s and 0.2 GB of memory per 100,000 faces. A mesh
+    over 200,000 faces (ImportConfig.large_mesh_faces in ddgc_bench/config.py) gets a warning
+    and a status line per stage; --max-faces N simplifies such meshes to N faces first (a
+    2-million-face scan to 100,000 in a few seconds).
     """
-    from ddgc_bench.objects import import_objects
+    from ddgc_bench.cli.console import err_console
+    from ddgc_bench.cli.progress import Counter
+    from ddgc_bench.objects import ImportProgress, NothingImportedError, import_objects
     from ddgc_bench.paths import home_dir
 
-    summary = import_objects(source, path, overwrite=overwrite)
-    for line in summary.lines():
-        out.print(line, markup=False, highlight=False)
+    class _Bar(ImportProgress):
+        def __init__(self, counter: Counter) -> None:
+            self.counter = counter
+
+        def start(self, total: int) -> None:
+            self.counter.start("meshes", total)
+
+        def stage(self, line: str) -> None:
+            err_console.print(f"  {line}", markup=False, highlight=False, soft_wrap=True)
+
+        def done(self, object_id: str) -> None:
+            self.counter.advance(1)
+
+    def show(summary) -> None:
+        for line in summary.lines():
+            out.print(line, markup=False, highlight=False)
+
+    try:
+        with Counter(f"import {source}") as counter:
+            summary = import_objects(source, path, overwrite=overwrite, max_faces=max_faces,
+                                     progress=_Bar(counter))
+    except NothingImportedError as exc:
+        show(exc.summary)
+        raise
+    show(summary)
     out.print(f"library: {home_dir() / 'objects' / source}", markup=False, highlight=False)

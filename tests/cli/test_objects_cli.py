@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import trimesh
 from PIL import Image
 
 from tests.cli._util import run
@@ -68,3 +69,64 @@ def test_import_reports_skipped_objects_and_keeps_the_rest(tmp_path, capsys, mon
     rows = {r["id"]: r for r in map(json.loads, out.splitlines())}
     assert rows["egad:val:A0"]["real"] is True and rows["egad:val:B1"]["real"] is True
     assert sum(r["real"] for r in rows.values()) == 2 and len(rows) == 49
+
+
+def _flat(text: str) -> str:
+    """Rich wraps log lines at the console width; compare text with the wrapping undone."""
+    return " ".join(text.split())
+
+
+def test_import_of_nothing_usable_fails_with_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("DDGC_BENCH_HOME", str(tmp_path / "home"))
+    src = tmp_path / "egad"
+    src.mkdir()
+    (src / "C2.obj").write_text("this is not a mesh\n")
+    code, out, err = run(["objects", "import", "egad", str(src)], capsys)
+    assert code == 3
+    errors = [line for line in err.splitlines() if line.strip() and "━" not in line]
+    assert len(errors) == 1 and errors[0].startswith(f"error: {src}: nothing imported")
+    assert "C2.obj: not a mesh" in errors[0] and "fix or replace" in errors[0]
+    assert "Traceback" not in err
+    assert "0 imported" in out and "skipped val:C2" in out
+
+
+def test_import_prints_every_repair(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("DDGC_BENCH_HOME", str(tmp_path / "home"))
+    src = tmp_path / "kit"
+    write_obj(src / "Amicelli" / "Amicelli_5k.obj", box((120.0, 50.0, 30.0)))  # millimetres
+    open_box = box((80.0, 70.0, 90.0))
+    open_box.update_faces(np.where(open_box.face_normals[:, 2] < 0.9)[0])  # a hole on top
+    write_obj(src / "Cup" / "Cup_5k.obj", open_box)
+    code, out, _ = run(["objects", "import", "kit", str(src)], capsys)
+    assert code == 0 and "2 imported" in out
+    lines = out.splitlines()
+    assert any(line.startswith("  repaired kit:Amicelli: rescaled mm → m") for line in lines)
+    cup = [line for line in lines if line.startswith("  repaired kit:Cup:")]
+    assert len(cup) == 1 and "rescaled mm → m" in cup[0] and "filled holes" in cup[0]
+
+
+def test_import_warns_about_large_meshes_and_decimates_them(tmp_path, capsys, monkeypatch):
+    from ddgc_bench import config
+    from ddgc_bench.objects import library_records
+
+    monkeypatch.setenv("DDGC_BENCH_HOME", str(tmp_path / "home"))
+    monkeypatch.setattr(config, "DEFAULT_IMPORT", config.ImportConfig(large_mesh_faces=1000))
+    src = tmp_path / "egad"
+    write_obj(src / "A0.obj", trimesh.creation.icosphere(4, 0.04))  # 5,120 faces
+    code, out, err = run(["objects", "import", "egad", str(src)], capsys)
+    assert code == 0 and "1 imported" in out
+    assert "A0.obj: 5,120 faces, over 1,000" in _flat(err) and "--max-faces" in _flat(err)
+    assert "A0.obj: closing holes (5,120 faces)" in _flat(err)  # a status line per stage
+
+    code, out, err = run(["objects", "import", "egad", str(src), "--max-faces", "400"], capsys)
+    assert code == 0 and "1 imported" in out
+    assert "repaired egad:val:A0: decimated 5,120 → " in out and "over 1,000" not in _flat(err)
+    mesh = library_records("egad")["egad:val:A0"].mesh()
+    assert len(mesh.faces) <= 400 and mesh.is_watertight and mesh.volume > 0
+
+
+def test_import_help_documents_large_meshes_and_max_faces(capsys):
+    code, out, _ = run(["objects", "import", "--help"], capsys)
+    assert code == 0
+    text = _flat(out)
+    assert "--max-faces N" in text and "200,000 faces" in text and "large_mesh_faces" in text
