@@ -35,6 +35,12 @@ class DataError(DdgcBenchError):
     exit_code = 4
 
 
+class LockError(DdgcBenchError):
+    """An output (dataset folder, run folder, checkpoint) that another process is writing."""
+
+    exit_code = 6
+
+
 def did_you_mean(name: str, choices: Iterable[str]) -> str:
     """Return ``" (did you mean 'x'?)"`` for the closest choice, or ``""`` when none is close."""
     close = difflib.get_close_matches(name, list(choices), n=1, cutoff=0.5)

@@ -137,11 +137,25 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     holds a checkpoint of the same method (its config wins, except the number of epochs).
     on_progress(stage, done, total): stage ``"load"`` (scenes) or ``"train"`` (iterations).
     scenes: train on these dataset indices only (default: all).
+    The checkpoint is locked for the call (``<out>.lock``; LockError when another process
+    trains into it).
     """
-    from ddgc_model.data import SceneGraspDataset
+    from ddgc_bench.lock import file_lock
 
     if device != "cpu" and not torch.cuda.is_available():
         raise InputError(f"--device {device}: CUDA is not available on this machine; use --device cpu")
+    with file_lock(out, "train"):  # <out>.lock; LockError when another process trains into out
+        return _train_model(cfg, data, out, epochs=epochs, device=device, seed=seed,
+                            max_minutes=max_minutes, resume=resume, on_progress=on_progress,
+                            threads=threads, scenes=scenes)
+
+
+def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLike, *,
+                 epochs: int | None, device: str, seed: int, max_minutes: float | None,
+                 resume: bool, on_progress: Callable[[str, int, int], None] | None,
+                 threads: int | None, scenes: list[int] | None) -> TrainResult:
+    from ddgc_model.data import SceneGraspDataset
+
     if threads:
         torch.set_num_threads(int(threads))
     out = Path(out)

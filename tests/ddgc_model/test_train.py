@@ -191,3 +191,16 @@ def test_dataset_cone_keeps_only_grasps_approaching_from_above(dataset):
             assert (-it.R[:, 2, 2] >= np.cos(np.radians(60.0)) - 1e-12).all()
             checked += 1
     assert checked > 0
+
+
+def test_a_checkpoint_being_trained_is_locked_and_released_after_an_error(tmp_path):
+    from ddgc_bench.errors import LockError
+    from ddgc_bench.lock import file_lock
+
+    out = tmp_path / "x.pt"
+    cfg = model_config("ddgc", **SMALL)
+    with file_lock(out, "train"), pytest.raises(LockError, match=r"x\.pt is in use by `ddgc-bench train`"):
+        train_model(cfg, tmp_path / "no-data", out, epochs=1)
+    with pytest.raises(DataError):  # the lock is free again; the error is the data's, then released
+        train_model(cfg, tmp_path / "no-data", out, epochs=1)
+    assert not (tmp_path / "x.pt.lock").exists()
