@@ -28,6 +28,9 @@ def info(path: Path, as_json: bool) -> None:
         return
     o, g = s["objects"], s["grasps"]
     state = "complete" if s["complete"] else f"INCOMPLETE ({s['planned'] - s['scenes']} missing)"
+    if s["problems"]:
+        state = (f"{s['shards']['failing']} of {s['shards']['finished']} shards FAIL verification "
+                 f"(checksum, range or configuration); run `ddgc-bench verify {path}`")
     table = Table(show_header=False, title=f"{path}: {s['scenes']} scenes, {state}")
     table.add_row("object set", f"{s['object_set']}: {o['in_set']} objects ({o['set_real']} real, "
                                 f"{o['set_stand_in']} stand-in)")

@@ -20,12 +20,16 @@ from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import check_writable
+from ddgc_bench.lock import folder_lock
 from ddgc_bench.signals import interrupts_deferred
 
 from . import schema
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
                        scene_level, scene_seed, set_digest)
-from .shards import ShardJob, make_shard, merge_stats, sha256_bytes, sha256_file, write_shard
+from .reader import open_shard_file
+from .shards import (ShardJob, make_shard, merge_stats, read_shard_stats, sha256_bytes,
+                     sha256_file, write_shard)
+from .verify import shard_disagreements, shard_identity
 
 log = logging.getLogger(__name__)
 
@@ -121,21 +125,40 @@ def _remove_temp_files(directory: Path) -> None:
                 log.info("removed %s left by an interrupted run", p)
 
 
-def _check_shard_files(manifest: Manifest, directory: Path) -> tuple[list[int], list[str]]:
-    """Shards whose file is present with the recorded checksum; reset the rest. Returns (kept,
-    warnings naming each file that is regenerated and why)."""
+def _shard_problem(path: Path, entry: dict, identity: dict) -> str | None:
+    """Why the recorded shard file ``path`` cannot be kept (None: it can): missing, another
+    sha256 than recorded, or another index, range or configuration than the manifest."""
+    if not path.is_file():
+        return "missing"
+    if sha256_file(path) != entry["sha256"]:
+        return "corrupt (sha256 differs from the manifest)"
+    try:
+        f, attrs = open_shard_file(path)
+    except DataError as exc:
+        return str(exc).removeprefix(f"{path}: ")
+    f.close()
+    bad = shard_disagreements(path, attrs, entry, identity)
+    return bad[0].removeprefix(f"{path}: ").split("; ")[0] if bad else None
+
+
+def _check_shard_files(manifest: Manifest, directory: Path,
+                       restat: bool = False) -> tuple[list[int], list[str]]:
+    """Shards whose file is present with the recorded checksum and records what the manifest
+    says (index, range, configuration); reset the rest. restat: the entries' counters and times
+    were not written by ``gen`` (a rebuilt manifest), read them from the kept files. Returns
+    (kept, warnings naming each file that is regenerated and why)."""
     kept, notes = [], []
+    identity = manifest.identity()
     for entry in manifest.shards:
         path = directory / entry["file"]
         if entry["sha256"]:
-            if not path.is_file():
-                notes.append(f"{path}: missing, regenerating it")
-            elif sha256_file(path) != entry["sha256"]:
-                notes.append(f"{path}: corrupt (sha256 differs from the manifest), "
-                             "regenerating it")
-            else:
+            problem = _shard_problem(path, entry, identity)
+            if problem is None:
                 kept.append(entry["index"])
+                if restat:
+                    entry.update(read_shard_stats(path), bytes=path.stat().st_size)
                 continue
+            notes.append(f"{path}: {problem}, regenerating it")
         elif path.exists():
             notes.append(f"{path}: not recorded in the manifest (foreign or left by an "
                          "interrupted run), regenerating it")
@@ -143,24 +166,59 @@ def _check_shard_files(manifest: Manifest, directory: Path) -> tuple[list[int], 
     return kept, notes
 
 
+def _recorded_identities(directory: Path) -> list[dict]:
+    """The dataset identity each readable shard file in ``directory`` records."""
+    out = []
+    for path in sorted(directory.glob(schema.SHARD_GLOB)):
+        try:
+            f, attrs = open_shard_file(path)
+        except DataError:
+            continue
+        f.close()
+        identity = shard_identity(attrs)
+        if identity is not None:
+            out.append(identity)
+    return out
+
+
 def _open_manifest(directory: Path, config: GenConfig, set_name: str, set_manifest: list[dict],
-                   overwrite: bool) -> Manifest:
+                   overwrite: bool) -> tuple[Manifest, bool]:
+    """The manifest to resume, and whether it was rebuilt (the one on disk was edited: its
+    digest or layout is off, or all its shards record another configuration than it does)."""
     new = Manifest.new(config, set_name, set_manifest)
     if overwrite:
         _remove_own_files(directory)
-        return new
+        return new, False
     if not (directory / schema.MANIFEST_FILE).exists():
-        return new
+        return new, False
     try:
         old = load_manifest(directory)
     except DataError as exc:
         raise DataError(f"{exc} (or pick another --out)") from None
-    diff = describe_mismatch(old.identity(), new.identity())
-    if diff:
-        raise InputError(f"{directory} already holds a dataset with another configuration "
-                         f"({diff}); pick another --out or pass --overwrite")
-    old.package_version, old.git_commit = new.package_version, new.git_commit
-    return old
+    recorded = _recorded_identities(directory)
+    edited = list(old.problems)
+    if recorded and all(r == recorded[0] for r in recorded) and recorded[0] != old.identity():
+        edited.append(f"{directory / schema.MANIFEST_FILE}: its configuration is not the one its "
+                      f"shards record ({describe_mismatch(old.identity(), recorded[0])})")
+    if not edited:
+        diff = describe_mismatch(old.identity(), new.identity())
+        if diff:
+            raise InputError(f"{directory} already holds a dataset with another configuration "
+                             f"({diff}); pick another --out or pass --overwrite")
+        old.package_version, old.git_commit = new.package_version, new.git_commit
+        return old, False
+    # the manifest is not to be trusted: the shard files say what the folder holds
+    if recorded and new.identity() not in recorded:
+        common = max(recorded, key=lambda r: sum(r == x for x in recorded))
+        raise InputError(f"{directory} already holds a dataset with another configuration, as "
+                         f"its shards record it ({describe_mismatch(common, new.identity())}); "
+                         "pick another --out or pass --overwrite")
+    for note in edited:
+        log.warning("%s; rebuilding the manifest from the shard files", note)
+    by_file = {e.get("file"): e for e in old.shards if isinstance(e, dict)}
+    for entry in new.shards:  # a recorded checksum is still needed to keep a file
+        entry["sha256"] = by_file.get(entry["file"], {}).get("sha256") or None
+    return new, True
 
 
 def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
@@ -207,8 +265,14 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
     With ``config.grasps`` but no grasps package installed, scenes are made without grasps (a
     warning says so).
 
+    The folder is locked for the call (``.ddgc-bench.lock``). A manifest edited by hand (its
+    digest or layout off, or all its shards recording another configuration) is rebuilt from the
+    shard files; a kept shard must match its recorded sha256 and record the manifest's index,
+    scene range and configuration, else it is remade.
+
     Raises InputError (unknown set, a configuration that differs from the dataset already in
-    ``out``, output not writable), DataError (unreadable manifest), OSError ENOSPC (disk full).
+    ``out``, output not writable), LockError (another process writes ``out``), DataError
+    (unreadable manifest), OSError ENOSPC (disk full).
     """
     from ddgc_bench.objects import get_object_set
     from ddgc_bench.runner.executors import SerialExecutor
@@ -223,11 +287,13 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
         config = dataclasses.replace(config, grasps=False)
     config = _fill_settings(config, scene_fn)
     scene_config = scene_config_for(config) if scene_fn is None else None
-    with executor or SerialExecutor() as ex:  # connect (Dask) before touching the folder
-        check_writable(directory)
-        manifest = _open_manifest(directory, config, objset.name, objset.manifest(), overwrite)
+    with executor or SerialExecutor() as ex, contextlib.ExitStack() as held:
+        check_writable(directory)  # connect (Dask) above, before touching the folder
+        held.enter_context(folder_lock(directory, "gen"))  # LockError: another process writes it
+        manifest, rebuilt = _open_manifest(directory, config, objset.name, objset.manifest(),
+                                           overwrite)
         _remove_temp_files(directory)
-        kept, notes = _check_shard_files(manifest, directory)
+        kept, notes = _check_shard_files(manifest, directory, restat=rebuilt)
         for note in notes:
             log.warning("%s", note)
         todo = [e["index"] for e in manifest.shards if e["index"] not in set(kept)]

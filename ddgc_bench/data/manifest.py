@@ -123,6 +123,22 @@ def set_digest(set_manifest: list[dict]) -> str:
     return hashlib.sha256(json.dumps(set_manifest, sort_keys=True).encode()).hexdigest()
 
 
+def identity_of(config_json: dict[str, Any], set_name: str, set_manifest: list[dict]) -> dict[str, Any]:
+    """What defines a dataset's content: the config (as JSON), the set's name and the digest of
+    its objects. The manifest and every shard file record it; :func:`describe_mismatch` compares
+    two."""
+    return {**GenConfig.from_json(config_json).to_json(), "object_set": set_name,
+            "objects": set_digest(set_manifest)}
+
+
+def manifest_digest(doc: dict[str, Any]) -> str:
+    """sha256 of a manifest's JSON content without its ``digest`` key (sorted keys, compact), so a
+    manifest edited by hand no longer matches the digest it carries."""
+    body = {k: v for k, v in doc.items() if k != "digest"}
+    text = json.dumps(body, sort_keys=True, separators=(",", ":"), ensure_ascii=False)
+    return hashlib.sha256(text.encode("utf-8")).hexdigest()
+
+
 @dataclass
 class Manifest:
     """The contents of ``manifest.json``.
@@ -141,6 +157,10 @@ class Manifest:
     package_version: str = __version__
     git_commit: str = ""
     schema_version: int = SCHEMA_VERSION
+    #: what :func:`load_manifest` found wrong in the file itself (digest, layout); not written
+    problems: list[str] = field(default_factory=list)
+    #: read from a manifest written before manifests carried their digest
+    legacy: bool = False
 
     @classmethod
     def new(cls, config: GenConfig, set_name: str, set_manifest: list[dict]) -> Manifest:
@@ -158,12 +178,10 @@ class Manifest:
 
     def identity(self) -> dict[str, Any]:
         """What must match for a rerun to resume this dataset."""
-        d = {k: v for k, v in self.config.to_json().items()}
-        d["object_set"] = self.set_name
-        d["objects"] = set_digest(self.set_manifest)
-        return d
+        return identity_of(self.config.to_json(), self.set_name, self.set_manifest)
 
     def to_json(self) -> dict[str, Any]:
+        """The manifest's JSON content (without its digest, which :meth:`save` adds)."""
         return {"schema": MANIFEST_SCHEMA_NAME, "schema_version": self.schema_version,
                 "package_version": self.package_version, "git_commit": self.git_commit,
                 "created": self.created, "updated": self.updated,
@@ -174,12 +192,38 @@ class Manifest:
     def save(self, directory: Path) -> None:
         """Write ``directory/manifest.json`` atomically."""
         self.updated = now_iso()
+        doc = self.to_json()
+        doc["digest"] = manifest_digest(doc)
         atomic_write_text(Path(directory) / MANIFEST_FILE,
-                          json.dumps(self.to_json(), indent=1, sort_keys=False) + "\n")
+                          json.dumps(doc, indent=1, sort_keys=False) + "\n")
+        self.problems, self.legacy = [], False
+
+    def layout_problems(self, path: Path) -> list[str]:
+        """One line per shard entry whose index, file or scene range is not the layout of the
+        configuration (each such entry would read the wrong scenes)."""
+        layout = shard_ranges(self.config)
+        bad = []
+        if len(self.shards) != len(layout):
+            bad.append(f"{path}: lists {len(self.shards)} shards, its configuration makes "
+                       f"{len(layout)}")
+        for i, (entry, (a, b)) in enumerate(zip(self.shards, layout)):
+            want = {"index": i, "file": shard_name(i), "scenes": [a, b]}
+            got = {k: entry.get(k) for k in want}
+            got["scenes"] = list(got["scenes"]) if isinstance(got["scenes"], (list, tuple)) else got["scenes"]
+            for key in (k for k in want if got[k] != want[k]):
+                bad.append(f"{path}: shard {i} has {key} {got[key]}, its configuration gives "
+                           f"{want[key]}")
+        return bad
 
 
 def load_manifest(directory: Path) -> Manifest:
-    """Read ``directory/manifest.json``; DataError naming it when it is not a dataset manifest."""
+    """Read ``directory/manifest.json``; DataError naming it when it is not a dataset manifest.
+
+    What is wrong with a readable manifest itself (a digest that does not match its content: it
+    was edited; shard entries off the configuration's layout) is listed in its ``problems``
+    rather than raised, so that ``verify`` can name it and ``gen`` can rebuild the manifest.
+    A manifest without a digest (written before manifests carried one) is read as ``legacy``.
+    """
     path = Path(directory) / MANIFEST_FILE
     try:
         d = json.loads(path.read_text(encoding="utf-8"))
@@ -196,14 +240,28 @@ def load_manifest(directory: Path) -> Manifest:
         raise DataError(f"{path}: schema version {d.get('schema_version')}, this ddgc-bench reads "
                         f"version {SCHEMA_VERSION}; regenerate the dataset")
     try:
-        return Manifest(config=GenConfig.from_json(d["config"]), set_name=d["object_set"]["name"],
-                        set_manifest=d["object_set"]["objects"], shards=list(d["shards"]),
-                        created=d.get("created", ""), updated=d.get("updated", ""),
-                        package_version=d.get("package_version", ""),
-                        git_commit=d.get("git_commit", ""), schema_version=d["schema_version"])
+        m = Manifest(config=GenConfig.from_json(d["config"]), set_name=d["object_set"]["name"],
+                     set_manifest=d["object_set"]["objects"], shards=list(d["shards"]),
+                     created=d.get("created", ""), updated=d.get("updated", ""),
+                     package_version=d.get("package_version", ""),
+                     git_commit=d.get("git_commit", ""), schema_version=d["schema_version"])
+        for e in m.shards:
+            scenes = e.get("scenes") if isinstance(e, dict) else None
+            if not (isinstance(scenes, list) and len(scenes) == 2
+                    and all(isinstance(v, int) for v in scenes) and isinstance(e.get("file"), str)):
+                raise TypeError(f"shard entry {e!r} is not {{index, file, scenes: [start, stop], ...}}")
+        m.problems = m.layout_problems(path)
     except (KeyError, TypeError, ValueError, InputError) as exc:
         raise DataError(f"{path}: malformed manifest ({exc}); regenerate with `ddgc-bench gen "
                         "--overwrite`") from None
+    m.legacy = "digest" not in d
+    if not m.legacy and d["digest"] != manifest_digest(d):
+        m.problems.append(f"{path}: edited or damaged (its content does not match the "
+                             "digest it carries)")
+    if d.get("n_scenes", m.n_scenes) != m.n_scenes:
+        m.problems.append(f"{path}: says {d.get('n_scenes')} scenes, its configuration makes "
+                          f"{m.n_scenes}")
+    return m
 
 
 def describe_mismatch(old: dict[str, Any], new: dict[str, Any]) -> str:

@@ -84,6 +84,9 @@ class Dataset:
         self._pid = os.getpid()
         if self.path.is_dir():
             m = load_manifest(self.path)
+            if m.problems:  # an edited manifest would read other scenes than it says
+                raise DataError(f"{m.problems[0]}; `ddgc-bench verify {self.path}` names every "
+                                "problem, the same `ddgc-bench gen` command repairs them")
             self.config: GenConfig = m.config
             self.object_set: str = m.set_name
             self.set_manifest: list[dict] = m.set_manifest
@@ -207,13 +210,23 @@ class Dataset:
         """The numbers of ``ddgc-bench info`` (reads ids and grasp labels, not images).
 
         Keys: path, object_set, scenes (available), planned, complete, levels {level: n},
-        shards {total, finished}, objects {in_set, set_real, set_stand_in, used, used_real,
+        shards {total, finished, failing (finished shards that fail verification: checksum,
+        recorded range or configuration, schema)}, problems (their lines, as ``verify`` names
+        them; a dataset folder only), objects {in_set, set_real, set_stand_in, used, used_real,
         used_stand_in, instances}, grasps {total, scenes_with_grasps, per_scene, per_object,
         collision_free, collision_free_fraction}, config, stats.
         """
+        report = None
+        if self.manifest is not None:
+            from .verify import verify_dataset
+
+            report = verify_dataset(self.path, unfinished=False)
+        failed = set(report.failed) if report else set()
         used: dict[str, bool] = {}
         instances = n_grasps = n_free = scenes_with = objects_with = 0
         for i in self.indices:
+            if self._shard_of(i).path in failed:  # not read: its numbers would mislead
+                continue
             g = self._group(i)
             ids = [s.decode() if isinstance(s, bytes) else str(s)
                    for s in g[schema.D_OBJECT_IDS][()]]
@@ -238,7 +251,9 @@ class Dataset:
         return {
             "path": str(self.path), "object_set": self.object_set, "scenes": len(self),
             "planned": self.n_planned, "complete": self.complete, "levels": self.levels(),
-            "shards": {"total": len(self.shards), "finished": len(self._available)},
+            "shards": {"total": len(self.shards), "finished": len(self._available),
+                       "failing": len(failed)},
+            "problems": report.problems if report else [],
             "objects": {"in_set": len(self.set_manifest), "set_real": set_real,
                         "set_stand_in": len(self.set_manifest) - set_real, "used": len(used),
                         "used_real": sum(used.values()),

@@ -12,6 +12,7 @@ from __future__ import annotations
 import errno
 import hashlib
 import io
+import json
 import logging
 import os
 import time
@@ -133,6 +134,19 @@ def make_shard(job: ShardJob) -> ShardResult:
     stats["scenes"] = len(job.scenes)
     return ShardResult(job.index, buf.getvalue(), len(job.scenes), stats,
                        time.perf_counter() - t0)
+
+
+def read_shard_stats(path: Path) -> dict:
+    """A shard's manifest fields ``stats`` (its scenes' counters merged as :func:`make_shard`
+    merges them) and ``finished`` (the file's ``created``), read back from the file."""
+    stats: dict = {}
+    with h5py.File(path, "r") as f:
+        scenes = f[schema.G_SCENES]
+        for key in sorted(scenes):
+            merge_stats(stats, json.loads(scenes[key].attrs[schema.A_STATS]))
+        stats["scenes"] = len(scenes)
+        created = f.attrs.get(schema.A_CREATED)
+    return {"stats": stats, "finished": created.decode() if isinstance(created, bytes) else created}
 
 
 def _grasp_fn() -> Callable:

@@ -1,24 +1,28 @@
-"""Check a dataset: manifest, every shard's presence and sha256, and each scene against the schema."""
+"""Check a dataset: the manifest against its own digest and layout, every shard's presence and
+sha256, what each shard file records (index, scene range, configuration) against the manifest,
+and each scene against the schema."""
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import Any
 
 import h5py
 
-from ddgc_bench.errors import DataError
+from ddgc_bench.errors import DataError, DdgcBenchError
 
 from . import schema
-from .manifest import load_manifest
+from .manifest import Manifest, describe_mismatch, identity_of, load_manifest
 from .reader import open_shard_file
 from .shards import sha256_file
 
 
 @dataclass
 class VerifyReport:
-    """problems: one line per corrupt, missing or malformed shard (each names the file);
+    """problems: one line per inconsistency (an edited manifest, a corrupt, missing, foreign or
+    malformed shard; each names the file and what repairs it);
     notes: things that are not errors (files in the folder that the manifest does not list)."""
 
     path: Path
@@ -27,6 +31,8 @@ class VerifyReport:
     scenes_ok: int = 0
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: the finished shards (files) that fail a check
+    failed: list[Path] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -69,60 +75,140 @@ def _check_scene(g: h5py.Group, where: str) -> list[str]:
     return bad
 
 
-def _check_shard(path: Path, start: int, stop: int) -> list[str]:
+REMAKE = "run the same `ddgc-bench gen` command again to remake it"
+REBUILD = "run the same `ddgc-bench gen` command again to rebuild it from the shards"
+
+#: gen options of the identity keys, to name the command that matches a dataset's shards
+_GEN_OPTIONS = {"object_set": "--set", "levels": "--levels", "scenes_per_level": "--scenes-per-level",
+                "seed": "--seed", "image_size": "--image-size", "scenes_per_shard": "--scenes-per-shard"}
+
+
+def shard_identity(attrs: dict[str, Any]) -> dict[str, Any] | None:
+    """The dataset identity (:func:`~ddgc_bench.data.manifest.identity_of`) a shard file's
+    attributes record, or None when they are incomplete."""
+    try:
+        return identity_of(attrs[schema.A_CONFIG], attrs[schema.A_OBJECT_SET],
+                           attrs[schema.A_OBJECT_SET_MANIFEST])
+    except (KeyError, TypeError, ValueError, DdgcBenchError):
+        return None
+
+
+def shard_disagreements(path: Path, attrs: dict[str, Any], entry: dict,
+                        identity: dict[str, Any]) -> list[str]:
+    """What shard file ``path`` (file attributes ``attrs``) records otherwise than its manifest
+    ``entry`` and the manifest's ``identity``: index, scene range, configuration, object set."""
+    recorded = (attrs.get(schema.A_SCENE_START), attrs.get(schema.A_SCENE_STOP))
+    start, stop = entry["scenes"]
+    if recorded != (start, stop):
+        return [f"{path}: holds scenes {recorded[0]}..{recorded[1]}, the manifest says "
+                f"{start}..{stop} (foreign or the manifest was edited); {REMAKE}"]
+    if attrs.get(schema.A_SHARD_INDEX) != entry["index"]:
+        return [f"{path}: is shard {attrs.get(schema.A_SHARD_INDEX)}, the manifest says "
+                f"{entry['index']}; {REMAKE}"]
+    own = shard_identity(attrs)
+    if own is None:
+        return [f"{path}: its configuration attributes are missing or malformed; {REMAKE}"]
+    diff = describe_mismatch(own, identity)
+    if diff:
+        return [f"{path}: made with another configuration than the manifest records (shard ≠ "
+                f"manifest: {diff}); {REMAKE}, or the one that made it to rebuild the manifest"]
+    return []
+
+
+def _check_shard(path: Path, entry: dict, identity: dict[str, Any]) -> tuple[list[str], dict | None]:
+    """(problems of shard file ``path``, the identity its attributes record)."""
     try:
         f, attrs = open_shard_file(path)
     except DataError as exc:
-        return [str(exc)]
+        return [str(exc)], None
     with f:
-        if (attrs.get(schema.A_SCENE_START), attrs.get(schema.A_SCENE_STOP)) != (start, stop):
-            return [f"{path}: holds scenes {attrs.get(schema.A_SCENE_START)}.."
-                    f"{attrs.get(schema.A_SCENE_STOP)}, expected {start}..{stop} (foreign)"]
+        bad = shard_disagreements(path, attrs, entry, identity)
+        if bad:
+            return bad, shard_identity(attrs)
         scenes = f.get(schema.G_SCENES)
         if scenes is None:
-            return [f"{path}: no /{schema.G_SCENES} group"]
-        bad = []
+            return [f"{path}: no /{schema.G_SCENES} group; {REMAKE}"], identity
+        start, stop = entry["scenes"]
         for i in range(start, stop):
             key = schema.scene_key(i)
             if key not in scenes:
                 bad.append(f"{path}: scene {i} missing")
             else:
                 bad += _check_scene(scenes[key], f"{path} scene {i}")
-        return bad
+        return bad, identity
 
 
-def verify_dataset(path: str | os.PathLike, checksums: bool = True) -> VerifyReport:
-    """Verify the dataset folder ``path``; the report names each corrupt or missing shard.
+def _manifest_vs_shards(manifest: Manifest, path: Path, recorded: list[dict]) -> list[str]:
+    """A problem line when every shard records one configuration and the manifest another (the
+    manifest was edited): it names the options of the command that made the shards."""
+    ident = manifest.identity()
+    if not recorded or any(r != recorded[0] for r in recorded) or recorded[0] == ident:
+        return []
+    theirs = recorded[0]
+    options = " ".join(f"{_GEN_OPTIONS[k]} {','.join(map(str, v)) if isinstance(v, list) else v}"
+                       for k, v in theirs.items() if k in _GEN_OPTIONS and v != ident.get(k))
+    command = f"`ddgc-bench gen {options} --out {path.parent}`" if options else \
+        "the `ddgc-bench gen` command that made them"
+    return [f"{path}: records another configuration than all {len(recorded)} of its shards "
+            f"(manifest ≠ shards: {describe_mismatch(ident, theirs)}); {command} rebuilds the "
+            "manifest from them"]
+
+
+def verify_dataset(path: str | os.PathLike, checksums: bool = True,
+                   unfinished: bool = True) -> VerifyReport:
+    """Verify the dataset folder ``path``; the report names each inconsistency on its own line:
+    the manifest against its digest and its layout, every finished shard's presence and sha256,
+    the index, scene range and configuration its file records against the manifest, and its
+    scenes against the schema. unfinished: also name shards not made yet.
 
     A folder without a readable manifest raises DataError (nothing else can be checked).
     """
     directory = Path(path)
     manifest = load_manifest(directory)
+    mpath = directory / schema.MANIFEST_FILE
     report = VerifyReport(directory, shards=len(manifest.shards))
-    listed = set()
+    identity = manifest.identity()
+    listed, recorded = set(), []
     for entry in manifest.shards:
-        p = directory / entry["file"]
+        p = directory / str(entry.get("file"))
         listed.add(p.name)
-        start, stop = entry["scenes"]
-        if not entry["sha256"]:
-            report.problems.append(f"{p}: missing (not made yet); run the same `ddgc-bench gen` "
-                                   "command again")
+        if not entry.get("sha256"):
+            if unfinished:
+                report.problems.append(f"{p}: missing (not made yet); run the same "
+                                       "`ddgc-bench gen` command again")
             continue
         if not p.is_file():
-            report.problems.append(f"{p}: missing; run the same `ddgc-bench gen` command again "
-                                   "to remake it")
-            continue
-        if checksums and sha256_file(p) != entry["sha256"]:
-            report.problems.append(f"{p}: corrupt (sha256 differs from the manifest); run the "
-                                   "same `ddgc-bench gen` command again to remake it")
-            continue
-        bad = _check_shard(p, start, stop)
+            bad, own = [f"{p}: missing; {REMAKE}"], None
+        elif checksums and sha256_file(p) != entry["sha256"]:
+            bad, own = [f"{p}: corrupt (sha256 differs from the manifest); {REMAKE}"], None
+        else:
+            bad, own = _check_shard(p, entry, identity)
+        if own is not None:
+            recorded.append(own)
         if bad:
             report.problems += bad
+            report.failed.append(p)
             continue
         report.shards_ok += 1
-        report.scenes_ok += stop - start
+        report.scenes_ok += entry["scenes"][1] - entry["scenes"][0]
+    report.problems += _manifest_vs_shards(manifest, mpath, recorded)
+    report.problems += [f"{p}; {REBUILD}" for p in manifest.problems]
     for p in sorted(directory.glob(schema.SHARD_GLOB)):
         if p.name not in listed:
             report.notes.append(f"{p}: not listed in the manifest (ignored)")
     return report
+
+
+def require_intact(path: str | os.PathLike) -> None:
+    """Before a dataset is used for numbers: DataError naming its first problem (a corrupt or
+    foreign shard, an edited manifest) and the command that repairs it, one line. Shards not made
+    yet are no problem (an incomplete dataset is read as far as it goes); a single shard file is
+    left to the reader's own checks."""
+    directory = Path(path)
+    if not directory.is_dir():
+        return
+    report = verify_dataset(directory, unfinished=False)
+    if report.problems:
+        more = len(report.problems) - 1
+        also = f" ({more} more: `ddgc-bench verify {directory}` lists them)" if more else ""
+        raise DataError(f"{report.problems[0]}{also}")

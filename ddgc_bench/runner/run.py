@@ -236,7 +236,23 @@ class RunSummary:
 
 def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                   on_shard: Callable[[int], None] | None = None) -> RunSummary:
-    """Run (or resume) a benchmark into folder ``out``; see the module notes."""
+    """Run (or resume) a benchmark into folder ``out``; see the module notes.
+
+    Before anything is scored the dataset is verified (DataError naming a corrupt or foreign
+    shard or an edited manifest, and the command that repairs it), and ``out`` is locked for
+    the call (LockError when another process writes it).
+    """
+    from ddgc_bench.data.verify import require_intact
+    from ddgc_bench.lock import folder_lock
+
+    config.check()
+    require_intact(config.data)
+    with folder_lock(out, "run"):
+        return _run_benchmark(out, config, executor, on_shard)
+
+
+def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
+                   on_shard: Callable[[int], None] | None = None) -> RunSummary:
     from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.methods import load_method_class

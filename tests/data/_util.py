@@ -40,3 +40,12 @@ def dataset_content(path: Path) -> dict[str, str]:
 
 def manifest_shards(path: Path) -> list[dict]:
     return json.loads((Path(path) / "manifest.json").read_text())["shards"]
+
+
+def write_manifest(path: Path, doc: dict) -> None:
+    """Write ``doc`` as the manifest of dataset folder ``path`` with a valid digest, as ``gen``
+    writes one (tests that simulate states gen leaves behind; a hand edit leaves the old digest)."""
+    from ddgc_bench.data.manifest import manifest_digest
+
+    doc = {**doc, "digest": manifest_digest(doc)}
+    (Path(path) / "manifest.json").write_text(json.dumps(doc, indent=1))

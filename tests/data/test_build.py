@@ -22,7 +22,7 @@ from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.objects import get_object_set
 from ddgc_bench.runner.executors import ProcessExecutor, SerialExecutor, make_executor
 from tests.data._fake import fake_scene
-from tests.data._util import dataset_content, manifest_shards
+from tests.data._util import dataset_content, manifest_shards, write_manifest
 
 CFG = GenConfig(object_set="household", levels=(1, 2, 3), scenes_per_level=3, seed=5,
                 image_size=32, scenes_per_shard=2, grasps=False)  # 9 scenes, 5 shards
@@ -109,7 +109,7 @@ def test_resume_remakes_only_missing_corrupt_and_foreign_shards(reference, tmp_p
     (path / "shard-00002.h5").write_bytes(bytes(data))
     m = json.loads((path / "manifest.json").read_text())       # unrecorded (killed after rename)
     m["shards"][3]["sha256"] = None
-    (path / "manifest.json").write_text(json.dumps(m))
+    write_manifest(path, m)
     (path / ".shard-00004.h5.abc.tmp").write_bytes(b"half")    # temp file of a killed run
     with caplog.at_level(logging.WARNING):
         summary = make(path)
@@ -201,14 +201,14 @@ def test_incomplete_dataset_reads_what_is_finished(reference, tmp_path):
     shutil.copytree(reference, path)
     m = json.loads((path / "manifest.json").read_text())
     m["shards"][1]["sha256"] = None
-    (path / "manifest.json").write_text(json.dumps(m))
+    write_manifest(path, m)
     with open_dataset(path) as ds:
         assert not ds.complete and len(ds) == 7 and 2 not in ds.indices
         with pytest.raises(DataError, match="shard-00001.h5: scene 2 is in a shard that is not made"):
             ds.scene(2)
     (path / "shard-00004.h5").write_bytes((path / "shard-00000.h5").read_bytes())  # wrong shard
     m["shards"][4]["sha256"] = shards_mod.sha256_file(path / "shard-00004.h5")
-    (path / "manifest.json").write_text(json.dumps(m))
+    write_manifest(path, m)
     with open_dataset(path) as ds, pytest.raises(DataError, match="shard-00004.h5: holds scenes 0..2"):
         ds.scene(8)
 
@@ -218,3 +218,101 @@ def test_make_executor_choices():
     assert isinstance(make_executor(3), ProcessExecutor)
     with pytest.raises(InputError, match="--workers 0"):
         make_executor(0)
+
+
+def test_gen_holds_the_folder_lock_and_releases_it_on_every_exit(tmp_path):
+    from ddgc_bench.errors import LockError
+    from ddgc_bench.lock import FOLDER_LOCK, folder_lock
+
+    path = tmp_path / "ds"
+    seen = []
+    make(path, on_advance=lambda n: seen.append((path / FOLDER_LOCK).exists()))
+    assert seen and all(seen) and not (path / FOLDER_LOCK).exists()
+    with folder_lock(path, "gen"):  # another writer holds it: refused before anything is touched
+        before = {p.name: p.stat().st_mtime_ns for p in path.iterdir()}
+        with pytest.raises(LockError, match=r"is in use by `ddgc-bench gen` \(pid"):
+            make(path, overwrite=True)
+        assert {p.name: p.stat().st_mtime_ns for p in path.iterdir()} == before
+    with pytest.raises(InputError):  # an error inside the locked section releases it too
+        make(path, GenConfig(**{**CFG.__dict__, "seed": 6}))
+    assert not (path / FOLDER_LOCK).exists()
+
+    def interrupt(n):
+        raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        make(path, overwrite=True, on_advance=interrupt)
+    assert not (path / FOLDER_LOCK).exists()
+    assert sorted(make(path).made) == [1, 2, 3, 4]
+
+
+def _edit_manifest(path, edit):
+    """Edit manifest.json by hand (its digest stays as it was)."""
+    m = json.loads((path / "manifest.json").read_text())
+    edit(m)
+    (path / "manifest.json").write_text(json.dumps(m, indent=1))
+
+
+def test_hand_edited_seed_is_named_by_verify_refused_by_the_reader_and_rebuilt_by_gen(
+        reference, tmp_path, caplog):
+    import shutil
+
+    path = tmp_path / "ds"
+    shutil.copytree(reference, path)
+    stats = [s["stats"] for s in manifest_shards(path)]
+    _edit_manifest(path, lambda m: m["config"].update(seed=0))
+    problems = verify_dataset(path).problems
+    assert len([p for p in problems if "(shard ≠ manifest: seed 5 ≠ 0)" in p]) == 5
+    assert any("manifest.json: edited or damaged" in p for p in problems)
+    assert any("manifest.json: records another configuration than all 5 of its shards" in p
+               and "--seed 5" in p for p in problems)
+    with pytest.raises(DataError, match="manifest.json: edited or damaged.*ddgc-bench verify"):
+        open_dataset(path)
+    with pytest.raises(InputError, match=r"as its shards record it \(seed 5 ≠ 0\)"):
+        make(path, GenConfig(**{**CFG.__dict__, "seed": 0}))  # the edited seed: not silently kept
+    with caplog.at_level(logging.WARNING):
+        summary = make(path)  # the command that made it
+    assert "rebuilding the manifest from the shard files" in caplog.text
+    assert summary.made == [] and sorted(summary.skipped) == [0, 1, 2, 3, 4]
+    assert verify_dataset(path).ok
+    assert [s["stats"] for s in manifest_shards(path)] == stats  # read back from the shards
+    assert dataset_content(path) == dataset_content(reference)
+
+
+def test_hand_edited_scene_range_is_named_and_gen_repairs_it(reference, tmp_path):
+    import shutil
+
+    path = tmp_path / "ds"
+    shutil.copytree(reference, path)
+    _edit_manifest(path, lambda m: m["shards"][1].update(scenes=[0, 2]))
+    problems = verify_dataset(path).problems
+    assert any("shard 1 has scenes [0, 2], its configuration gives [2, 4]" in p for p in problems)
+    assert any("shard-00001.h5: holds scenes 2..4, the manifest says 0..2" in p for p in problems)
+    with pytest.raises(DataError, match="shard 1 has scenes"):
+        open_dataset(path)  # would read scenes 0, 1 twice and never 2, 3
+    assert make(path).made == []  # rebuilt: every file is what the layout says
+    assert verify_dataset(path).ok
+
+
+def test_shard_recording_another_config_is_named_and_remade_even_in_a_legacy_manifest(
+        reference, tmp_path):
+    """A manifest without a digest (written before manifests carried one) is read; its shards
+    are still cross-checked against it."""
+    import shutil
+
+    path = tmp_path / "ds"
+    shutil.copytree(reference, path)
+    other = tmp_path / "other"
+    make(other, GenConfig(**{**CFG.__dict__, "seed": 6}))
+    shutil.copy(other / "shard-00002.h5", path / "shard-00002.h5")
+    _edit_manifest(path, lambda m: (m.pop("digest"), m["shards"][2].update(
+        sha256=shards_mod.sha256_file(path / "shard-00002.h5"))))
+    report = verify_dataset(path)
+    assert report.problems == [
+        f"{path / 'shard-00002.h5'}: made with another configuration than the manifest records "
+        "(shard ≠ manifest: seed 6 ≠ 5); run the same `ddgc-bench gen` command again to remake "
+        "it, or the one that made it to rebuild the manifest"]
+    assert report.failed == [path / "shard-00002.h5"]
+    assert make(path).made == [2]
+    assert verify_dataset(path).ok and dataset_content(path) == dataset_content(reference)
+    assert "digest" in json.loads((path / "manifest.json").read_text())  # written anew

@@ -161,3 +161,14 @@ def test_plan_targets_scenes_per_level_takes_the_first_scenes_of_every_level():
     assert plan_targets(ds, None, 1) == [(0, 0), (3, 0), (3, 1), (6, 0), (6, 1), (6, 2)]
     assert len(plan_targets(ds)) == 3 * (1 + 2 + 3)
     assert plan_targets(ds, 2, 2) == [(0, 0), (1, 0)]
+
+
+def test_a_locked_run_folder_is_refused_and_the_lock_released_after_a_run(dataset, finished,
+                                                                          tmp_path):
+    from ddgc_bench.errors import LockError
+    from ddgc_bench.lock import FOLDER_LOCK, folder_lock
+
+    out, cfg, _ = finished
+    assert not (out / FOLDER_LOCK).exists()  # released when the run ended
+    with folder_lock(out, "run"), pytest.raises(LockError, match=r"in use by `ddgc-bench run`"):
+        run_benchmark(out, cfg)
