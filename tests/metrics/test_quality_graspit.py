@@ -7,31 +7,13 @@ torsion) and the eps_L1 it reported. Sets that GraspIt! itself does not repeat a
 
 from __future__ import annotations
 
-import json
-
 import numpy as np
 import pytest
 
+from ddgc_bench.metrics.graspit_reference import load_contact_sets
 from ddgc_bench.metrics.quality import Reason, epsilon_batch
 
 OBJECTS = ("mug", "cylinder", "box", "flask")
-
-
-def golden_contact_sets(path):
-    """points, normals, torsion (lists of (n_i, 3), (n_i, 3), (n_i,) metres), eps (n,),
-    repeatable (n,) bool, and the object's (com, max_radius, mu), for every pre-grasp after
-    autoGrasp and every simulated-annealing result."""
-    d = json.loads(path.read_text())
-    recs = [(pg["autograsp"], pg.get("repeat_check") or {}) for pg in d["pregrasps"]]
-    recs += [(top, {}) for run in d["simann"] for top in run["top"]]
-    pts = [np.array([c["p_obj_m"] for c in a["contacts"]]).reshape(-1, 3) for a, _ in recs]
-    nrm = [np.array([c["n_obj"] for c in a["contacts"]]).reshape(-1, 3) for a, _ in recs]
-    tau = [np.array([c["soft_torsion_edge_max_mm"] for c in a["contacts"]]) / 1000.0
-           for a, _ in recs]
-    eps = np.array([a["eps_L1"] for a, _ in recs])
-    repeatable = np.array([rc.get("soft_torsion_identical", True) and not rc.get("force_closure_flips")
-                           for _, rc in recs])
-    return pts, nrm, tau, eps, repeatable, (d["cog_obj_m"], d["maxRadius_m"], d["cof_hand_object"])
 
 
 def _agreement(eps, ref):
@@ -41,14 +23,14 @@ def _agreement(eps, ref):
 def test_graspit_hull_reproduces_graspit_eps_from_its_own_contacts(graspit_golden):
     agree = total = qhull_failures = 0
     for name in OBJECTS:
-        pts, nrm, tau, ref, repeatable, (com, r, mu) = golden_contact_sets(graspit_golden / f"{name}.json")
-        res = epsilon_batch(pts, nrm, com, r, mu=mu, cone="soft20", torsion_limits=tau,
-                            hull="graspit", volume=False)
-        ok = _agreement(res.epsilon, ref)
-        agree += int(ok[repeatable].sum())
-        total += int(repeatable.sum())
+        g = load_contact_sets(graspit_golden / f"{name}.json")
+        res = epsilon_batch(g.points, g.normals, g.com, g.max_radius, mu=g.mu, cone="soft20",
+                            torsion_limits=g.torsion, hull="graspit", volume=False)
+        ok = _agreement(res.epsilon, g.eps)[g.repeatable]
+        agree += int(ok.sum())
+        total += len(ok)
         qhull_failures += res.counts.get(str(Reason.QHULL_ERROR), 0)
-        assert ok[repeatable].mean() >= 0.99, name
+        assert ok.mean() >= 0.99, name
     assert agree / total >= 0.995, f"{agree} of {total} contact sets agree"
     assert qhull_failures > 0  # GraspIt!'s options do fail on soft-contact sets, as it reports
 
@@ -56,9 +38,10 @@ def test_graspit_hull_reproduces_graspit_eps_from_its_own_contacts(graspit_golde
 def test_exact_hull_is_force_closure_where_graspit_qhull_failed(graspit_golden):
     """The exact hull differs from GraspIt! only where GraspIt!'s qhull stopped with an error:
     there GraspIt! says -1 while many of those sets are force closure."""
-    pts, nrm, tau, ref, repeatable, (com, r, mu) = golden_contact_sets(graspit_golden / "mug.json")
-    g = epsilon_batch(pts, nrm, com, r, mu=mu, cone="soft20", torsion_limits=tau, hull="graspit")
-    e = epsilon_batch(pts, nrm, com, r, mu=mu, cone="soft20", torsion_limits=tau, hull="exact")
+    m = load_contact_sets(graspit_golden / "mug.json")
+    args = (m.points, m.normals, m.com, m.max_radius)
+    g = epsilon_batch(*args, mu=m.mu, cone="soft20", torsion_limits=m.torsion, hull="graspit")
+    e = epsilon_batch(*args, mu=m.mu, cone="soft20", torsion_limits=m.torsion, hull="exact")
     failed = g.reasons == Reason.QHULL_ERROR
     assert (g.epsilon[failed] == -1).all() and (g.volume[failed] == 0).all()
     assert (e.epsilon[failed] > 0).mean() > 0.5
@@ -94,3 +77,12 @@ def test_ragged_torsion_limits_list():
         one = epsilon_batch(pts[b][None], nrm[b][None], np.zeros(3), 0.05, cone="soft20",
                             torsion_limits=tau[b][None])
         assert ragged.epsilon[b] == pytest.approx(one.epsilon[0], abs=1e-12)
+
+
+def test_a_file_that_is_not_golden_is_one_line(tmp_path):
+    from ddgc_bench.errors import DataError
+
+    bad = tmp_path / "mug.json"
+    bad.write_text('{"object": "mug"}')
+    with pytest.raises(DataError, match="not a GraspIt! golden file"):
+        load_contact_sets(bad)
