@@ -11,6 +11,8 @@ from __future__ import annotations
 import io
 import os
 import pickle
+import re
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -59,6 +61,31 @@ def _retrain_hint(method: str) -> str:
             "and pass --checkpoint CKPT.pt")
 
 
+def _load_failure(exc: BaseException) -> str:
+    """Why ``torch.load`` refused a file, as one whole clause (none of torch's own advice).
+
+    A file that holds pickled code or objects other than plain data is refused by the
+    weights-only unpickler before anything in it runs; torch's message is a paragraph (worded
+    differently across versions) whose informative sentence, the refused global or opcode, is
+    kept. Otherwise the first sentence of the message. Nothing is cut inside a word.
+    """
+    text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).replace("WeightsUnpickler error:", "\n")
+    lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
+    if not lines:
+        return type(exc).__name__
+    if lines[0].startswith("Weights only load failed"):
+        detail = next((ln for ln in lines[1:] if re.search(r"unsupported|global|operand", ln, re.I)
+                       and not ln.startswith(("(1)", "(2)", "Check the documentation"))), "")
+        return ("it holds pickled objects other than plain tensors, refused without running them"
+                + (f": {_first_sentence(detail)}" if detail else ""))
+    return _first_sentence(lines[0])
+
+
+def _first_sentence(line: str) -> str:
+    end = line.find(". ")
+    return line[:end] if end > 0 else line.rstrip(".")
+
+
 def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[str, Any]:
     """Read and check a checkpoint; ``method`` given: it must be a checkpoint of that method.
 
@@ -71,12 +98,13 @@ def load_checkpoint(path: str | os.PathLike, method: str | None = None) -> dict[
     if not path.is_file():
         raise DataError(f"{path}: no such checkpoint; {hint}")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
+        with warnings.catch_warnings():  # torch warns (several lines) about foreign pickle protocols
+            warnings.simplefilter("ignore")
+            payload = torch.load(path, map_location="cpu", weights_only=True)
     except (pickle.UnpicklingError, RuntimeError, EOFError, OSError, ValueError, AttributeError,
             KeyError, IndexError, TypeError) as exc:  # what torch.load raises on garbage varies
-        first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
         raise DataError(f"{path}: not a readable ddgc-bench checkpoint (truncated or foreign: "
-                        f"{first[:120]}); {hint}") from None
+                        f"{_load_failure(exc)}); {hint}") from None
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
         raise DataError(f"{path}: not a ddgc-bench grasp-generator checkpoint; {hint}")
     if payload.get("format_version") != CHECKPOINT_VERSION:
