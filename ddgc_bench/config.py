@@ -38,6 +38,12 @@ class Tolerances:
 
 DEFAULT_TOLERANCES = Tolerances()
 
+#: Radians: a method's DOF at most this far outside the BH8-280 limits is clamped onto the limit
+#: where its output enters the harness (a float32 network or refinement lands a few 1e-7 rad past
+#: a limit); further outside is the method's error. Not a :class:`Tolerances` field, because
+#: those key the canonical-grasp cache and this does not change any canonical grasp.
+DOF_LIMIT_SLACK = 1.0e-5
+
 
 @dataclass(frozen=True)
 class QualityConfig:

@@ -92,12 +92,30 @@ class GraspMethod:
         return {}
 
 
+def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None) -> np.ndarray:
+    """DOFs ``(m, 4)`` as float64 clamped onto the BH8-280 limits, where each is at most
+    ``slack`` rad (default :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) outside them; raise
+    :class:`MethodError` naming the first DOF further outside."""
+    from ddgc_bench.config import DOF_LIMIT_SLACK
+    from ddgc_bench.hand.model import BARRETT
+
+    d = np.asarray(dofs, dtype=np.float64)
+    slack = DOF_LIMIT_SLACK if slack is None else float(slack)
+    lo, hi = BARRETT.dof_lower, BARRETT.dof_upper
+    far = (d < lo - slack) | (d > hi + slack)
+    if far.any():
+        i, k = np.argwhere(far)[0]
+        raise MethodError(f"method '{method}': grasp {i} has {BARRETT.dofs[k].name} = {d[i, k]:.6g} rad, "
+                          f"outside the BH8-280 limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than "
+                          f"{slack:g} rad ({int(far.any(axis=1).sum())} grasps); return DOFs within the limits")
+    return np.clip(d, lo, hi)
+
+
 def check_output(out: Any, n: int, method: str) -> MethodOutput:
     """Validate a method's return value for a request of ``n`` grasps; raise
     :class:`MethodError` saying what is wrong. A method may return fewer than ``n`` (a planner
     whose best list holds fewer unique grasps); the harness charges the missing ones as 0."""
     from ddgc_bench.geometry.se3 import is_rigid
-    from ddgc_bench.hand.model import BARRETT
 
     if not isinstance(out, MethodOutput):
         raise MethodError(f"method '{method}' returned {type(out).__name__}, expected MethodOutput")
@@ -114,9 +132,5 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
     if n and not is_rigid(T).all():
         raise MethodError(f"method '{method}': world_T_hand holds {int((~is_rigid(T)).sum())} "
                           "non-rigid transforms")
-    lo, hi = BARRETT.dof_lower - 1e-6, BARRETT.dof_upper + 1e-6
-    if ((d < lo) | (d > hi)).any():
-        raise MethodError(f"method '{method}': dofs outside the BH8-280 limits {lo.round(4).tolist()}.."
-                          f"{hi.round(4).tolist()}")
-    return MethodOutput(T, np.clip(d, BARRETT.dof_lower, BARRETT.dof_upper), bool(out.closed),
-                        dict(out.info), bool(out.close_from_dofs))
+    return MethodOutput(T, limit_dofs(d, method), bool(out.closed), dict(out.info),
+                        bool(out.close_from_dofs))

@@ -18,10 +18,16 @@ Given the N grasps a method returned for one target, in this order:
    other objects and below the table, averaged over the k;
 7. **below table** = the hand's lowest vertex is more than ``below_table_tolerance`` under the
    table top; the fraction is over all N grasps.
+
+DOFs a float32 step past a limit (within :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) are clamped
+onto it first. A grasp whose closing, collision check or interpenetration raises on its own fails
+alone (ε −1, score 0, reason ``"harness_error"``, its message in the target's ``grasp_failures``);
+the target's other grasps are scored as they would be without it.
 """
 
 from __future__ import annotations
 
+import logging
 from collections import Counter
 from dataclasses import dataclass, field
 
@@ -34,6 +40,8 @@ from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_poin
 from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.hand.model import BARRETT, dofs_to_joints
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -51,6 +59,7 @@ class TargetScores:
     top_k_epsilon: float
     top_k_interpenetration_cm3: float
     reasons: Counter = field(default_factory=Counter)
+    failures: dict = field(default_factory=dict)   # grasp index -> why the harness could not score it
 
     def summary(self) -> dict:
         """JSON-able aggregates and per-grasp lists, as stored in run results."""
@@ -68,6 +77,7 @@ class TargetScores:
             "spread": [round(float(s), 6) for s in self.spread],
             "rank": [int(i) for i in self.rank],
             "reasons": {str(k): int(v) for k, v in self.reasons.items()},
+            "grasp_failures": [{"grasp": int(i), "reason": str(r)} for i, r in sorted(self.failures.items())],
         }
 
 
@@ -139,52 +149,116 @@ def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeom
     return joints, dofs, eps, vol, why, start
 
 
+#: reason of a grasp the harness could not score (its closing, collision check or
+#: interpenetration raised for that grasp alone); the grasp scores 0 and its message is recorded
+HARNESS_ERROR = "harness_error"
+
+
+def _guarded(stage: str, fn, idx: np.ndarray, failures: dict[int, str]) -> list[tuple[np.ndarray, tuple]]:
+    """Run ``fn(idx)`` on the grasp indices ``idx (m,)`` (it returns a tuple of arrays whose
+    first axis is m); where it raises, run it one grasp at a time and record each grasp that
+    raises on its own in ``failures`` (index -> ``"stage: Type: message"``). Returns
+    ``[(indices, outputs)]`` of the parts that worked."""
+    if len(idx) == 0:
+        return []
+    try:
+        return [(idx, fn(idx))]
+    except Exception as exc:  # noqa: BLE001 - one bad grasp fails that grasp, not the target
+        if len(idx) == 1:
+            i = int(idx[0])
+            failures[i] = f"{stage}: {type(exc).__name__}: {exc}"
+            log.warning("grasp %d could not be scored (%s)", i, failures[i])
+            return []
+    return [part for i in idx for part in _guarded(stage, fn, idx[idx == i], failures)]
+
+
+def _scatter(parts: list[tuple[np.ndarray, tuple]], into: tuple[np.ndarray, ...]) -> tuple[np.ndarray, ...]:
+    """Write the outputs of :func:`_guarded`'s parts into the full ``(n, ...)`` arrays ``into``
+    (which hold the values of failed grasps) and return them."""
+    for idx, outs in parts:
+        for full, part in zip(into, outs):
+            full[idx] = part
+    return into
+
+
 def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeometry], *,
                  top_k: int = 10, tolerances: Tolerances = DEFAULT_TOLERANCES,
                  quality: QualityConfig = DEFAULT_QUALITY,
-                 below_table_tolerance: float = 1.0e-3) -> TargetScores:
-    """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes)."""
+                 below_table_tolerance: float = 1.0e-3, method: str = "unnamed") -> TargetScores:
+    """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes).
+
+    DOFs within :data:`~ddgc_bench.config.DOF_LIMIT_SLACK` of the hand's limits are clamped onto
+    them; further out is a :class:`~ddgc_bench.methods.contract.MethodError` of ``method``. A grasp
+    whose scoring raises on its own fails alone: ε −1, score 0, not collision-free, ranked last,
+    reason :data:`HARNESS_ERROR`, its message in ``TargetScores.failures``.
+    """
     from ddgc_bench.grasps.transfer import label_collisions, scene_of
-    from ddgc_bench.metrics.interpenetration import hand_interpenetration
+    from ddgc_bench.methods.contract import limit_dofs
 
     k = scene.target
     n = len(out.world_T_hand)
     world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
     obj_T_world, target, obstacles = target_frame(scene, geometry)
-    obj_T_hand = obj_T_world[None] @ out.world_T_hand
+    world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
+    obj_T_hand = obj_T_world[None] @ world_T_hand
+    dofs_in = limit_dofs(np.asarray(out.dofs, dtype=np.float64).reshape(n, 4), method)
     others = [j for j in range(len(geometry)) if j != k]
     if n == 0:
         empty = np.zeros(0)
         return TargetScores(empty, empty.astype(bool), empty.astype(bool), empty,
                             np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
+    failures: dict[int, str] = {}
+    everyone = np.arange(n)
 
-    joints, dofs, eps, _, why, start = close_and_score(
-        obj_T_hand, out.dofs, target, obstacles, closed=out.closed, close_from_dofs=out.close_from_dofs,
-        tolerances=tolerances, quality=quality, volume=False)
-    reasons = Counter(why.tolist())
+    def close(i):
+        return close_and_score(obj_T_hand[i], dofs_in[i], target, obstacles, closed=out.closed,
+                               close_from_dofs=out.close_from_dofs, tolerances=tolerances,
+                               quality=quality, volume=False)
 
-    world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
+    joints, dofs, eps, _, why, start = _scatter(
+        _guarded("closing", close, everyone, failures),
+        (dofs_to_joints(dofs_in, validate=False), dofs_in.copy(), np.full(n, -1.0), np.full(n, np.nan),
+         np.full(n, HARNESS_ERROR, dtype=object), np.zeros(n, bool)))
+
     placed = {f"object{j}": (geometry[j].mesh, world_T_obj[j]) for j in others}
-    obj_flags, table_flags = label_collisions(world_T_hand, joints, scene_of(placed, scene.table_height))
-    collision_free = ~(obj_flags.any(axis=1) | table_flags) & ~start
-
+    collision_scene = scene_of(placed, scene.table_height)
     world_links = world_T_hand[:, None] @ forward_kinematics_joints(joints)
-    lowest = _hand_vertices(world_links)[..., 2].min(axis=1)
-    below = lowest < scene.table_height - below_table_tolerance
 
-    score = np.where(collision_free & (eps > 0), eps, 0.0)
-    rank = np.argsort(-score, kind="stable")
-    top = rank[:top_k]
-    padded = np.concatenate([score[top], np.zeros(max(0, top_k - len(top)))])
+    def collide(i):
+        obj_flags, table_flags = label_collisions(world_T_hand[i], joints[i], collision_scene)
+        lowest = _hand_vertices(world_links[i])[..., 2].min(axis=1)
+        return ~(obj_flags.any(axis=1) | table_flags) & ~start[i], lowest < scene.table_height - below_table_tolerance
+
+    live = np.array([i for i in everyone if i not in failures], dtype=int)
+    collision_free, below = _scatter(_guarded("collision check", collide, live, failures),
+                                     (np.zeros(n, bool), np.zeros(n, bool)))
 
     meshes = load_link_meshes()
     world_objs = [g.mesh.copy().apply_transform(world_T_obj[j]) for j, g in enumerate(geometry)]
-    volumes = []
-    for i in top:
-        posed = [meshes[link.mesh].copy().apply_transform(world_links[i, l])
+
+    def penetration(i):
+        from ddgc_bench.metrics.interpenetration import hand_interpenetration
+
+        posed = [meshes[link.mesh].copy().apply_transform(world_links[int(i[0]), l])
                  for l, link in enumerate(BARRETT.links)]
         pen = hand_interpenetration(posed, world_objs, scene.table_height)
-        volumes.append(float(pen.objects.sum() + pen.table) * 1e6)  # m³ -> cm³
+        return (np.array([float(pen.objects.sum() + pen.table) * 1e6]),)  # m³ -> cm³
+
+    volumes: dict[int, float] = {}
+    while True:  # a top grasp whose interpenetration fails drops out of the top k
+        failed = np.isin(everyone, list(failures))
+        eps[failed], why[failed], collision_free[failed] = -1.0, HARNESS_ERROR, False
+        score = np.where(collision_free & (eps > 0), eps, 0.0)
+        rank = np.lexsort((-score, failed))  # by score, best first, failed grasps last; ties stable
+        top = rank[:top_k]
+        todo = [int(i) for i in top if i not in volumes and i not in failures]
+        if not todo:
+            break
+        for i in todo:
+            for _, (v,) in _guarded("interpenetration", penetration, np.array([i]), failures):
+                volumes[i] = float(v[0])
+    padded = np.concatenate([score[top], np.zeros(max(0, top_k - len(top)))])
+    top_volumes = [volumes[int(i)] for i in top if int(i) in volumes]
     return TargetScores(eps, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
-                        top_k, float(padded.mean()), float(np.mean(volumes)) if volumes else 0.0,
-                        reasons)
+                        top_k, float(padded.mean()), float(np.mean(top_volumes)) if top_volumes else 0.0,
+                        Counter(why.tolist()), failures)

@@ -163,7 +163,11 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
     except Exception as exc:  # noqa: BLE001 - a method's bug is this target's failure, not the run's
         log.warning("method %s failed on scene %d target %d: %s", config.method, scene.index, target, exc)
         return {**record, "ok": False, "failure": f"{type(exc).__name__}: {exc}"}
-    scores = score_grasps(inp, out, geometry, top_k=config.top_k)
+    try:  # a grasp the harness cannot score fails alone (score_grasps); anything else, the target
+        scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method)
+    except Exception as exc:  # noqa: BLE001 - never the run
+        log.warning("scoring failed on scene %d target %d: %s", scene.index, target, exc)
+        return {**record, "ok": False, "failure": f"harness: {type(exc).__name__}: {exc}"}
     # the k best grasps as scored (final pose and DOFs), for renders and later inspection
     top = [{"world_T_hand": np.round(out.world_T_hand[i], 7).tolist(),
             "dofs": np.round(scores.dofs[i], 7).tolist(),

@@ -161,3 +161,99 @@ def test_plan_targets_scenes_per_level_takes_the_first_scenes_of_every_level():
     assert plan_targets(ds, None, 1) == [(0, 0), (3, 0), (3, 1), (6, 0), (6, 1), (6, 2)]
     assert len(plan_targets(ds)) == 3 * (1 + 2 + 3)
     assert plan_targets(ds, 2, 2) == [(0, 0), (1, 0)]
+
+
+def _scene_and_geometry(dataset, scene_index: int = 0, target: int = 0):
+    """The SceneInput of one dataset target and the harness geometry of its objects."""
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.methods.conformance import scene_input_from
+    from ddgc_bench.objects import get_object_set
+    from ddgc_bench.runner.evaluate import object_geometry
+
+    with open_dataset(dataset) as ds:
+        scene = ds.scene(scene_index, grasps=False)
+    objset = get_object_set(scene.object_set)
+    geometry = [object_geometry(objset.get(i).mesh(), objset.get(i).content_key) for i in scene.object_ids]
+    return scene_input_from(scene, [g.mesh for g in geometry], target), geometry
+
+
+def test_flexion_a_float32_step_past_its_limit_scores_as_at_the_limit(dataset):
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.methods import MethodError, check_output
+    from ddgc_bench.runner.evaluate import score_grasps
+
+    inp, geometry = _scene_and_geometry(dataset)
+    out = RandomApproach().sample(inp, 3, np.random.default_rng(0))
+    upper = BARRETT.dof_upper[1]
+    at_limit = out.dofs.copy()
+    at_limit[:, 1:] = 0.5
+    at_limit[0, 1] = upper
+    past = at_limit.copy()
+    past[0, 1] = upper + 2.3e-7  # what a float32 refinement returns
+    a = score_grasps(inp, MethodOutput(out.world_T_hand, past, close_from_dofs=True), geometry, top_k=2)
+    b = score_grasps(inp, MethodOutput(out.world_T_hand, at_limit, close_from_dofs=True), geometry, top_k=2)
+    assert a.summary() == b.summary() and not a.failures
+    assert check_output(MethodOutput(out.world_T_hand, past + [0, 5e-6, 0, 0]), 3, "m").dofs[0, 1] == upper
+    past[0, 1] = upper + 1e-3  # far outside: the method's error
+    with pytest.raises(MethodError, match="outside the BH8-280 limits"):
+        score_grasps(inp, MethodOutput(out.world_T_hand, past, close_from_dofs=True), geometry)
+    with pytest.raises(MethodError, match="outside the BH8-280 limits"):
+        check_output(MethodOutput(out.world_T_hand, past), 3, "m")
+
+
+_FLAKY_SPREAD = 0.4321  # a grasp with this spread makes the (patched) autograsp raise
+
+
+class _OneFlakyGrasp(RandomApproach):
+    name = "one-flaky-grasp"
+
+    def sample(self, scene, n, rng):
+        out = super().sample(scene, n, rng)
+        out.dofs[min(1, n - 1), 0] = _FLAKY_SPREAD
+        return out
+
+
+def _make_autograsp_flaky(monkeypatch) -> None:
+    """From now on autograsp raises for any batch holding a grasp of spread ``_FLAKY_SPREAD``."""
+    import ddgc_bench.metrics.autograsp as ag
+
+    real = ag.autograsp
+
+    def flaky(world_T_hand, spread, *args, **kw):
+        if np.any(np.asarray(spread) == _FLAKY_SPREAD):
+            raise RuntimeError("flaky grasp")
+        return real(world_T_hand, spread, *args, **kw)
+
+    monkeypatch.setattr(ag, "autograsp", flaky)
+
+
+def test_a_grasp_the_harness_cannot_score_fails_alone(dataset, monkeypatch):
+    from ddgc_bench.runner.evaluate import HARNESS_ERROR, score_grasps
+
+    inp, geometry = _scene_and_geometry(dataset)
+    out = _OneFlakyGrasp().sample(inp, 4, np.random.default_rng(1))
+    whole = score_grasps(inp, out, geometry, top_k=2)
+    _make_autograsp_flaky(monkeypatch)
+    one_failed = score_grasps(inp, out, geometry, top_k=2)
+    others = [0, 2, 3]
+    assert one_failed.failures == {1: "closing: RuntimeError: flaky grasp"}
+    assert one_failed.reasons[HARNESS_ERROR] == 1
+    assert one_failed.epsilon[1] == -1 and one_failed.score[1] == 0 and not one_failed.collision_free[1]
+    assert int(one_failed.rank[-1]) == 1
+    assert np.array_equal(one_failed.epsilon[others], whole.epsilon[others])
+    assert np.array_equal(one_failed.collision_free[others], whole.collision_free[others])
+    assert np.array_equal(one_failed.below_table[others], whole.below_table[others])
+
+
+def test_a_grasp_the_harness_cannot_score_leaves_the_target_and_the_run_going(dataset, tmp_path, monkeypatch):
+    _make_autograsp_flaky(monkeypatch)
+    register("one-flaky-grasp", f"{__name__}:_OneFlakyGrasp")
+    try:
+        s = run_benchmark(tmp_path / "r", RunConfig(method="one-flaky-grasp", data=str(dataset), n_grasps=4,
+                                                     n_timing=2, top_k=2, limit=2, targets_per_shard=1))
+    finally:
+        unregister("one-flaky-grasp")
+    assert s.shards_done_now == 2 and not s.failures
+    for r in load_records(tmp_path / "r"):
+        assert r["ok"] and r["reasons"]["harness_error"] == 1 and r["epsilon"][1] == -1
+        assert r["grasp_failures"] == [{"grasp": 1, "reason": "closing: RuntimeError: flaky grasp"}]
