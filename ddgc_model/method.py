@@ -58,7 +58,9 @@ def load_model(path: str | os.PathLike, method: str, device: str = "cpu"):
     from ddgc_model.networks import GraspModel
 
     path = Path(path)
-    key = (str(path.resolve()), path.stat().st_mtime_ns if path.exists() else 0, method, device)
+    # keyed by content, so a file rewritten at the same path is loaded (and checked) afresh
+    sha = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else ""
+    key = (str(path.resolve()), sha, method, device)
     if key not in _loaded:
         payload = load_checkpoint(path, method)
         cfg = payload["config"]
@@ -69,7 +71,6 @@ def load_model(path: str | os.PathLike, method: str, device: str = "cpu"):
                             f"{missing[:3]}, unexpected {unexpected[:3]}); retrain it with "
                             f"`ddgc-bench train --method {method}`")
         model.eval().to(device)
-        sha = hashlib.sha256(path.read_bytes()).hexdigest()
         _loaded[key] = (model, cfg, sha)
     return _loaded[key]
 
@@ -103,6 +104,7 @@ class DDGCMethod(GraspMethod):
         if "model" not in self._state:
             path = Path(self.checkpoint) if self.checkpoint else default_checkpoint(self.name)
             model, cfg, sha = load_model(path, self.name, self.device)
+            self._state["file_sha"] = sha
             if self.untrained:
                 from ddgc_model.networks import GraspModel
 
@@ -120,6 +122,14 @@ class DDGCMethod(GraspMethod):
                                refine=FingerRefinement(posed, td, cfg.sweep_steps))
         s = self._state
         return s["model"], s["cfg"], s["refine"]
+
+    def validate_inputs(self) -> dict[str, str]:
+        """Load and check the checkpoint now (readable plain data, this method's, this format,
+        hand and dataset schema, weights that fit its config; a DataError naming the file and
+        the command that trains a fitting one otherwise): ``{"checkpoint": sha256 of the file}``
+        (also with ``untrained``, whose network takes the file's config)."""
+        self._model()
+        return {"checkpoint": self._state["file_sha"]}
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         from ddgc_model.data import object_samples, scene_image

@@ -85,14 +85,12 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
                        seed=seed, top_k=top_k,
                        targets_per_shard=targets_per_shard)
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.runner.run import plan_targets
 
     with open_dataset(data) as ds:
-        total = len(plan_targets(ds, limit, scenes_per_level))
         set_label = ds.object_set
     with terminate_as_interrupt(), Counter(f"{method}:", units={"targets": "targets"}) as bar:
-        bar.start("targets", total)
-        summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance)
+        summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance,
+                                on_planned=lambda n, done: bar.start("targets", n, done))
     agg = aggregate(load_records(out_dir))
     table = Table("figure", "value", title=f"{method} on {set_label}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
@@ -109,3 +107,8 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
                   markup=False)
     out.print(f"{out_dir}: {summary.shards_done_now} shards run now, {summary.shards_done_before} "
               f"kept from before, {summary.seconds:.1f} s", markup=False)
+    if agg["targets"] and not agg["ok"]:
+        from ddgc_bench.methods.contract import MethodError
+
+        raise MethodError(f"{method}: all {agg['targets']} targets failed (listed above, kept in "
+                          f"{out_dir}); fix the method or its --option values and run into a new --out")

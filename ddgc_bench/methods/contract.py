@@ -91,6 +91,19 @@ class GraspMethod:
         """The method's options, JSON-able, recorded with the results."""
         return {}
 
+    def validate_inputs(self) -> dict[str, str]:
+        """Check the configuration before any target runs and name the files the results
+        depend on (optional hook; the runner calls it once in its own process, and again where
+        each worker builds the method).
+
+        Raise a :class:`~ddgc_bench.errors.DdgcBenchError` (one line naming the file or option
+        and what to do) for a configuration that cannot work: a missing, unreadable or foreign
+        model file, one of another method or code version. Return ``{role: sha256}`` of each
+        input file (e.g. ``{"checkpoint": "9f2c..."}``); it is part of the run's key, so results
+        made with another file's content are never mixed with these. Default: nothing to check.
+        """
+        return {}
+
 
 def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None) -> np.ndarray:
     """DOFs ``(m, 4)`` as float64 clamped onto the BH8-280 limits, where each is at most

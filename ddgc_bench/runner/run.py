@@ -5,6 +5,13 @@ shards with the sha256 of each finished shard file) and one ``targets-<i>.json``
 are independent jobs (local processes or Dask); each is written atomically and only then entered in
 ``run.json``, so after Ctrl-C or kill -9 the same command redoes only unfinished shards. Every
 target's random stream derives from (run seed, scene index, target index), never from worker order.
+
+The method's configuration is checked in this process before any shard runs (its options, and
+its ``validate_inputs`` hook: a learned method loads and checks its checkpoint), so a bad one is
+the run's one-line error and nothing is written; the sha256 of each input file goes into the run
+key (``config.method_inputs`` in ``run.json``), so a checkpoint rewritten at the same path is
+another configuration, refused on resume. A method failing on one target is that target's
+record; a grasp the harness cannot score is that grasp's (see :func:`score_grasps`).
 """
 
 from __future__ import annotations
@@ -15,7 +22,7 @@ import logging
 import os
 import platform
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
@@ -23,7 +30,7 @@ from typing import Any, Callable
 import numpy as np
 
 from ddgc_bench import __version__
-from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_text, check_writable
 
 log = logging.getLogger(__name__)
@@ -47,6 +54,10 @@ class RunConfig:
     top_k: int = 10
     targets_per_shard: int = 4
     scenes_per_level: int | None = None
+    #: ``{role: sha256}`` of the files the method's results depend on (its checkpoint), from
+    #: the method's ``validate_inputs``; filled in by :func:`run_benchmark` (a given value is
+    #: replaced), so a file changed at the same path is another configuration
+    method_inputs: dict = field(default_factory=dict)
 
     def check(self) -> None:
         if self.n_grasps < 1:
@@ -61,9 +72,10 @@ class RunConfig:
             raise InputError(f"--targets-per-shard {self.targets_per_shard}: must be at least 1")
 
     def key(self) -> dict:
-        """The fields a resumed run must match (an unset ``scenes_per_level`` is left out, so
-        runs written before it existed still resume)."""
-        return {k: v for k, v in asdict(self).items() if not (k == "scenes_per_level" and v is None)}
+        """The fields a resumed run must match (an unset ``scenes_per_level`` and empty
+        ``method_inputs`` are left out, so runs written before they existed still resume)."""
+        return {k: v for k, v in asdict(self).items()
+                if not (k == "scenes_per_level" and v is None) and not (k == "method_inputs" and not v)}
 
 
 def package_versions() -> dict[str, str]:
@@ -104,13 +116,43 @@ def plan_targets(dataset, limit: int | None = None,
 _worker_cache: dict[str, Any] = {}
 
 
-def _method(config: RunConfig):
+def _method_key(config: RunConfig) -> str:
+    return json.dumps([config.method, config.method_options, config.method_inputs], sort_keys=True)
+
+
+def configured_method(config: RunConfig) -> tuple[Any, dict[str, str]]:
+    """Build the method of ``config`` and check its configuration (its ``validate_inputs``
+    hook, where it has one): ``(method, {role: sha256 of each input file})``. A configuration
+    that cannot work (bad options, a missing, unreadable or foreign checkpoint) raises its
+    one-line :class:`~ddgc_bench.errors.DdgcBenchError`: the run's error, never a target's."""
     from ddgc_bench.methods import get_method
 
-    key = json.dumps([config.method, config.method_options], sort_keys=True)
+    try:
+        method = get_method(config.method, **config.method_options)
+        check = getattr(method, "validate_inputs", None)
+        inputs = dict(check()) if callable(check) else {}
+    except DdgcBenchError:
+        raise
+    except Exception as exc:  # a plug-in's own check failing is still a configuration error
+        raise InputError(f"method '{config.method}' with options {config.method_options}: its "
+                         f"configuration check failed ({type(exc).__name__}: {exc}); fix the "
+                         "--option values") from None
+    return method, inputs
+
+
+def _method(config: RunConfig):
+    """The method of ``config`` in this process, built and checked once; raises (stopping the
+    run) when its input files are not the ones the run was planned with."""
+    key = _method_key(config)
     if _worker_cache.get("method_key") != key:
-        _worker_cache["method"] = get_method(config.method, **config.method_options)
-        _worker_cache["method_key"] = key
+        method, inputs = configured_method(config)
+        if config.method_inputs and inputs != config.method_inputs:
+            changed = ", ".join(f"{role} sha256 {config.method_inputs.get(role, '-')[:12]} when the "
+                                f"run started, {sha[:12]} now" for role, sha in inputs.items()
+                                if config.method_inputs.get(role) != sha)
+            raise InputError(f"method '{config.method}': an input file changed during the run "
+                             f"({changed}); put the file back, or run into a new --out")
+        _worker_cache.update(method=method, method_key=key)
     return _worker_cache["method"]
 
 
@@ -142,11 +184,11 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
     record: dict[str, Any] = {"scene": int(scene.index), "target": int(target), "level": int(scene.level),
                               "object_id": scene.object_ids[target],
                               "object_real": bool(scene.object_real[target])}
+    method = _method(config)  # outside the try: a configuration error stops the run, uncached
     try:
         objset = _object_set(dataset.config.object_set)
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
-        method = _method(config)
         ss = target_seed(config.seed, scene.index, target)
         timing_rng, main_rng = (np.random.default_rng(s) for s in ss.spawn(2))
         if _worker_cache.get("warm") != _worker_cache.get("method_key"):
@@ -239,8 +281,11 @@ class RunSummary:
 
 
 def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
-                  on_shard: Callable[[int], None] | None = None) -> RunSummary:
-    """Run (or resume) a benchmark into folder ``out``; see the module notes."""
+                  on_shard: Callable[[int], None] | None = None,
+                  on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
+    """Run (or resume) a benchmark into folder ``out``; see the module notes. ``on_planned(targets,
+    done before)`` once the run is planned and its configuration checked (e.g. to start a progress
+    bar); ``on_shard(targets)`` after each shard written."""
     from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.methods import load_method_class
@@ -256,6 +301,7 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                         "scenes": len(ds), "object_set_manifest": ds.set_manifest}
     if not targets:
         raise DataError(f"{config.data}: the dataset holds no scenes yet; run `ddgc-bench gen` first")
+    config, method_config = _configure(config)
     per = config.targets_per_shard
     shards = [{"index": i, "file": _shard_file(i), "targets": [list(t) for t in targets[s:s + per]],
                "sha256": None} for i, s in enumerate(range(0, len(targets), per))]
@@ -263,10 +309,7 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     if doc is not None:
         wanted = json.loads(json.dumps(config.key()))
         if doc["config"] != wanted:
-            diff = ", ".join(f"{k}: {doc['config'].get(k)!r} there, {v!r} now"
-                             for k, v in wanted.items() if doc["config"].get(k) != v)
-            raise InputError(f"{out}: holds a run with another configuration ({diff}); choose "
-                             "another --out or delete the folder")
+            raise _other_configuration(out, doc["config"], wanted)
         done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
         for s in shards:
             f = out / s["file"]
@@ -278,7 +321,7 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         check_writable(out)
         doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
                "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
-               "dataset": dataset_info, "method_config": _method_config(config)}
+               "dataset": dataset_info, "method_config": method_config}
     doc["shards"] = shards
 
     def write_doc() -> None:
@@ -286,6 +329,8 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
 
     write_doc()
     before = sum(1 for s in shards if s["sha256"])
+    if on_planned:
+        on_planned(len(targets), sum(len(s["targets"]) for s in shards if s["sha256"]))
     todo = [RunShardJob(s["index"], config, tuple(map(tuple, s["targets"]))) for s in shards if not s["sha256"]]
     executor = executor or SerialExecutor()
     now = 0
@@ -303,13 +348,32 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
 
 
-def _method_config(config: RunConfig) -> dict:
-    from ddgc_bench.methods import get_method
+def _configure(config: RunConfig) -> tuple[RunConfig, dict]:
+    """Check the method's configuration before any shard runs (see :func:`configured_method`):
+    ``(config with its method_inputs, the method's config_dict)``. The checked method is kept
+    for this process's own shards."""
+    method, inputs = configured_method(config)
+    config = replace(config, method_inputs=inputs)
+    _worker_cache.update(method=method, method_key=_method_key(config))
+    return config, method.config_dict()
 
-    try:
-        return get_method(config.method, **config.method_options).config_dict()
-    except Exception as exc:  # noqa: BLE001 - recorded, the run reports the failure per target
-        return {"error": str(exc)}
+
+def _other_configuration(out: Path, there: dict, now: dict) -> InputError:
+    """The error for resuming ``out`` with another run key. A changed input file (the
+    checkpoint rewritten at the same path) is named as such: its results are kept, not mixed
+    with new ones; the user picks a new --out for the new file or deletes the folder to redo it."""
+    diff = [k for k in sorted(set(there) | set(now)) if there.get(k) != now.get(k)]
+    if diff == ["method_inputs"]:
+        old, new = there.get("method_inputs") or {}, now.get("method_inputs") or {}
+        changed = ", ".join(f"{role}: sha256 {old.get(role, 'not recorded')[:12]} there, {sha[:12]} now"
+                            for role, sha in sorted(new.items()) if old.get(role) != sha)
+        why = "the file at that path changed" if old else "made before input files were recorded"
+        return InputError(f"{out}: holds results of other method input files ({changed}: {why}); "
+                          "choose another --out for the new file, or delete the folder to redo the "
+                          "run with it")
+    shown = ", ".join(f"{k}: {there.get(k)!r} there, {now.get(k)!r} now" for k in diff if k != "method_inputs")
+    return InputError(f"{out}: holds a run with another configuration ({shown}); choose another "
+                      "--out or delete the folder")
 
 
 def load_run(out: str | os.PathLike) -> dict:
