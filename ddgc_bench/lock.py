@@ -209,9 +209,20 @@ def exclusive_lock(path: str | os.PathLike, what: str, command: str) -> Iterator
         lock.release()
 
 
-def folder_lock(directory: str | os.PathLike, command: str) -> contextlib.AbstractContextManager[Lock]:
-    """Lock the output folder ``directory`` (created if needed) for ``command``."""
-    return exclusive_lock(lock_file_for(directory, folder=True), str(directory), command)
+@contextlib.contextmanager
+def folder_lock(directory: str | os.PathLike, command: str) -> Iterator[Lock]:
+    """Lock the output folder ``directory`` for ``command``. A folder created for the lock is
+    removed again when nothing was written into it (a command refused before any work leaves
+    no empty output behind)."""
+    directory = Path(directory)
+    created = not directory.exists()
+    try:
+        with exclusive_lock(lock_file_for(directory, folder=True), str(directory), command) as lock:
+            yield lock
+    finally:
+        if created:
+            with contextlib.suppress(OSError):  # not empty, or already gone: leave it
+                directory.rmdir()
 
 
 def file_lock(target: str | os.PathLike, command: str) -> contextlib.AbstractContextManager[Lock]:

@@ -43,7 +43,11 @@ def test_lock_names_its_holder_and_refuses_a_second_taker(tmp_path):
     assert f"pid {os.getpid()} on {socket.gethostname()}" in msg and "`ddgc-bench gen`" in msg
     assert str(out) in msg
     assert not (out / FOLDER_LOCK).exists()  # released
-    assert sorted(p.name for p in out.iterdir()) == []  # no temporary file left either
+    assert not out.exists()  # made for the lock, empty after it (no temporary file left either)
+    out.mkdir()
+    with folder_lock(out, "gen"):
+        (out / "work").write_text("done")
+    assert sorted(p.name for p in out.iterdir()) == ["work"]  # a folder with work in it stays
 
 
 @pytest.mark.parametrize("error", [ValueError, KeyboardInterrupt])
