@@ -9,12 +9,19 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ddgc_bench.cli.checks import dataset_exists, output_file_writable
+from ddgc_bench.cli.command import Command
+
 out = Console(soft_wrap=True, highlight=False)
 
 _PATH = click.Path(path_type=Path)
 
 
-@click.command("info")
+def _check_path(path: Path, **_) -> None:
+    dataset_exists(path)
+
+
+@click.command("info", cls=Command, precheck=_check_path)
 @click.argument("path", type=_PATH)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def info(path: Path, as_json: bool) -> None:
@@ -53,7 +60,7 @@ def info(path: Path, as_json: bool) -> None:
     out.print(table)
 
 
-@click.command("verify")
+@click.command("verify", cls=Command, precheck=_check_path)
 @click.argument("path", type=_PATH)
 def verify(path: Path) -> None:
     """Check a dataset's schema and checksums; name each corrupt or missing shard (exit 4 if any)."""
@@ -74,7 +81,12 @@ def verify(path: Path) -> None:
                     "`ddgc-bench gen` command again to remake them")
 
 
-@click.command("show")
+def _check_show(path: Path, out_path: Path, **_) -> None:
+    dataset_exists(path)
+    output_file_writable(out_path)
+
+
+@click.command("show", cls=Command, precheck=_check_show)
 @click.argument("path", type=_PATH)
 @click.option("--scene", "index", default=0, type=click.IntRange(0), help="Scene index.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path),

@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 from rich.console import Console
 
+from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -33,7 +34,18 @@ def default_out(set_name: str) -> Path:
     return Path("datasets") / name
 
 
-@click.command("gen")
+def _check(set_name: str, levels: str, workers: int | None, scheduler: str | None, **_) -> None:
+    from ddgc_bench.errors import InputError
+    from ddgc_bench.objects.names import check_set_name
+
+    if workers is not None and scheduler:
+        raise InputError(f"--workers {workers} --scheduler {scheduler}: give either --workers or "
+                         "--scheduler, not both")
+    check_set_name(set_name)
+    parse_levels(levels)
+
+
+@click.command("gen", cls=Command, precheck=_check)
 @click.option("--set", "set_name", default="egad-val", metavar="NAME|FILE.toml",
               help="Named object set or a TOML set file (see `ddgc-bench objects sets`).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
@@ -73,12 +85,8 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
     """
     from ddgc_bench.data import GenConfig, generate_dataset
     from ddgc_bench.data.build import WORKER_PRELOAD
-    from ddgc_bench.errors import InputError
     from ddgc_bench.runner.executors import make_executor
 
-    if workers is not None and scheduler:
-        raise InputError(f"--workers {workers} --scheduler {scheduler}: give either --workers or "
-                         "--scheduler, not both")
     out_dir = out_dir or default_out(set_name)
     config = GenConfig(object_set=set_name, levels=parse_levels(levels),
                        scenes_per_level=scenes_per_level, seed=seed, image_size=image_size,

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-import logging
 import sys
 
 import click
-from rich.logging import RichHandler
 
 from ddgc_bench import __version__
+from ddgc_bench.cli.command import Group
 from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError
-from ddgc_bench.signals import interrupts_deferred
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
 @click.version_option(__version__, prog_name="ddgc-bench")
 @click.option("-v", "--verbose", count=True, help="More log output (-v info, -vv debug).")
 def cli(verbose: int) -> None:
@@ -30,14 +28,9 @@ def cli(verbose: int) -> None:
       ddgc-bench train --method ddgc --data datasets/train
       ddgc-bench report results/*                # Table I, Fig. 4 plots, renders
     """
-    level = logging.WARNING - 10 * min(verbose, 2)
-    logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
-                        handlers=[RichHandler(console=err_console, show_path=False)], force=True)
-    # trimesh catches every exception (KeyboardInterrupt included) raised while it imports its
-    # optional parts, so a Ctrl-C that lands then would be lost and leave trimesh half-broken.
-    # Import it here, with Ctrl-C held back until the import is done.
-    with interrupts_deferred():
-        import trimesh  # noqa: F401
+    # Nothing here: this runs before a subcommand parses its arguments (so before its --help).
+    # A command sets up logging when it is invoked and imports trimesh once its arguments are
+    # checked (ddgc_bench.cli.command.Command).
 
 
 def _register() -> None:

@@ -9,13 +9,14 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ddgc_bench.cli.command import Group
 from ddgc_bench.cli.progress import track
 
 out = Console(soft_wrap=True)
 IMPORT_SOURCES = ("egad", "kit", "ycb")
 
 
-@click.group()
+@click.group(cls=Group)
 def objects() -> None:
     """Object sources and named sets (train, egad-val, kit, egad-val+kit, or a TOML file)."""
 
@@ -61,7 +62,13 @@ def list_cmd(set_name: str, as_json: bool) -> None:
     out.print(table)
 
 
-@objects.command("show")
+def _check_show(out_path: Path, **_) -> None:
+    from ddgc_bench.cli.checks import output_file_writable
+
+    output_file_writable(out_path)
+
+
+@objects.command("show", precheck=_check_show)
 @click.argument("object_id")
 @click.option("--set", "set_name", default=None, metavar="NAME|FILE.toml",
               help="Look the id up in this set (also finds a stand-in by the id it stands in for).")

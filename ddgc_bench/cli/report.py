@@ -7,12 +7,21 @@ from pathlib import Path
 import click
 from rich.console import Console
 
+from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.console import err_console
 
 out = Console(soft_wrap=True, highlight=False)
 
 
-@click.command("report", context_settings={"show_default": True})
+def _check(results: tuple[Path, ...], **_) -> None:
+    from ddgc_bench.errors import InputError
+
+    for path in results:
+        if not path.exists():
+            raise InputError(f"{path}: no such results folder; give folders made by `ddgc-bench run`")
+
+
+@click.command("report", cls=Command, precheck=_check, context_settings={"show_default": True})
 @click.argument("results", nargs=-1, required=True, type=click.Path(path_type=Path))
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path),
               default=Path("results/report"), help="Report folder (report.md, report.json, PNGs).")

@@ -9,6 +9,8 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ddgc_bench.cli.checks import dataset_exists
+from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -31,7 +33,23 @@ def _options(pairs: tuple[str, ...]) -> dict:
     return opts
 
 
-@click.command("run")
+def _dataset(set_name: str, data: Path | None) -> Path:
+    return data or Path("datasets") / set_name
+
+
+def _check(method: str, set_name: str, data: Path | None, workers: int, scheduler: str | None,
+           **_) -> None:
+    """The names and paths, before the method's module (torch, numba...) is imported."""
+    from ddgc_bench.errors import InputError
+    from ddgc_bench.methods.registry import method_target
+
+    if workers > 1 and scheduler:
+        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+    method_target(method)
+    dataset_exists(_dataset(set_name, data), "--data", f"--set {set_name}")
+
+
+@click.command("run", cls=Command, precheck=_check)
 @click.option("--method", required=True, metavar="NAME",
               help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via the ddgc_bench.methods entry points).")
 @click.option("--set", "set_name", default="egad-val", metavar="NAME",
@@ -64,18 +82,12 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     fraction below the table and collision-free, spreads) go to --out with the config, seeds,
     package versions and git commit. Running the same command again resumes.
     """
-    from ddgc_bench.errors import InputError
     from ddgc_bench.methods import load_method_class
     from ddgc_bench.runner.executors import make_executor
     from ddgc_bench.runner.run import RunConfig, aggregate, load_records, run_benchmark
 
-    if workers > 1 and scheduler:
-        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
     load_method_class(method)
-    data = data or Path("datasets") / set_name
-    if not data.exists():
-        raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set "
-                         f"{set_name} --out {data}`")
+    data = _dataset(set_name, data)
     out_dir = out_dir or Path("results") / f"{method}-{set_name}"
     method_options = _options(options)
     if checkpoint is not None:
@@ -109,3 +121,4 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
                   markup=False)
     out.print(f"{out_dir}: {summary.shards_done_now} shards run now, {summary.shards_done_before} "
               f"kept from before, {summary.seconds:.1f} s", markup=False)
+

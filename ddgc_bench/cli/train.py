@@ -7,13 +7,22 @@ from pathlib import Path
 import click
 from rich.console import Console
 
+from ddgc_bench.cli.checks import dataset_exists
+from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
 out = Console(soft_wrap=True, highlight=False)
 
 
-@click.command("train")
+def _check(method: str, data: Path, **_) -> None:
+    from ddgc_model.trainable import check_trainable
+
+    check_trainable(method)
+    dataset_exists(data, "--data", "--set train")
+
+
+@click.command("train", cls=Command, precheck=_check)
 @click.option("--method", default="ddgc", metavar="NAME", help="Trainable method: ddgc or multifingan.")
 @click.option("--data", type=click.Path(path_type=Path), required=True,
               help="Training dataset folder made by `ddgc-bench gen` (with grasps).")
@@ -34,14 +43,10 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
           max_minutes: float | None, device: str, seed: int, threads: int | None, restart: bool) -> None:
     """Train METHOD on a dataset; writes the checkpoint after every epoch (Ctrl-C keeps the last
     one, the same command resumes), plus <out>.losses.csv and <out>.losses.png."""
-    from ddgc_bench.errors import InputError
     from ddgc_model.trainable import model_config
     from ddgc_model.train import train_model
 
     cfg = model_config(method, preset)
-    if not data.exists():
-        raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set train "
-                         f"--out {data}`")
     out_path = out_path or Path("checkpoints") / f"{method}-{preset}.pt"
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with terminate_as_interrupt(), \

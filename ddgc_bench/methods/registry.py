@@ -57,12 +57,18 @@ def available_methods() -> dict[str, str]:
     return out
 
 
-def load_method_class(name: str) -> type:
-    """Import and return the class behind method ``name``."""
+def method_target(name: str) -> str:
+    """The ``"module:Class"`` of method ``name`` (nothing imported); InputError with a
+    did-you-mean when there is no such method."""
     methods = available_methods()
     if name not in methods:
         raise unknown_name_error("method", name, methods)
-    target = methods[name]
+    return methods[name]
+
+
+def load_method_class(name: str) -> type:
+    """Import and return the class behind method ``name``."""
+    target = method_target(name)
     module_name, _, attr = target.partition(":")
     try:
         module = importlib.import_module(module_name)

@@ -9,16 +9,23 @@ Typical use::
     rec.mesh(), rec.extents, rec.stable_poses(), rec.sdf().query(points), rec.surface_samples(800)
 """
 
-from .importers import ImportSummary, import_objects
-from .record import ObjectRecord
-from .sanitize import load_and_sanitize, load_mesh_file, sanitize_mesh
-from .sdf import SdfGrid, compute_sdf_grid
-from .sets import ObjectSet, get_object_set, list_sets, load_toml_set
-from .sources import HOUSEHOLD, household_record, library_records, random_urdf_record, record_for_id
+import importlib
 
-__all__ = [
-    "HOUSEHOLD", "ImportSummary", "ObjectRecord", "ObjectSet", "SdfGrid", "compute_sdf_grid",
-    "get_object_set", "household_record", "import_objects", "library_records", "list_sets",
-    "load_and_sanitize", "load_mesh_file", "load_toml_set", "random_urdf_record", "record_for_id",
-    "sanitize_mesh",
-]
+#: the package's API, ``name -> submodule``, imported on first use so that the light parts
+#: (e.g. :mod:`.names`, which the CLI checks a --set with) load without trimesh
+_API = {
+    "HOUSEHOLD": "sources", "ImportSummary": "importers", "ObjectRecord": "record",
+    "ObjectSet": "sets", "SdfGrid": "sdf", "compute_sdf_grid": "sdf", "get_object_set": "sets",
+    "household_record": "sources", "import_objects": "importers", "library_records": "sources",
+    "list_sets": "sets", "load_and_sanitize": "sanitize", "load_mesh_file": "sanitize",
+    "load_toml_set": "sets", "random_urdf_record": "sources", "record_for_id": "sources",
+    "sanitize_mesh": "sanitize",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(f"{__name__}.{_API[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

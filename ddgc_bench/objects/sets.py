@@ -36,6 +36,7 @@ import trimesh
 from ddgc_bench.errors import DdgcBenchError, InputError, did_you_mean, unknown_name_error
 
 from . import cache
+from .names import SET_DESCRIPTIONS, check_set_name, is_set_file
 from .record import ObjectRecord
 from .sanitize import SANITIZE_VERSION, load_and_sanitize
 from .sources import (HOUSEHOLD, N_RANDOM_URDFS, egad_train_records, egad_val_records,
@@ -75,16 +76,6 @@ SET_SIZES = {"train": 18 + N_EGAD_TRAIN, "egad-val": 49, "kit": N_KIT,
              "egad-val+kit": 49 + N_KIT, "ycb-train": 18, "egad-train": N_EGAD_TRAIN,
              "household": len(HOUSEHOLD),
              "random-urdfs": len(random_urdf_indices(0, N_RANDOM_URDFS))}
-SET_DESCRIPTIONS = {
-    "train": "18 YCB + 120 EGAD training objects (paper's training set)",
-    "egad-val": "EGAD evaluation set A0..G6 (49)",
-    "kit": "KIT object models (152)",
-    "egad-val+kit": "EGAD evaluation set + KIT (201)",
-    "ycb-train": "the 18 YCB training objects",
-    "egad-train": "the 120 EGAD training objects",
-    "household": "pybullet_data household-like meshes at real sizes",
-    "random-urdfs": "pybullet_data random_urdfs (procedural)",
-}
 
 
 @dataclass(frozen=True)
@@ -193,10 +184,9 @@ def list_sets() -> dict[str, str]:
 def get_object_set(name: str | Path) -> ObjectSet:
     """A named set (see :func:`list_sets`) or a user set from a ``.toml`` file path."""
     text = str(name)
-    if text.endswith(".toml") or (text not in _BUILDERS and Path(text).is_file()):
+    if is_set_file(text):
         return load_toml_set(text)
-    if text not in _BUILDERS:
-        raise unknown_name_error("object set", text, _BUILDERS)
+    check_set_name(text)
     return ObjectSet(text, tuple(_BUILDERS[text]()), SET_DESCRIPTIONS[text])
 
 
