@@ -164,11 +164,15 @@ def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_m
 
 
 def save_png(path, image: np.ndarray) -> None:
-    """Write an ``(H, W, 3|4) uint8`` image as PNG atomically."""
+    """Write an ``(H, W, 3|4) uint8`` image as PNG atomically; InputError naming the folder
+    when it cannot be made or written."""
+    from pathlib import Path
+
     from PIL import Image
 
-    from ddgc_bench.io import atomic_path
+    from ddgc_bench.io import atomic_path, check_writable
 
+    check_writable(Path(path).parent)
     with atomic_path(path) as tmp:
         Image.fromarray(np.asarray(image, np.uint8)).save(tmp, format="PNG")
 

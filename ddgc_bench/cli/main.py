@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import errno
+import logging
+import os
 import sys
 
 import click
@@ -10,6 +13,8 @@ from ddgc_bench import __version__
 from ddgc_bench.cli.command import Group
 from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError
+
+log = logging.getLogger(__name__)
 
 
 @click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
@@ -68,11 +73,21 @@ def main(argv: list[str] | None = None) -> None:
         err_console.print(f"error: {e}", style="bold red", highlight=False, markup=False, soft_wrap=True)
         sys.exit(e.exit_code)
     except OSError as e:
-        if e.errno == 28:  # ENOSPC
-            err_console.print(f"error: disk full while writing {e.filename or ''}; free space and rerun "
-                              "the same command (finished work is kept)", markup=False)
-            sys.exit(5)
-        raise
+        log.debug("OSError", exc_info=True)
+        err_console.print(f"error: {os_error_line(e)}", style="bold red", highlight=False,
+                          markup=False, soft_wrap=True)
+        sys.exit(5 if e.errno == errno.ENOSPC else 1)
+
+
+def os_error_line(e: OSError) -> str:
+    """One line for an operating-system error: the path, what went wrong, what to do."""
+    where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None) or "a file"
+    if e.errno == errno.ENOSPC:
+        return (f"disk full while writing {where}; free space and rerun the same command "
+                "(finished work is kept)")
+    what = e.strerror or (os.strerror(e.errno) if e.errno else str(e) or type(e).__name__)
+    return (f"{where}: {what}; check that the path exists and you may read and write there, or "
+            "choose another path (-vv shows the details)")
 
 
 if __name__ == "__main__":  # pragma: no cover
