@@ -108,11 +108,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     agg = aggregate(load_records(out_dir))
     table = Table("figure", "value", title=f"{method} on {set_label}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
-    labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
-              "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
-              "time_n_timing_s": "time for 10 grasps (s)", "time_n_grasps_s": f"time for {n_grasps} grasps (s)",
-              "fraction_collision_free": "fraction collision-free", "fraction_below_table": "fraction below the table"}
-    for key, label in labels.items():
+    for key, label in figure_labels(top_k, n_grasps, config.n_timing).items():
         if key in agg:
             table.add_row(label, f"{agg[key]:.4g}")
     out.print(table)
@@ -122,3 +118,16 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     out.print(f"{out_dir}: {summary.shards_done_now} shards run now, {summary.shards_done_before} "
               f"kept from before, {summary.seconds:.1f} s", markup=False)
 
+
+def figure_labels(top_k: int, n_grasps: int, n_timing: int) -> dict[str, str]:
+    """The run table's rows, ``{aggregate key: label}``; one timing row when N is the timing's
+    own number of grasps (the two timings then measure the same thing)."""
+    labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
+              "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
+              "time_n_timing_s": f"time for {n_timing} grasps (s)",
+              "time_n_grasps_s": f"time for {n_grasps} grasps (s)",
+              "fraction_collision_free": "fraction collision-free",
+              "fraction_below_table": "fraction below the table"}
+    if n_grasps == n_timing:
+        del labels["time_n_grasps_s"]
+    return labels
