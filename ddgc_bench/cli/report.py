@@ -55,6 +55,6 @@ def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, ren
         if rep[what]["skipped"]:
             out.print(f"{what}: not drawn: {rep[what]['skipped']}", markup=False)
     for s in rep["renders"]["skipped"]:
-        out.print(f"renders of {s['method']}: skipped: {s['reason']}", markup=False)
+        out.print(f"no renders of {s['method']}: {s['reason']}", markup=False)
     out.print(f"{out_dir}: report.md, report.json, {len(rep['renders']['items'])} renders"
               + (f"; {benchmark_md} updated" if benchmark_md else ""), markup=False)

@@ -128,6 +128,26 @@ def _image(title: str, rel: str | None, prefix: str, reason: str | None) -> list
     return [f"![{title}]({prefix}{rel})"]
 
 
+def _fig4b(f4b: dict, link_prefix: str, h: str) -> list[str]:
+    """The Fig. 4b section: the plot, our fractions per bin and the paper's bar heights, said
+    for what they are."""
+    lines = [f"{h}# Finger spread (Fig. 4b)", ""]
+    lines += _image("finger-spread histogram per method", f4b["file"], link_prefix, f4b.get("skipped"))
+    if f4b["series"]:
+        edges = f4b["series"][0]["bin_edges_deg"]
+        header = ["method", "grasps"] + [f"{edges[i]:.0f}–{edges[i + 1]:.0f}°" for i in range(len(edges) - 1)]
+        rows = [[s["method"], str(s["grasps"])] + [fmt(f) for f in s["fraction"]] for s in f4b["series"]]
+        pe = paper.FIG4B["bin_edges_deg"]
+        rows.append(["paper: DDGC, bar heights as printed", "—"]
+                    + [pfmt(f) for f in paper.FIG4B["bar_heights"]] + ["—"] * (len(edges) - len(pe)))
+        rows.append(["paper: DDGC, the same divided by their sum", "—"]
+                    + [fmt(f) for f in paper.fig4b_shape()] + ["—"] * (len(edges) - len(pe)))
+        lines += [""] + _table(header, rows)
+        lines += ["", f"Our rows are fractions of each method's grasps (each row sums to 1). The "
+                      f"paper's rows: {paper.FIG4B_NOTE}."]
+    return lines
+
+
 def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
     """The report as markdown; image links are ``link_prefix`` + the file's path relative to the
     report folder; headings start at ``level``."""
@@ -165,17 +185,7 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
         lines += [""] + _table(header, rows)
     paper_rows = [[paper.PAPER_METHODS[m]] + [pfmt(v) for v in pts.values()] for m, pts in paper.FIG4A.items()]
     lines += ["", "Paper, Fig. 4a:", ""] + _table(["method", "1", "2", "3", "4"], paper_rows) + [""]
-    f4b = report["fig4b"]
-    lines += [f"{h}# Finger spread (Fig. 4b)", ""]
-    lines += _image("finger-spread histogram per method", f4b["file"], link_prefix, f4b.get("skipped"))
-    if f4b["series"]:
-        edges = f4b["series"][0]["bin_edges_deg"]
-        header = ["method", "grasps"] + [f"{edges[i]:.0f}–{edges[i + 1]:.0f}°" for i in range(len(edges) - 1)]
-        rows = [[s["method"], str(s["grasps"])] + [fmt(f) for f in s["fraction"]] for s in f4b["series"]]
-        pe = paper.FIG4B["bin_edges_deg"]
-        rows.append(["paper: DDGC", "—"] + [pfmt(f) for f in paper.FIG4B["fraction"]]
-                    + ["—"] * (len(edges) - len(pe)))
-        lines += [""] + _table(header, rows)
+    lines += _fig4b(report["fig4b"], link_prefix, h)
     lines.append("")
     rend = report["renders"]
     lines += [f"{h}# Example grasps (Fig. 5)", ""]

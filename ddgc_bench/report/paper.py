@@ -63,10 +63,23 @@ FIG4A = {
     "ddgc": {1: 0.73, 2: 0.72, 3: 0.72, 4: 0.72},
 }
 
-#: Fig. 4b: DDGC's finger-spread histogram, bins of 18° from 0° to 90° ("fraction of grasps" as
-#: printed; the five values do not sum to 1 in the paper)
+#: Fig. 4b: DDGC's finger-spread histogram, bins of 18° from 0° to 90°: the bar heights as printed
+#: (the pgfplots coordinates of the LaTeX source, checked against it). The paper's axis reads
+#: "fraction of grasps", but the five bars sum to 1.67 and the paper does not say what they are
+#: relative to, so they are not a distribution over the bins and are never shown as one.
 FIG4B = {"method": "ddgc", "bin_edges_deg": (0, 18, 36, 54, 72, 90),
-         "fraction": (0.54, 0.34, 0.26, 0.20, 0.33)}
+         "bar_heights": (0.54, 0.34, 0.26, 0.20, 0.33)}
+FIG4B_NOTE = ("bar heights as printed: the paper's axis reads 'fraction of grasps', but the "
+              f"five bars sum to {sum(FIG4B['bar_heights']):.2f} and the paper does not say what "
+              "they are relative to, so they are not a distribution; divided by their sum they "
+              "show the shape only")
+
+
+def fig4b_shape() -> tuple[float, ...]:
+    """The paper's Fig. 4b bar heights divided by their sum: the shape of its histogram, on the
+    scale of our fractions (what the paper's own fractions were is not known)."""
+    total = sum(FIG4B["bar_heights"])
+    return tuple(h / total for h in FIG4B["bar_heights"])
 
 #: Section IV-A text: fraction of grasps below the table
 BELOW_TABLE = {"multifingan": 0.2725, "ddgc": 0.0125}
@@ -84,6 +97,6 @@ def as_dict() -> dict:
             "table1": TABLE1, "table2_rows": TABLE2_ROWS, "table2": TABLE2,
             "fig4a": {m: {str(k): v for k, v in d.items()} for m, d in FIG4A.items()},
             "fig4b": {**FIG4B, "bin_edges_deg": list(FIG4B["bin_edges_deg"]),
-                      "fraction": list(FIG4B["fraction"])},
+                      "bar_heights": list(FIG4B["bar_heights"]), "note": FIG4B_NOTE},
             "below_table": BELOW_TABLE, "scenes_per_set": PAPER_SCENES_PER_SET,
             "grasps_per_target": PAPER_GRASPS_PER_TARGET, "graspit_steps": PAPER_GRASPIT_STEPS}

@@ -80,18 +80,41 @@ def plot_epsilon_vs_objects(series: list[dict], path: Path) -> str | None:
     return None
 
 
+def _spread_ticks(ax, top: float) -> None:
+    """Spread-angle ticks at the 18° bin edges; labels every 18° up to 90°, every 36° beyond (so
+    they never run together), on x from 0 to ``top``."""
+    from matplotlib.ticker import MultipleLocator
+
+    ax.set_xlim(0, top)
+    ax.xaxis.set_major_locator(MultipleLocator(18 if top <= 90 else 36))
+    ax.xaxis.set_minor_locator(MultipleLocator(18))
+    ax.tick_params(axis="x", labelsize=8)
+    ax.set_xlabel("spread angle (°)")
+
+
 def plot_spread_histograms(histograms: list[dict], path: Path) -> str | None:
     """Fig. 4b: the fraction of grasps per 18° finger-spread bin, one panel per method with
-    results, then the paper's (DDGC) panel. ``histograms`` as made by
+    results (sharing one y-axis), then the paper's (DDGC) panel on its own axis: its bar heights
+    as printed, which are not fractions (see :data:`~ddgc_bench.report.paper.FIG4B_NOTE`), with
+    their shape on our scale as an outline. ``histograms`` as made by
     :func:`~ddgc_bench.report.tables.spread_histograms`. Returns the reason when nothing was drawn."""
     plt = _pyplot()
     if plt is None:
         return MISSING
+    fig = spread_figure(plt, histograms)
+    _save(fig, path)
+    plt.close(fig)
+    return None
+
+
+def spread_figure(plt, histograms: list[dict]):
+    """The figure of :func:`plot_spread_histograms`, not yet saved."""
     n = len(histograms) + 1
-    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.2), squeeze=False, sharey=True)
+    fig, axes = plt.subplots(1, n, figsize=(3.6 * n, 3.4), squeeze=False)
+    axes = axes[0]
     others: dict = {}
     top = 90.0
-    for ax, h in zip(axes[0], histograms):
+    for ax, h in zip(axes, histograms):
         edges = np.asarray(h["bin_edges_deg"], float)
         frac = np.asarray(h["fraction"], float)
         ax.bar(edges[:-1], frac, width=np.diff(edges), align="edge", edgecolor="white",
@@ -99,17 +122,26 @@ def plot_spread_histograms(histograms: list[dict], path: Path) -> str | None:
         used = edges[1:][frac > 0]
         top = max(top, float(used.max()) if len(used) else 0.0)
         ax.set_title(f"ours: {h['method']} ({h['grasps']} grasps)", fontsize=9)
-    ax = axes[0][-1]
-    edges = np.asarray(paper.FIG4B["bin_edges_deg"], float)
-    ax.bar(edges[:-1], paper.FIG4B["fraction"], width=np.diff(edges), align="edge",
-           edgecolor="white", color=_COLOURS["ddgc"], alpha=0.6)
-    ax.set_title("paper, Fig. 4b: DDGC", fontsize=9)
-    for ax in axes[0]:
-        ax.set_xlim(0, top)
-        ax.set_xticks(np.arange(0, top + 1, 18))
-        ax.set_xlabel("spread angle (°)")
+        if ax is not axes[0]:
+            ax.sharey(axes[0])
+            ax.tick_params(axis="y", labelleft=False)
+    for ax in axes[:-1]:
+        _spread_ticks(ax, top)
         ax.grid(alpha=0.3, axis="y")
-    axes[0][0].set_ylabel("fraction of grasps")
-    _save(fig, path)
-    plt.close(fig)
-    return None
+    if histograms:
+        axes[0].set_ylabel("fraction of grasps (sums to 1)")
+    ax = axes[-1]
+    edges = np.asarray(paper.FIG4B["bin_edges_deg"], float)
+    heights = paper.FIG4B["bar_heights"]
+    ax.bar(edges[:-1], heights, width=np.diff(edges), align="edge", edgecolor="white",
+           color=_COLOURS["ddgc"], alpha=0.6, label=f"as printed (sum {sum(heights):.2f})")
+    ax.stairs(paper.fig4b_shape(), edges, color="black", linestyle="--", linewidth=1.2,
+              label="divided by the sum (shape only)")
+    ax.set_title("paper, Fig. 4b: DDGC", fontsize=9)
+    ax.set_ylabel("bar height as printed (not a fraction)", fontsize=8)
+    _spread_ticks(ax, float(edges[-1]))
+    ax.set_ylim(0, 1.25 * max(heights))
+    ax.grid(alpha=0.3, axis="y")
+    ax.legend(fontsize=7, loc="upper right")
+    fig.tight_layout()
+    return fig

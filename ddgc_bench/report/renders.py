@@ -22,8 +22,10 @@ log = logging.getLogger(__name__)
 RENDER_DIR = "renders"
 HAND_COLOUR = (0.92, 0.92, 0.95, 1.0)
 TABLE_COLOUR = (0.12, 0.12, 0.12, 1.0)
-NO_POSES = ("its run records store no grasp poses (record['top_grasps'] is absent; the runner "
-            "must store the top grasps' world_T_hand and final dofs)")
+NO_POSES = ("its results hold no grasp poses (they were made by an older ddgc-bench); run the "
+            "same `ddgc-bench run` command into a new --out to get them")
+ALL_FAILED = ("none of its {n} targets was scored (every one failed, e.g. scene {scene} target "
+              "{target}: {failure}); fix that, rerun `ddgc-bench run` and then the report")
 
 
 def _slug(text: str) -> str:
@@ -131,6 +133,16 @@ def render_grasp(scene, meshes: list, world_T_hand: np.ndarray, dofs: np.ndarray
     return np.concatenate([image, sep, rgb], axis=1)
 
 
+def _why_none(runs: list[RunResult]) -> str:
+    """Why no target of ``runs`` can be rendered, in the user's terms."""
+    records = [rec for r in runs for rec in r.records]
+    if records and not any(rec["ok"] for rec in records):
+        first = records[0]
+        return ALL_FAILED.format(n=len(records), scene=first["scene"], target=first["target"],
+                                 failure=first.get("failure", "unknown"))
+    return NO_POSES
+
+
 def render_examples(results: list[RunResult], out: Path, per_method: int = 3, size: int = 320) -> dict:
     """Write ``out/renders/<method>-s<scene>-t<target>.png`` for up to ``per_method`` targets per
     method; where the methods share a dataset they show the same targets.
@@ -150,8 +162,9 @@ def render_examples(results: list[RunResult], out: Path, per_method: int = 3, si
         found = {(r.dataset_path, rec["level"], rec["scene"], rec["target"]): (r, rec)
                  for r in runs for rec in r.records if rec["ok"] and rec.get("top_grasps")}
         if not found:
-            log.info("renders of %s skipped: %s", m, NO_POSES)
-            skipped.append({"method": m, "reason": NO_POSES})
+            reason = _why_none(runs)
+            log.info("renders of %s skipped: %s", m, reason)
+            skipped.append({"method": m, "reason": reason})
         else:
             usable[m] = found
     common = set.intersection(*(set(v) for v in usable.values())) if usable else set()
@@ -168,7 +181,8 @@ def render_examples(results: list[RunResult], out: Path, per_method: int = 3, si
                     # config.object_set: the set name or the TOML path the set is rebuilt from
                     meshes = [scenes.mesh(ds.config.object_set, oid) for oid in scene.object_ids]
                 except Exception as exc:  # noqa: BLE001 - a missing dataset skips renders, not the report
-                    skipped.append({"method": m, "reason": f"dataset {r.dataset_path} cannot be read ({exc})"})
+                    skipped.append({"method": m, "reason": f"the dataset it ran on, {r.dataset_path}, "
+                                    f"cannot be read ({exc}); put it back there to get renders"})
                     break
                 best = rec["top_grasps"][0]
                 image = render_grasp(scene, meshes, np.asarray(best["world_T_hand"], float),
