@@ -91,10 +91,12 @@ def _check_show(path: Path, out_path: Path, **_) -> None:
 @click.option("--scene", "index", default=0, type=click.IntRange(0), help="Scene index.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path),
               default="scene.png", help="PNG file to write.")
-@click.option("--grasps", "n_grasps", default=4, type=click.IntRange(0),
-              help="Grasps to draw, spread over the objects (collision-free first).")
+@click.option("--grasps", "n_grasps", default=2, type=click.IntRange(0),
+              help="Grasps to draw, spread over the objects (collision-free first), see-through "
+                   "with an outline: green collision-free, red in collision.")
 def show(path: Path, index: int, out_path: Path, n_grasps: int) -> None:
-    """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth."""
+    """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth, and a
+    legend of the colours."""
     from ddgc_bench.data import open_dataset
     from ddgc_bench.errors import InputError
 
@@ -116,4 +118,4 @@ def _write_png(scene, out_path: Path, n_grasps: int) -> None:
     from ddgc_bench.scenes.preview import scene_png
 
     grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
-    save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps))
+    save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps, legend=True))

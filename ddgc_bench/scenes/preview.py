@@ -16,8 +16,10 @@ MASK_COLOURS = np.array([[230, 25, 75], [60, 180, 75], [255, 225, 25], [0, 130, 
                          [245, 130, 48], [145, 30, 180], [70, 240, 240], [240, 50, 230],
                          [210, 245, 60], [250, 190, 212]], np.uint8)
 TABLE_COLOUR = np.array([70, 70, 70], np.uint8)
-GRASP_COLOURS = ((0.95, 0.95, 0.95, 1.0), (0.2, 0.9, 1.0, 1.0), (1.0, 0.85, 0.2, 1.0),
-                 (0.6, 1.0, 0.4, 1.0), (1.0, 0.5, 0.9, 1.0))
+#: Hand colours in the RGB panel: collision-free, in collision, not labelled.
+GRASP_FREE, GRASP_COLLIDING, GRASP_UNLABELLED = (40, 220, 80), (255, 60, 40), (245, 245, 245)
+#: How much of a hand's colour covers the scene behind it (its outline is drawn opaque).
+GRASP_ALPHA = 0.45
 #: Depth colour map anchors (dark blue → teal → yellow), near = first.
 _DEPTH_ANCHORS = np.array([[253, 231, 37], [94, 201, 98], [33, 145, 140], [59, 82, 139],
                            [68, 1, 84]], np.float64)
@@ -71,8 +73,9 @@ def _field(g, *names):
     return None
 
 
-def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray]:
-    """``world_T_hand (n, 4, 4)``, ``dofs (n, 4)`` from grasps given as a ``(poses, dofs)`` pair,
+def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``world_T_hand (n, 4, 4)``, ``dofs (n, 4)`` and ``collision_free (n,)`` (1 free, 0 in
+    collision, -1 not labelled) from grasps given as a ``(poses, dofs)`` pair,
     a world-frame :class:`~ddgc_bench.grasps.grasp_set.GraspSet` (``poses``, ``dofs``,
     ``collision_free``: collision-free ones first) or a dict with those keys (``world_T_hand``
     also accepted), or a mapping of any of these (e.g. ``scene.grasps``), at most ``max_grasps``
@@ -83,11 +86,9 @@ def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray]:
         parts = [_grasp_arrays(g, max_grasps) for _, g in sorted(grasps.items())]
         parts = [pt for pt in parts if len(pt[0])]
         if not parts:
-            return np.zeros((0, 4, 4)), np.zeros((0, 4))
+            return np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros(0, np.int8)
         per = max(1, max_grasps // len(parts))
-        T = np.concatenate([pt[0][:per] for pt in parts])[:max_grasps]
-        q = np.concatenate([pt[1][:per] for pt in parts])[:max_grasps]
-        return T, q
+        return tuple(np.concatenate([pt[i][:per] for pt in parts])[:max_grasps] for i in range(3))
     if isinstance(grasps, (tuple, list)):
         T, q = grasps
         free = None
@@ -99,47 +100,126 @@ def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray]:
         free = _field(grasps, "collision_free")
     T = np.asarray(T, np.float64).reshape(-1, 4, 4)
     q = np.asarray(q, np.float64).reshape(-1, 4)
+    label = np.full(len(T), -1, np.int8)
     if free is not None:
-        order = np.argsort(~np.asarray(free, bool).reshape(-1), kind="stable")
-        T, q = T[order], q[order]
-    return T[:max_grasps], q[:max_grasps]
+        free = np.asarray(free, bool).reshape(-1)
+        order = np.argsort(~free, kind="stable")
+        T, q, label = T[order], q[order], free[order].astype(np.int8)
+    return T[:max_grasps], q[:max_grasps], label[:max_grasps]
 
 
-def draw_grasps(scene: Scene, world_T_hand: np.ndarray, dofs: np.ndarray) -> np.ndarray:
+def _outline(mask: np.ndarray) -> np.ndarray:
+    """The pixels of ``mask (H, W) bool`` with a 4-neighbour outside it."""
+    inner = mask.copy()
+    inner[1:] &= mask[:-1]
+    inner[:-1] &= mask[1:]
+    inner[:, 1:] &= mask[:, :-1]
+    inner[:, :-1] &= mask[:, 1:]
+    return mask & ~inner
+
+
+def draw_grasps(scene: Scene, world_T_hand: np.ndarray, dofs: np.ndarray,
+                collision_free: np.ndarray | None = None) -> np.ndarray:
     """The scene's RGB with BH8-280 hands at ``world_T_hand (n, 4, 4)`` with ``dofs (n, 4)``
-    rendered in (depth-tested against the scene): ``(H, W, 3) uint8``."""
+    rendered in (depth-tested against the scene), each see-through (:data:`GRASP_ALPHA`) with an
+    opaque outline so the objects stay visible, green when ``collision_free (n,)`` is 1, red when
+    0, white when -1 or not given: ``(H, W, 3) uint8``."""
     from ddgc_bench.hand import BARRETT, world_link_poses
     from ddgc_bench.hand.meshgen import load_link_meshes
 
     rgb = scene.rgb.copy()
     if len(world_T_hand) == 0:
         return rgb
+    labels = np.full(len(world_T_hand), -1) if collision_free is None else np.asarray(collision_free)
+    colour = {1: GRASP_FREE, 0: GRASP_COLLIDING, -1: GRASP_UNLABELLED}
     meshes = load_link_meshes()
     links = world_link_poses(world_T_hand, dofs, validate=False)  # (n, L, 4, 4)
-    verts, faces, poses, colours = [], [], [], []
-    for g in range(len(links)):
+    cam = scene_camera(scene)
+    for g in range(len(links)):  # one hand at a time, so each gets its own outline
+        verts, faces, poses = [], [], []
         for li, link in enumerate(BARRETT.links):
             m = meshes[link.mesh]
             verts.append(np.asarray(m.vertices))
             faces.append(np.asarray(m.faces))
             poses.append(links[g, li])
-            colours.append(GRASP_COLOURS[g % len(GRASP_COLOURS)])
-    cam = scene_camera(scene)
-    hand_rgb, hand_depth, seg = render_meshes(verts, faces, poses, colours, cam)
-    front = (seg >= 0) & (hand_depth <= scene.depth + 1e-3)
-    rgb[front] = (0.15 * rgb[front] + 0.85 * hand_rgb[front]).astype(np.uint8)
+        c = np.array(colour[int(labels[g])], np.float64)
+        hand_rgb, hand_depth, seg = render_meshes(verts, faces, poses, [(*(c / 255.0), 1.0)] * len(verts), cam)
+        front = (seg >= 0) & (hand_depth <= scene.depth + 1e-3)
+        shaded = hand_rgb[front].astype(np.float64)
+        rgb[front] = ((1 - GRASP_ALPHA) * rgb[front] + GRASP_ALPHA * shaded).astype(np.uint8)
+        rgb[_outline(front)] = c.astype(np.uint8)
     return rgb
 
 
-def scene_png(scene: Scene, grasps=None, max_grasps: int = 4) -> np.ndarray:
+def scene_png(scene: Scene, grasps=None, max_grasps: int = 4, legend: bool = False) -> np.ndarray:
     """Montage ``(H, 3 W + 2 s, 3) uint8``: RGB (with up to ``max_grasps`` grasps drawn, if
-    given: see :func:`draw_grasps`) | colourised masks | colourised depth (s: separator)."""
+    given: see :func:`draw_grasps`) | colourised masks | colourised depth (s: separator). With
+    ``legend``, a strip below says what the colours mean (taller image)."""
     rgb = scene.rgb
+    labels = np.zeros(0, np.int8)
     if grasps is not None:
-        T, q = _grasp_arrays(grasps, max_grasps)
-        rgb = draw_grasps(scene, T, q)
+        T, q, labels = _grasp_arrays(grasps, max_grasps)
+        rgb = draw_grasps(scene, T, q, labels)
     h = rgb.shape[0]
     sep = np.full((h, SEPARATOR, 3), 255, np.uint8)
     valid = scene.masks != -1
-    return np.concatenate([rgb, sep, colorize_masks(scene.masks), sep,
-                           colorize_depth(scene.depth, valid)], axis=1)
+    montage = np.concatenate([rgb, sep, colorize_masks(scene.masks), sep,
+                              colorize_depth(scene.depth, valid)], axis=1)
+    if not legend:
+        return montage
+    return np.concatenate([montage, legend_strip(scene, labels, montage.shape[1])], axis=0)
+
+
+def legend_rows(scene: Scene, grasp_labels: np.ndarray) -> list[tuple[str, list[tuple[object, str]]]]:
+    """What :func:`legend_strip` shows: ``[(panel, [(colour RGB or "depth", label), ...])]``."""
+    labels = np.asarray(grasp_labels)
+    hands = [(GRASP_FREE, f"collision-free ({int((labels == 1).sum())})"),
+             (GRASP_COLLIDING, f"in collision ({int((labels == 0).sum())})")]
+    if (labels == -1).any():
+        hands.append((GRASP_UNLABELLED, f"not labelled ({int((labels == -1).sum())})"))
+    masks = [(tuple(int(v) for v in MASK_COLOURS[k % len(MASK_COLOURS)]), f"{k}: {oid}")
+             for k, oid in enumerate(scene.object_ids)]
+    return [("left, hands drawn:" if len(labels) else "left: RGB, no grasps drawn", hands if len(labels) else []),
+            ("middle, masks:", masks + [(tuple(int(v) for v in TABLE_COLOUR), "table")]),
+            ("right, depth:", [("depth", "near to far")])]
+
+
+def legend_strip(scene: Scene, grasp_labels: np.ndarray, width: int) -> np.ndarray:
+    """A white ``(h, width, 3) uint8`` strip naming the colours of :func:`scene_png`'s panels,
+    one row per panel (wrapped where it is too long)."""
+    from PIL import Image, ImageDraw, ImageFont
+
+    font = ImageFont.load_default(size=11)
+    line, pad, box = 15, 4, 10
+    probe = ImageDraw.Draw(Image.new("RGB", (1, 1)))
+
+    def text_w(t: str) -> int:
+        return int(np.ceil(probe.textlength(t, font=font)))
+
+    placed, y = [], pad  # (x, y, swatch, text)
+    for title, items in legend_rows(scene, grasp_labels):
+        x = pad
+        placed.append((x, y, None, title))
+        x += text_w(title) + 6
+        for swatch, label in items:
+            w = box + 3 + text_w(label) + 10
+            if x + w > width - pad and x > pad + 20:
+                x, y = pad + 12, y + line
+            placed.append((x, y, swatch, label))
+            x += w
+        y += line
+    img = Image.new("RGB", (width, y + pad), (255, 255, 255))
+    draw = ImageDraw.Draw(img)
+    for x, yy, swatch, label in placed:
+        if swatch is None:
+            draw.text((x, yy), label, fill=(0, 0, 0), font=font)
+            continue
+        if swatch == "depth":
+            ramp = colorize_depth(np.tile(np.linspace(0.0, 1.0, 3 * box), (box, 1)))
+            ramp[:, -1] = _DEPTH_ANCHORS[-1].astype(np.uint8)  # the far end, which colorize_depth leaves black
+            img.paste(Image.fromarray(ramp), (x, yy + 2))
+            draw.text((x + 3 * box + 3, yy), label, fill=(0, 0, 0), font=font)
+            continue
+        draw.rectangle((x, yy + 2, x + box, yy + 2 + box), fill=tuple(swatch), outline=(0, 0, 0))
+        draw.text((x + box + 3, yy), label, fill=(0, 0, 0), font=font)
+    return np.asarray(img, np.uint8)

@@ -70,8 +70,8 @@ def test_show_writes_a_montage_png(small, tmp_path, capsys):
     code, out, _ = run(["show", str(small), "--scene", "3", "--out", str(png)], capsys)
     assert code == 0 and "scene 3 (level 2" in out
     img = np.asarray(Image.open(png))
-    assert img.shape[0] == 64 and img.shape[1] >= 3 * 64 and img.shape[2] == 3
-    assert img[:, :64].std() > 5  # a rendered scene, not a blank image
+    assert img.shape[0] > 64 and img.shape[1] >= 3 * 64 and img.shape[2] == 3  # legend below
+    assert img[:64, :64].std() > 5  # a rendered scene, not a blank image
 
 
 def test_scenes_are_rendered_and_settled(small):
