@@ -9,12 +9,19 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ddgc_bench.cli.checks import dataset_exists, output_file_writable
+from ddgc_bench.cli.command import Command
+
 out = Console(soft_wrap=True, highlight=False)
 
 _PATH = click.Path(path_type=Path)
 
 
-@click.command("info")
+def _check_path(path: Path, **_) -> None:
+    dataset_exists(path)
+
+
+@click.command("info", cls=Command, precheck=_check_path)
 @click.argument("path", type=_PATH)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
 def info(path: Path, as_json: bool) -> None:
@@ -56,7 +63,7 @@ def info(path: Path, as_json: bool) -> None:
     out.print(table)
 
 
-@click.command("verify")
+@click.command("verify", cls=Command, precheck=_check_path)
 @click.argument("path", type=_PATH)
 def verify(path: Path) -> None:
     """Check a dataset's schema and checksums; name each corrupt or missing shard (exit 4 if any)."""
@@ -77,15 +84,22 @@ def verify(path: Path) -> None:
                     "`ddgc-bench gen` command again to remake them")
 
 
-@click.command("show")
+def _check_show(path: Path, out_path: Path, **_) -> None:
+    dataset_exists(path)
+    output_file_writable(out_path)
+
+
+@click.command("show", cls=Command, precheck=_check_show)
 @click.argument("path", type=_PATH)
 @click.option("--scene", "index", default=0, type=click.IntRange(0), help="Scene index.")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path),
               default="scene.png", help="PNG file to write.")
-@click.option("--grasps", "n_grasps", default=4, type=click.IntRange(0),
-              help="Grasps to draw, spread over the objects (collision-free first).")
+@click.option("--grasps", "n_grasps", default=2, type=click.IntRange(0),
+              help="Grasps to draw, spread over the objects (collision-free first), see-through "
+                   "with an outline: green collision-free, red in collision.")
 def show(path: Path, index: int, out_path: Path, n_grasps: int) -> None:
-    """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth."""
+    """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth, and a
+    legend of the colours."""
     from ddgc_bench.data import open_dataset
     from ddgc_bench.errors import InputError
 
@@ -107,4 +121,4 @@ def _write_png(scene, out_path: Path, n_grasps: int) -> None:
     from ddgc_bench.scenes.preview import scene_png
 
     grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
-    save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps))
+    save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps, legend=True))

@@ -2,19 +2,22 @@
 
 from __future__ import annotations
 
+import errno
 import logging
+import os
 import sys
 
 import click
-from rich.logging import RichHandler
 
 from ddgc_bench import __version__
+from ddgc_bench.cli.command import Group
 from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError
-from ddgc_bench.signals import interrupts_deferred
+
+log = logging.getLogger(__name__)
 
 
-@click.group(context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
+@click.group(cls=Group, context_settings={"help_option_names": ["-h", "--help"], "show_default": True})
 @click.version_option(__version__, prog_name="ddgc-bench")
 @click.option("-v", "--verbose", count=True, help="More log output (-v info, -vv debug).")
 def cli(verbose: int) -> None:
@@ -30,14 +33,9 @@ def cli(verbose: int) -> None:
       ddgc-bench train --method ddgc --data datasets/train
       ddgc-bench report results/*                # Table I, Fig. 4 plots, renders
     """
-    level = logging.WARNING - 10 * min(verbose, 2)
-    logging.basicConfig(level=level, format="%(message)s", datefmt="[%X]",
-                        handlers=[RichHandler(console=err_console, show_path=False)], force=True)
-    # trimesh catches every exception (KeyboardInterrupt included) raised while it imports its
-    # optional parts, so a Ctrl-C that lands then would be lost and leave trimesh half-broken.
-    # Import it here, with Ctrl-C held back until the import is done.
-    with interrupts_deferred():
-        import trimesh  # noqa: F401
+    # Nothing here: this runs before a subcommand parses its arguments (so before its --help).
+    # A command sets up logging when it is invoked and imports trimesh once its arguments are
+    # checked (ddgc_bench.cli.command.Command).
 
 
 def _register() -> None:
@@ -75,11 +73,21 @@ def main(argv: list[str] | None = None) -> None:
         err_console.print(f"error: {e}", style="bold red", highlight=False, markup=False, soft_wrap=True)
         sys.exit(e.exit_code)
     except OSError as e:
-        if e.errno == 28:  # ENOSPC
-            err_console.print(f"error: disk full while writing {e.filename or ''}; free space and rerun "
-                              "the same command (finished work is kept)", markup=False)
-            sys.exit(5)
-        raise
+        log.debug("OSError", exc_info=True)
+        err_console.print(f"error: {os_error_line(e)}", style="bold red", highlight=False,
+                          markup=False, soft_wrap=True)
+        sys.exit(5 if e.errno == errno.ENOSPC else 1)
+
+
+def os_error_line(e: OSError) -> str:
+    """One line for an operating-system error: the path, what went wrong, what to do."""
+    where = " -> ".join(str(f) for f in (e.filename, e.filename2) if f is not None) or "a file"
+    if e.errno == errno.ENOSPC:
+        return (f"disk full while writing {where}; free space and rerun the same command "
+                "(finished work is kept)")
+    what = e.strerror or (os.strerror(e.errno) if e.errno else str(e) or type(e).__name__)
+    return (f"{where}: {what}; check that the path exists and you may read and write there, or "
+            "choose another path (-vv shows the details)")
 
 
 if __name__ == "__main__":  # pragma: no cover

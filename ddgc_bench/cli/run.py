@@ -9,6 +9,8 @@ import click
 from rich.console import Console
 from rich.table import Table
 
+from ddgc_bench.cli.checks import dataset_exists
+from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -31,7 +33,23 @@ def _options(pairs: tuple[str, ...]) -> dict:
     return opts
 
 
-@click.command("run")
+def _dataset(set_name: str, data: Path | None) -> Path:
+    return data or Path("datasets") / set_name
+
+
+def _check(method: str, set_name: str, data: Path | None, workers: int, scheduler: str | None,
+           **_) -> None:
+    """The names and paths, before the method's module (torch, numba...) is imported."""
+    from ddgc_bench.errors import InputError
+    from ddgc_bench.methods.registry import method_target
+
+    if workers > 1 and scheduler:
+        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+    method_target(method)
+    dataset_exists(_dataset(set_name, data), "--data", f"--set {set_name}")
+
+
+@click.command("run", cls=Command, precheck=_check)
 @click.option("--method", required=True, metavar="NAME",
               help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via the ddgc_bench.methods entry points).")
 @click.option("--set", "set_name", default="egad-val", metavar="NAME",
@@ -64,18 +82,12 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     fraction below the table and collision-free, spreads) go to --out with the config, seeds,
     package versions and git commit. Running the same command again resumes.
     """
-    from ddgc_bench.errors import InputError
     from ddgc_bench.methods import load_method_class
     from ddgc_bench.runner.executors import make_executor
     from ddgc_bench.runner.run import RunConfig, aggregate, load_records, run_benchmark
 
-    if workers > 1 and scheduler:
-        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
     load_method_class(method)
-    data = data or Path("datasets") / set_name
-    if not data.exists():
-        raise InputError(f"--data {data}: no dataset there; make one with `ddgc-bench gen --set "
-                         f"{set_name} --out {data}`")
+    data = _dataset(set_name, data)
     out_dir = out_dir or Path("results") / f"{method}-{set_name}"
     method_options = _options(options)
     if checkpoint is not None:
@@ -94,11 +106,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     agg = aggregate(load_records(out_dir))
     table = Table("figure", "value", title=f"{method} on {set_label}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
-    labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
-              "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
-              "time_n_timing_s": "time for 10 grasps (s)", "time_n_grasps_s": f"time for {n_grasps} grasps (s)",
-              "fraction_collision_free": "fraction collision-free", "fraction_below_table": "fraction below the table"}
-    for key, label in labels.items():
+    for key, label in figure_labels(top_k, n_grasps, config.n_timing).items():
         if key in agg:
             table.add_row(label, f"{agg[key]:.4g}")
     out.print(table)
@@ -112,3 +120,17 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
 
         raise MethodError(f"{method}: all {agg['targets']} targets failed (listed above, kept in "
                           f"{out_dir}); fix the method or its --option values and run into a new --out")
+
+
+def figure_labels(top_k: int, n_grasps: int, n_timing: int) -> dict[str, str]:
+    """The run table's rows, ``{aggregate key: label}``; one timing row when N is the timing's
+    own number of grasps (the two timings then measure the same thing)."""
+    labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
+              "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
+              "time_n_timing_s": f"time for {n_timing} grasps (s)",
+              "time_n_grasps_s": f"time for {n_grasps} grasps (s)",
+              "fraction_collision_free": "fraction collision-free",
+              "fraction_below_table": "fraction below the table"}
+    if n_grasps == n_timing:
+        del labels["time_n_grasps_s"]
+    return labels
