@@ -24,14 +24,16 @@ def test_train_missing_data_names_the_gen_command(capsys, tmp_path):
     assert code == 2 and "ddgc-bench gen" in err and len(err.strip().splitlines()) == 1
 
 
-def test_run_with_a_broken_checkpoint_records_the_reason(capsys, tmp_path):
+def test_run_with_a_broken_checkpoint_stops_before_any_work_with_one_line(capsys, tmp_path):
     bad = tmp_path / "bad.pt"
     bad.write_text("not a checkpoint")
     from ddgc_bench.data import GenConfig, generate_dataset
 
     generate_dataset(tmp_path / "ds", GenConfig(object_set="household", levels=(1,), scenes_per_level=1,
                                                 image_size=32, scenes_per_shard=1, grasps=False))
-    code, out, _ = run(["run", "--method", "ddgc", "--data", str(tmp_path / "ds"), "--checkpoint", str(bad),
-                        "--grasps", "4", "--out", str(tmp_path / "r")], capsys)
-    assert code == 0  # the run goes on; the target records the failure and the summary names it
-    assert "not a readable ddgc-bench checkpoint" in out and "ddgc-bench train" in out
+    code, out, err = run(["run", "--method", "ddgc", "--data", str(tmp_path / "ds"), "--checkpoint", str(bad),
+                          "--grasps", "4", "--out", str(tmp_path / "r")], capsys)
+    # a configuration error (#14.7): non-zero exit, one line naming the file and the fix, nothing cached
+    assert code != 0 and len(err.strip().splitlines()) == 1
+    assert "not a readable ddgc-bench checkpoint" in err and "ddgc-bench train" in err and str(bad) in err
+    assert not (tmp_path / "r" / "run.json").exists()
