@@ -12,7 +12,7 @@ a time beside the parent; the children do not interact, so only the order differ
 stops it sooner (100) than GraspIt! (0 to 200); :class:`ChildConfig` holds GraspIt!'s values.
 
 The strict auto-grasp energy of a state (:class:`StrictAutoGraspEnergy`) is computed with the
-harness's own closing and scoring (:func:`ddgc_bench.runner.evaluate.close_and_score`), so the
+harness's own closing and scoring (:func:`ddgc_bench.metrics.evaluate_grasps`), so the
 grasp a child returns scores exactly what the child measured when the harness evaluates it
 (closing with a coarser 3 mm hand lattice was 2.4× cheaper but its picks lost half their ε
 under the harness's 1.5 mm one):
@@ -85,7 +85,7 @@ class StrictAutoGraspEnergy:
 
     legal: ``states (n, 8) -> (n,) bool`` (the planner's collision test); object_T_reference
     ``(4, 4)``: the search frame in the target's frame; target: the harness's
-    :class:`~ddgc_bench.runner.evaluate.ObjectGeometry` of the target; obstacles: the fields that
+    :class:`~ddgc_bench.metrics.evaluator.ObjectGeometry` of the target; obstacles: the fields that
     stop fingers, in the target's frame (:func:`~ddgc_bench.runner.evaluate.target_frame`).
     Calling it on ``states (n, 8)`` returns ``energy (n,)``, the states after the approach
     ``(n, 8)`` and ``epsilon (n,)``.
@@ -137,11 +137,11 @@ class StrictAutoGraspEnergy:
         return out
 
     def _close(self, x: np.ndarray):
-        from ddgc_bench.runner.evaluate import close_and_score
+        from ddgc_bench.metrics.evaluator import evaluate_grasps
 
-        _, _, eps, vol, _, _ = close_and_score(self._object_T_hand(x), state_to_dofs(x), self.target,
-                                               self.obstacles, close_from_dofs=True)
-        return eps, vol
+        ev = evaluate_grasps(self._object_T_hand(x), state_to_dofs(x), self.target, self.obstacles,
+                             closing="from_dofs", volume=True)
+        return ev.epsilon, ev.volume
 
     def _object_T_hand(self, states: np.ndarray) -> np.ndarray:
         return self.object_T_reference[None] @ state_to_transform(states)

@@ -15,9 +15,8 @@ the object's canonical pose and later transferred into scenes. Here, per object:
   contact before closing: the standoff is part of the grasp, as in the paper (moving to contact
   first would make the two standoffs give nearly the same grasps);
 * **spreads** 0, π/4, π/2;
-* then :func:`~ddgc_bench.metrics.autograsp.autograsp` on the object alone, contacts,
-  :func:`~ddgc_bench.metrics.quality.epsilon_batch` (μ = 1, 8-edge cones, torques ÷ max radius)
-  and the GWS volume.
+* then :func:`~ddgc_bench.metrics.evaluator.evaluate_grasps` on the object alone (autograsp,
+  contacts, ε with μ = 1, 8-edge cones, torques ÷ max radius) and the GWS volume.
 
 Default size: 64 directions × 8 rolls × 2 standoffs × 3 spreads = **3072** candidates per object.
 Grasps whose hand penetrates the object at the start pose are kept, flagged
@@ -47,22 +46,19 @@ from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
-from ddgc_bench.metrics.autograsp import autograsp
+from ddgc_bench.metrics.evaluator import ObjectGeometry, evaluate_grasps
 from ddgc_bench.metrics.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_asset_hash
 from ddgc_bench.paths import cache_dir
 
 __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_poses",
-           "canonical_grasps", "load_or_generate", "canonical_cache_path", "object_field",
-           "evaluate_grasps"]
+           "canonical_grasps", "load_or_generate", "canonical_cache_path", "object_field"]
 
 log = logging.getLogger(__name__)
 
 #: Bump when the meaning of cached canonical grasps changes.
 CANONICAL_SCHEMA = 3
 
-#: The epsilon reason of a candidate whose start pose already penetrates the object.
-START_COLLISION = "start_collision"
 
 
 @dataclass(frozen=True)
@@ -178,52 +174,6 @@ def object_field(mesh: trimesh.Trimesh, params: CanonicalParams = CanonicalParam
     return field
 
 
-def contact_quality(contacts, start_collision: np.ndarray, com, max_radius: float,
-                    quality: QualityConfig = DEFAULT_QUALITY, volume: bool = True):
-    """Epsilon and volume of B grasps' contacts (object frame); a hand that started inside the
-    object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``. ``volume=False``
-    skips the volume (NaN; see :func:`~ddgc_bench.metrics.quality.epsilon_batch`).
-
-    contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch; start_collision
-    ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
-    """
-    from ddgc_bench.metrics.quality import epsilon_batch
-
-    start = np.asarray(start_collision, dtype=bool)
-    p, n, m = contacts.padded(len(start))
-    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality, volume=volume)
-    eps, vol = q.epsilon.copy(), q.volume.copy()
-    reasons = np.array([str(x) for x in q.reasons], dtype=object)
-    eps[start], reasons[start] = -1.0, START_COLLISION
-    if volume:
-        vol[start] = 0.0
-    return eps, vol, reasons
-
-
-def evaluate_grasps(world_T_hand, spread, field, com, max_radius, obstacles=(), *,
-                    tolerances: Tolerances = DEFAULT_TOLERANCES,
-                    quality: QualityConfig = DEFAULT_QUALITY, batch: int = 512):
-    """Autograsp + contacts + epsilon for many start poses, in chunks of ``batch``.
-
-    Returns ``(autograsp results list, epsilon (n,), volume (n,), reasons (n,))``. A hand that
-    starts in collision with the object is not closed and scores epsilon −1, volume 0, reason
-    ``"start_collision"``.
-    """
-    W = np.asarray(world_T_hand, dtype=np.float64)
-    spread = np.broadcast_to(np.asarray(spread, dtype=np.float64), (len(W),))
-    results, eps, vol, why = [], [], [], []
-    for i in range(0, len(W), batch):
-        r = autograsp(W[i:i + batch], spread[i:i + batch], field, obstacles, tolerances=tolerances)
-        e, v, reasons = contact_quality(r.contacts, r.start_collision, com, max_radius, quality)
-        results.append(r)
-        eps.append(e)
-        vol.append(v)
-        why.append(reasons)
-    if not results:
-        return [], np.zeros(0), np.zeros(0), np.zeros(0, object)
-    return results, np.concatenate(eps), np.concatenate(vol), np.concatenate(why)
-
-
 def _mesh_and_key(obj) -> tuple[trimesh.Trimesh, str, str | None, float]:
     from ddgc_bench.objects import cache as obj_cache
 
@@ -258,21 +208,19 @@ def _generate(mesh, content_key, object_id, max_radius, params, tol, quality) ->
     field = object_field(mesh, params, content_key)
     com = np.asarray(mesh.center_mass, dtype=np.float64)
     cand = approach_poses(mesh, params, field, com)
-    results, eps, vol, why = evaluate_grasps(cand["poses"], cand["spread"], field, com, max_radius,
-                                             tolerances=tol, quality=quality, batch=params.batch)
-    cat = lambda k: np.concatenate([getattr(r, k) for r in results])  # noqa: E731
-    n_contacts = np.concatenate([r.contacts.counts(len(r.dofs)) for r in results])
-    start = cat("start_collision")
+    ev = evaluate_grasps(cand["poses"], cand["spread"], ObjectGeometry(mesh, field, max_radius, com),
+                         tolerances=tol, quality=quality, volume=True, batch=params.batch)
+    start = ev.start_collision
     meta = {"object_id": object_id, "content_key": content_key, "params": asdict(params),
             "hand_asset_hash": hand_asset_hash(), "schema": CANONICAL_SCHEMA,
             "com": com.tolist(), "max_radius": max_radius,
             "quality": asdict(quality), "tolerances": asdict(tol)}
-    return GraspSet.create(cand["poses"], cat("dofs"), cat("joints"), eps, vol, ~start,
+    return GraspSet.create(cand["poses"], ev.dofs, ev.joints, ev.epsilon, ev.volume, ~start,
                            cand["approach"], cand["roll"], cand["standoff"], cand["spread"],
                            frame="object",
-                           extra={"start_collision": start, "n_contacts": n_contacts,
-                                  "link_contact": cat("link_contact"), "cycles": cat("cycles"),
-                                  "reason": np.array([str(x) for x in why])},
+                           extra={"start_collision": start, "n_contacts": ev.contacts.counts(len(ev)),
+                                  "link_contact": ev.link_contact, "cycles": ev.cycles,
+                                  "reason": np.array([str(x) for x in ev.reasons])},
                            meta=meta)
 
 

@@ -1,4 +1,12 @@
-"""Grasp metrics: epsilon / volume quality (quality), interpenetration volumes (interpenetration)."""
+"""Grasp metrics: the one grasp evaluator (evaluator: closing, contacts, quality), epsilon / volume
+quality (quality), interpenetration volumes (interpenetration)."""
+
+from ddgc_bench.metrics.evaluator import (
+    Closing,
+    GraspEvaluation,
+    ObjectGeometry,
+    evaluate_grasps,
+)
 
 from ddgc_bench.metrics.interpenetration import (
     Interpenetration,
@@ -18,7 +26,7 @@ from ddgc_bench.metrics.quality import (
 )
 
 __all__ = [
-    "BatchQuality", "Interpenetration", "QualityResult", "Reason", "epsilon_batch",
+    "BatchQuality", "Closing", "GraspEvaluation", "ObjectGeometry", "evaluate_grasps", "Interpenetration", "QualityResult", "Reason", "epsilon_batch",
     "epsilon_quality", "friction_coefficient", "hand_interpenetration", "intersection_volume",
     "object_reference", "primitive_wrenches", "volume_below_plane",
 ]

@@ -3,10 +3,11 @@
 Given the N grasps a method returned for one target, in this order:
 
 1. everything is expressed in the **target object's frame** (the frame epsilon is defined in);
-2. fingers are closed with :func:`~ddgc_bench.metrics.autograsp.autograsp` unless the method says
-   its grasps are already closed, from fully open or, where the method asks (GraspIt!), from its
-   returned flexions; the other objects and the table stop fingers like the target;
-   a hand that starts inside the target is not closed and scores ε = −1;
+2. the one grasp evaluator, :func:`~ddgc_bench.metrics.evaluator.evaluate_grasps`, closes the
+   fingers (autograsp) unless the method says its grasps are already closed, from fully open
+   or, where the method asks (GraspIt!), from its returned flexions; the other objects and the
+   table stop fingers like the target; a hand that starts inside the target is not closed and
+   scores ε = −1;
 3. **collision-free** = the hand in its final configuration (python-fcl, link meshes) touches
    neither the table nor any other object (the paper removes the others);
 4. ε of the target contacts (:func:`~ddgc_bench.metrics.quality.epsilon_batch`: μ = 1, 8-edge
@@ -40,6 +41,7 @@ from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_poin
 from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.hand.model import BARRETT, dofs_to_joints
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
+from ddgc_bench.metrics.evaluator import Closing, ObjectGeometry, evaluate_grasps
 
 log = logging.getLogger(__name__)
 
@@ -81,15 +83,6 @@ class TargetScores:
         }
 
 
-@dataclass
-class ObjectGeometry:
-    """What the harness needs of one object: its mesh (object frame), distance field, max radius."""
-
-    mesh: trimesh.Trimesh
-    field: object
-    max_radius: float
-
-
 def object_geometry(mesh: trimesh.Trimesh, content_key: str | None = None) -> ObjectGeometry:
     """Build the harness geometry of an object (distance field cached by content)."""
     from ddgc_bench.grasps.canonical import CanonicalParams, object_field
@@ -117,36 +110,12 @@ def target_frame(scene: SceneInput, geometry: list[ObjectGeometry]):
     return obj_T_world, geometry[k], obstacles
 
 
-def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obstacles, *,
-                    closed: bool = False, close_from_dofs: bool = False,
-                    tolerances: Tolerances = DEFAULT_TOLERANCES, quality: QualityConfig = DEFAULT_QUALITY,
-                    volume: bool = True):
-    """Steps 2 and 4 of the module notes for hands ``obj_T_hand (n, 4, 4)`` (target frame) with
-    ``dofs (n, 4)``: ``(joints (n, 8), final dofs (n, 4), epsilon (n,), volume (n,), reasons (n,),
-    start_collision (n,) bool)``. ``closed``: the dofs are final (contacts taken there);
-    ``close_from_dofs``: autograsp starts from the dofs' flexions instead of fully open;
-    ``volume``: False skips the GWS volume (NaN), which makes the quality several times faster.
-    Methods that search on the harness's own score (GraspIt!'s strict auto-grasp energy) call this."""
-    from ddgc_bench.grasps.canonical import contact_quality
-    from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
-    from ddgc_bench.metrics.hand_points import hand_points
-
-    dofs = np.asarray(dofs, dtype=np.float64)
-    if closed:
-        joints = dofs_to_joints(dofs)
-        links = obj_T_hand[:, None] @ forward_kinematics_joints(joints)
-        contacts = hand_contacts(links, target.field, hand_points(tolerances.hand_point_spacing),
-                                 threshold=tolerances.contact_distance,
-                                 merge_cell=tolerances.contact_merge_distance,
-                                 max_per_link=tolerances.max_contacts_per_link)
-        start = target.field.signed_distance(obj_T_hand[:, :3, 3]) < 0  # palm origin inside
-    else:
-        start_flexion = dofs[:, 1:4] if close_from_dofs else None
-        r = autograsp(obj_T_hand, dofs[:, 0], target.field, obstacles, tolerances=tolerances,
-                      start_flexion=start_flexion)
-        joints, dofs, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
-    eps, vol, why = contact_quality(contacts, start, np.zeros(3), target.max_radius, quality, volume)
-    return joints, dofs, eps, vol, why, start
+def closing_of(out: MethodOutput) -> Closing:
+    """How the harness closes a method's grasps: not at all (``out.closed``: the DOFs are final),
+    from the returned flexions (``out.close_from_dofs``, GraspIt!) or from fully open."""
+    if out.closed:
+        return Closing.NONE
+    return Closing.FROM_DOFS if out.close_from_dofs else Closing.OPEN
 
 
 #: reason of a grasp the harness could not score (its closing, collision check or
@@ -210,14 +179,16 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     failures: dict[int, str] = {}
     everyone = np.arange(n)
 
-    def close(i):
-        return close_and_score(obj_T_hand[i], dofs_in[i], target, obstacles, closed=out.closed,
-                               close_from_dofs=out.close_from_dofs, tolerances=tolerances,
-                               quality=quality, volume=False)
+    closing = closing_of(out)
 
-    joints, dofs, eps, _, why, start = _scatter(
+    def close(i):
+        ev = evaluate_grasps(obj_T_hand[i], dofs_in[i], target, obstacles, closing=closing,
+                             tolerances=tolerances, quality=quality)
+        return ev.joints, ev.dofs, ev.epsilon, ev.reasons, ev.start_collision
+
+    joints, dofs, eps, why, start = _scatter(
         _guarded("closing", close, everyone, failures),
-        (dofs_to_joints(dofs_in, validate=False), dofs_in.copy(), np.full(n, -1.0), np.full(n, np.nan),
+        (dofs_to_joints(dofs_in, validate=False), dofs_in.copy(), np.full(n, -1.0),
          np.full(n, HARNESS_ERROR, dtype=object), np.zeros(n, bool)))
 
     placed = {f"object{j}": (geometry[j].mesh, world_T_obj[j]) for j in others}

@@ -17,7 +17,8 @@ from ddgc_bench.methods.conformance import check_method
 from ddgc_bench.metrics.autograsp import link_min_distance
 from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField
-from ddgc_bench.runner.evaluate import close_and_score, object_geometry
+from ddgc_bench.metrics import evaluate_grasps
+from ddgc_bench.runner.evaluate import object_geometry
 
 BOX = (0.06, 0.08, 0.10)
 
@@ -88,8 +89,9 @@ def test_strict_energy_approaches_closes_and_matches_the_harness(box_scene):
     palm = link_min_distance(links, geo.field, hand_points(), band=0.1, links=[0])[:, 0]
     assert moved[0, 2] < x[0, 2] - 0.002 and 0 < palm[0] <= 0.0025  # slid down to palm contact
     np.testing.assert_array_equal(moved[1], x[1])  # nothing within 30 mm: pose restored
-    _, _, e2, vol, _, _ = close_and_score(state_to_transform(moved), state_to_dofs(moved), geo, obstacles,
-                                          close_from_dofs=True)
+    ev = evaluate_grasps(state_to_transform(moved), state_to_dofs(moved), geo, obstacles,
+                         closing="from_dofs", volume=True)
+    e2, vol = ev.epsilon, ev.volume
     expect = -(30 * vol + 100 * np.maximum(e2, 0))
     np.testing.assert_allclose(energy, np.where(expect == 0, 1e8, expect))
     np.testing.assert_array_equal(eps, e2)
@@ -105,8 +107,9 @@ def test_refine_children_keeps_each_childs_best(box_scene, rng):
     assert (out["energy"] < 0).any()
     # each best state is kept as evaluated (after its approach): closing it again gives its energy
     x = out["states"]
-    _, _, eps, vol, _, _ = close_and_score(state_to_transform(x), state_to_dofs(x), geo, obstacles,
-                                           close_from_dofs=True)
+    ev = evaluate_grasps(state_to_transform(x), state_to_dofs(x), geo, obstacles, closing="from_dofs",
+                         volume=True)
+    eps, vol = ev.epsilon, ev.volume
     expect = -(30 * vol + 100 * np.maximum(eps, 0))
     np.testing.assert_allclose(out["energy"], np.where(expect == 0, 1e8, expect))
 
@@ -130,8 +133,9 @@ def test_strong_method_returns_child_grasps_the_harness_scores_alike():
     assert out["info"]["stats"]["child_start"] == 70 and out["info"]["stats"]["child_evaluations"] == 4 * k
     geo = object_geometry(mesh)
     obstacles = [TransformedField(PlaneField(0.0), np.linalg.inv(W))]
-    _, _, eps, vol, _, _ = close_and_score(np.linalg.inv(W)[None] @ out["world_T_hand"][:k], out["dofs"][:k],
-                                           geo, obstacles, close_from_dofs=True)
+    ev = evaluate_grasps(np.linalg.inv(W)[None] @ out["world_T_hand"][:k], out["dofs"][:k], geo, obstacles,
+                         closing="from_dofs", volume=True)
+    eps, vol = ev.epsilon, ev.volume
     expect = -(30 * vol + 100 * np.maximum(eps, 0))
     np.testing.assert_allclose(out["info"]["energy"][:k], np.where(expect == 0, 1e8, expect), rtol=1e-9)
 

@@ -226,16 +226,16 @@ class _OneFlakyGrasp(RandomApproach):
 
 def _make_autograsp_flaky(monkeypatch) -> None:
     """From now on autograsp raises for any batch holding a grasp of spread ``_FLAKY_SPREAD``."""
-    import ddgc_bench.metrics.autograsp as ag
+    import ddgc_bench.metrics.evaluator as ev  # the evaluator is where the harness closes
 
-    real = ag.autograsp
+    real = ev.autograsp
 
     def flaky(world_T_hand, spread, *args, **kw):
         if np.any(np.asarray(spread) == _FLAKY_SPREAD):
             raise RuntimeError("flaky grasp")
         return real(world_T_hand, spread, *args, **kw)
 
-    monkeypatch.setattr(ag, "autograsp", flaky)
+    monkeypatch.setattr(ev, "autograsp", flaky)
 
 
 def test_a_grasp_the_harness_cannot_score_fails_alone(dataset, monkeypatch):
