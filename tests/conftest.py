@@ -33,15 +33,18 @@ def rng():
     return np.random.default_rng(12345)
 
 
-def graspit_reference_dir() -> Path | None:
-    """GraspIt!'s BH8-280 meshes and objects (reference data for tests only; never shipped)."""
-    env = os.environ.get("DDGC_BENCH_GRASPIT_REF")
+def _reference_dir(env_var: str, folder: str, marker: str) -> Path | None:
+    """``$env_var`` or ``../shared/reference-data/<folder>`` beside the checkout, where it holds
+    ``marker``; None when absent (reference data for tests only; never shipped)."""
+    env = os.environ.get(env_var)
     candidates = [Path(env)] if env else []
-    candidates.append(REPO_ROOT.parent / "shared" / "reference-data" / "graspit-meshes")
-    for c in candidates:
-        if (c / "meshes.json").is_file():
-            return c
-    return None
+    candidates.append(REPO_ROOT.parent / "shared" / "reference-data" / folder)
+    return next((c for c in candidates if (c / marker).is_file()), None)
+
+
+def graspit_reference_dir() -> Path | None:
+    """GraspIt!'s BH8-280 meshes and objects."""
+    return _reference_dir("DDGC_BENCH_GRASPIT_REF", "graspit-meshes", "meshes.json")
 
 
 @pytest.fixture(scope="session")
@@ -54,14 +57,8 @@ def graspit_ref() -> Path:
 
 
 def graspit_golden_dir() -> Path | None:
-    """What the real GraspIt! did from given pre-grasps (reference data for tests only)."""
-    env = os.environ.get("DDGC_BENCH_GRASPIT_GOLDEN")
-    candidates = [Path(env)] if env else []
-    candidates.append(REPO_ROOT.parent / "shared" / "reference-data" / "graspit-golden")
-    for c in candidates:
-        if (c / "box.json").is_file():
-            return c
-    return None
+    """What the real GraspIt! did from given pre-grasps."""
+    return _reference_dir("DDGC_BENCH_GRASPIT_GOLDEN", "graspit-golden", "box.json")
 
 
 @pytest.fixture(scope="session")

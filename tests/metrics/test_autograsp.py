@@ -11,6 +11,7 @@ from ddgc_bench.metrics.autograsp import DISTAL_LINKS, PROXIMAL_LINKS, autograsp
 from ddgc_bench.metrics.fields import MeshDistanceField, PlaneField, RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.objects.sdf import compute_sdf_grid
+from tests.metrics._poses import palm_down as _down
 
 THR = DEFAULT_TOLERANCES.contact_distance
 
@@ -27,15 +28,6 @@ def box():
 @pytest.fixture(scope="module")
 def box_field(box):
     return _field(box)
-
-
-def _down(height, yaw=0.0):
-    """Palm facing down (approach -z) at ``height``, rotated by ``yaw`` about z."""
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
-    T[2, 3] = height
-    return T
 
 
 def _max_penetration(result, W, mesh):

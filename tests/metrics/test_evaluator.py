@@ -10,6 +10,7 @@ from ddgc_bench.metrics import Closing, ObjectGeometry, evaluate_grasps
 from ddgc_bench.metrics.autograsp import autograsp
 from ddgc_bench.metrics.fields import PlaneField, RefinedGridField
 from ddgc_bench.objects.sdf import compute_sdf_grid
+from tests.metrics._poses import palm_down as _down
 
 
 @pytest.fixture(scope="module")
@@ -17,14 +18,6 @@ def box():
     mesh = trimesh.creation.box((0.06, 0.06, 0.06))
     field = RefinedGridField.from_grid_and_mesh(compute_sdf_grid(mesh, resolution=40), mesh)
     return ObjectGeometry(mesh, field, float(np.linalg.norm(mesh.vertices, axis=1).max()))
-
-
-def _down(height, yaw=0.0):
-    c, s = np.cos(yaw), np.sin(yaw)
-    T = np.eye(4)
-    T[:3, :3] = np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]) @ np.diag([1.0, -1.0, -1.0])
-    T[2, 3] = height
-    return T
 
 
 @pytest.fixture(scope="module")
