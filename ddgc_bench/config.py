@@ -23,7 +23,18 @@ class Tolerances:
     contact_merge_distance: contact points of one link closer than this (same cubic cell) are
         merged into one contact, the nearest to the surface (bounds the number of wrenches).
     max_contacts_per_link: at most this many contacts are kept per link and grasp (farthest-point
-        selection over the merged contacts); 0 keeps all.
+        selection over the merged contacts); 0 keeps all. Used by ``contact_model="merged"``.
+    contact_model: ``"graspit"``: one contact per link in contact, its point nearest the object
+        (GraspIt!'s closest-point contacts: it reports one per touching link);
+        ``"merged"``: the earlier model, contacts merged in ``contact_merge_distance`` cells,
+        at most ``max_contacts_per_link`` per link (see :mod:`ddgc_bench.metrics.contacts`).
+    torsion_fit_radius: mesh vertices within this distance of a contact enter the paraboloid
+        fits of the local curvature (:mod:`ddgc_bench.metrics.torsion`).
+    torsion_default_radius: relative radius of curvature used where the fits give none that is
+        positive and finite (GraspIt!: 20 mm).
+    torsion_youngs, torsion_thickness, torsion_force: the mattress model of soft contacts:
+        Young's modulus (the larger of the two bodies; BH8-280 links 1500, SI as GraspIt! uses
+        it), layer thickness (m) and nominal normal force (N) (GraspIt!: 1500, 3 mm, 5 N).
     """
 
     contact_distance: float = 2.0e-4
@@ -34,6 +45,12 @@ class Tolerances:
     hand_point_spacing: float = 1.5e-3
     contact_merge_distance: float = 5.0e-3
     max_contacts_per_link: int = 2
+    contact_model: str = "graspit"
+    torsion_fit_radius: float = 3.0e-3
+    torsion_default_radius: float = 2.0e-2
+    torsion_youngs: float = 1500.0
+    torsion_thickness: float = 3.0e-3
+    torsion_force: float = 5.0
 
 
 DEFAULT_TOLERANCES = Tolerances()

@@ -44,7 +44,7 @@ from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import BARRETT, HandModel
 from ddgc_bench.metrics.fields import DistanceField, UnionField
-from ddgc_bench.metrics.contacts import Contacts, make_contacts, merge_contacts
+from ddgc_bench.metrics.contacts import Contacts, make_contacts, select_contacts
 from ddgc_bench.metrics.hand_points import HandPoints, hand_points
 
 __all__ = ["AutograspResult", "autograsp", "check_spread", "hand_contacts", "link_min_distance",
@@ -141,10 +141,11 @@ def link_min_distance(world_T_link: np.ndarray, field: DistanceField, points: Ha
 def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPoints,
                   threshold: float = DEFAULT_TOLERANCES.contact_distance,
                   merge_cell: float = DEFAULT_TOLERANCES.contact_merge_distance,
-                  max_per_link: int = DEFAULT_TOLERANCES.max_contacts_per_link) -> Contacts:
+                  max_per_link: int = DEFAULT_TOLERANCES.max_contacts_per_link,
+                  model: str = DEFAULT_TOLERANCES.contact_model) -> Contacts:
     """Contacts of posed hands with ``field``: ``world_T_link (B, L, 4, 4)`` -> :class:`Contacts`
-    (every lattice point with signed distance ``< threshold``, thinned out per link by
-    :func:`~ddgc_bench.metrics.contacts.merge_contacts`)."""
+    (every lattice point with signed distance ``< threshold``, chosen per link by the contact
+    ``model``, see :func:`~ddgc_bench.metrics.contacts.select_contacts`)."""
     parts = []
     for l in range(world_T_link.shape[1]):
         _, (ri, pts, d) = points.tree(l).query(world_T_link[:, l], field, threshold, collect_below=threshold)
@@ -154,7 +155,7 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
     if len(c):
         order = np.lexsort((c.link, c.grasp))
         c = c.select(order)
-    return merge_contacts(c, merge_cell, max_per_link)
+    return select_contacts(c, model, merge_cell, max_per_link)
 
 
 class _Closer:
@@ -289,7 +290,8 @@ def autograsp(
     mind[:, PROXIMAL_LINKS] = dmin_p
     mind[:, DISTAL_LINKS] = dmin_d
     merge = tolerances.contact_merge_distance if merge_cell is None else merge_cell
-    contacts = hand_contacts(final, target, pts, thr, merge, tolerances.max_contacts_per_link)
+    contacts = hand_contacts(final, target, pts, thr, merge, tolerances.max_contacts_per_link,
+                             tolerances.contact_model)
     dofs = np.column_stack([s, theta])
     return AutograspResult(dofs, joints, contacts.link_flags(B, len(hand.links)), prox_stop,
                            stopped, start_collision, mind, cycles, contacts)

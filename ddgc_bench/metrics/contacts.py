@@ -26,7 +26,23 @@ cell of size ``Tolerances.contact_merge_distance`` are merged into the one neare
 and at most ``Tolerances.max_contacts_per_link`` are kept per link by farthest-point selection
 (:func:`merge_contacts`), so a flat pad pressed onto a face gives a few contacts at the extremes
 of the patch rather than hundreds of nearly equal ones. This bounds the wrench count, and so the
-cost of the 6-D hull of the epsilon quality.
+cost of the 6-D hull of the epsilon quality. This is ``Tolerances.contact_model = "merged"``.
+
+The GraspIt! contact model (default)
+------------------------------------
+GraspIt! takes its contacts from the collision engine's closest points: each link within the
+contact threshold of the object gives **one** contact (on its 800 autograsp results on four
+objects, never two on one link). ``Tolerances.contact_model = "graspit"`` does the same: of
+the points of one link in contact, the one nearest the surface (smallest signed distance) is
+the link's contact (:func:`graspit_contacts`). Against GraspIt!'s own results at GraspIt!'s
+final hand poses it agrees better on which links touch and how many contacts there are
+(``benchmarks/fidelity_contacts.py``).
+
+Soft-contact torsion
+--------------------
+``Contacts.torsion (N,)`` is each contact's torsional semi-axis (m) of the soft 20-edge friction
+ellipsoid, from the local curvature of object and hand (:mod:`ddgc_bench.metrics.torsion`,
+filled by :func:`contact_torsion`); NaN where not computed.
 """
 
 from __future__ import annotations
@@ -40,7 +56,11 @@ from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
 from ddgc_bench.metrics.fields import DistanceField
 
-__all__ = ["Contacts", "find_contacts", "merge_contacts", "make_contacts"]
+__all__ = ["Contacts", "find_contacts", "merge_contacts", "make_contacts", "graspit_contacts",
+           "select_contacts", "contact_torsion", "CONTACT_MODELS"]
+
+#: the contact models of :attr:`ddgc_bench.config.Tolerances.contact_model`
+CONTACT_MODELS = ("graspit", "merged")
 
 
 @dataclass(frozen=True)
@@ -50,8 +70,9 @@ class Contacts:
     grasp ``(N,) int64``: grasp index in the batch; link ``(N,) int64``: hand link index
     (order of :data:`ddgc_bench.hand.BARRETT`); point ``(N, 3)``: contact on the object surface;
     normal ``(N, 3)``: the object's outward unit normal there (the force on the object is along
-    ``−normal``); distance ``(N,)``: signed distance of the hand point; hand_point ``(N, 3)``.
-    All in the frame of the points given (world, or object for canonical grasps).
+    ``−normal``); distance ``(N,)``: signed distance of the hand point; hand_point ``(N, 3)``;
+    torsion ``(N,)``: soft-contact torsional semi-axis (m), NaN until :func:`contact_torsion`
+    fills it. All in the frame of the points given (world, or object for canonical grasps).
     """
 
     grasp: np.ndarray
@@ -60,6 +81,13 @@ class Contacts:
     normal: np.ndarray
     distance: np.ndarray
     hand_point: np.ndarray
+    torsion: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.torsion is None:
+            object.__setattr__(self, "torsion", np.full(len(self.grasp), np.nan))
+
+    _FIELDS = ("grasp", "link", "point", "normal", "distance", "hand_point", "torsion")
 
     def __len__(self) -> int:
         return len(self.grasp)
@@ -71,8 +99,14 @@ class Contacts:
 
     def select(self, mask) -> "Contacts":
         """The contacts where ``mask (N,) bool`` (or an index array) holds."""
-        return Contacts(*(a[mask] for a in (self.grasp, self.link, self.point, self.normal,
-                                            self.distance, self.hand_point)))
+        return Contacts(*(getattr(self, k)[mask] for k in self._FIELDS))
+
+    def with_torsion(self, torsion) -> "Contacts":
+        """The same contacts with ``torsion (N,)`` (m)."""
+        t = np.asarray(torsion, dtype=np.float64).reshape(-1)
+        if len(t) != len(self):
+            raise InputError(f"torsion: expected {len(self)} values (one per contact), got {len(t)}")
+        return Contacts(*(getattr(self, k) for k in self._FIELDS[:-1]), t)
 
     def counts(self, n_grasps: int) -> np.ndarray:
         """Contacts per grasp ``(n_grasps,) int64``."""
@@ -107,8 +141,7 @@ class Contacts:
         return pts, nrm, mask
 
     def to_dict(self) -> dict[str, np.ndarray]:
-        return {"grasp": self.grasp, "link": self.link, "point": self.point, "normal": self.normal,
-                "distance": self.distance, "hand_point": self.hand_point}
+        return {k: getattr(self, k) for k in self._FIELDS}
 
     @staticmethod
     def concat(parts: Sequence["Contacts"], offsets: Sequence[int] | None = None) -> "Contacts":
@@ -118,8 +151,7 @@ class Contacts:
         offsets = [0] * len(parts) if offsets is None else list(offsets)
         return Contacts(
             np.concatenate([p.grasp + o for p, o in zip(parts, offsets)]),
-            *(np.concatenate([getattr(p, k) for p in parts])
-              for k in ("link", "point", "normal", "distance", "hand_point")))
+            *(np.concatenate([getattr(p, k) for p in parts]) for k in Contacts._FIELDS[1:]))
 
 
 def make_contacts(grasp, link, hand_points, distance, field: DistanceField) -> Contacts:
@@ -191,6 +223,57 @@ def merge_contacts(contacts: Contacts, cell: float = DEFAULT_TOLERANCES.contact_
                 chosen[pick] = True
             c = c.select(chosen)
     return c
+
+
+def graspit_contacts(contacts: Contacts) -> Contacts:
+    """GraspIt!'s contact set: per (grasp, link), the one contact nearest the surface (smallest
+    signed distance; ties: the first). Returns :class:`Contacts` sorted by (grasp, link)."""
+    if len(contacts) == 0:
+        return contacts
+    gid = contacts.grasp * 64 + contacts.link
+    return contacts.select(np.sort(_group_argmax(gid, -contacts.distance)))
+
+
+def select_contacts(contacts: Contacts, model: str = DEFAULT_TOLERANCES.contact_model,
+                    merge_cell: float = DEFAULT_TOLERANCES.contact_merge_distance,
+                    max_per_link: int = DEFAULT_TOLERANCES.max_contacts_per_link) -> Contacts:
+    """The contacts of a contact model (``Tolerances.contact_model``) from all points in
+    contact: ``"graspit"`` (:func:`graspit_contacts`) or ``"merged"`` (:func:`merge_contacts`
+    with ``merge_cell`` and ``max_per_link``)."""
+    if model == "graspit":
+        return graspit_contacts(contacts)
+    if model == "merged":
+        return merge_contacts(contacts, merge_cell, max_per_link)
+    from ddgc_bench.errors import unknown_name_error
+
+    raise unknown_name_error("contact model", str(model), CONTACT_MODELS)
+
+
+def contact_torsion(contacts: Contacts, object_mesh, frame_T_link, link_meshes,
+                    tolerances=DEFAULT_TOLERANCES) -> Contacts:
+    """Fill ``torsion`` of contacts from the local curvature of object and hand
+    (:mod:`ddgc_bench.metrics.torsion`).
+
+    contacts: :class:`Contacts` in the frame of ``object_mesh`` (a ``trimesh.Trimesh``);
+    frame_T_link: ``(B, L, 4, 4)`` the poses of the B grasps' links in that frame (the ones the
+    contacts were found with); link_meshes: L link meshes (link frame), in link order.
+    Returns the contacts with ``torsion (N,)`` (m).
+    """
+    from ddgc_bench.metrics.torsion import contact_torsion_from_vertices
+
+    if len(contacts) == 0:
+        return contacts
+    T = np.asarray(frame_T_link, dtype=np.float64)
+    hv, hn = [], []
+    for g, l in zip(contacts.grasp, contacts.link):
+        m = link_meshes[int(l)]
+        R, t = T[g, l, :3, :3], T[g, l, :3, 3]
+        hv.append(np.asarray(m.vertices) @ R.T + t)
+        hn.append(np.asarray(m.vertex_normals) @ R.T)
+    tau = contact_torsion_from_vertices(contacts.point, contacts.normal, object_mesh.vertices,
+                                        object_mesh.vertex_normals, contacts.hand_point, hv, hn,
+                                        tolerances)
+    return contacts.with_torsion(tau)
 
 
 def find_contacts(

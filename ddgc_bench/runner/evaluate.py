@@ -138,7 +138,8 @@ def close_and_score(obj_T_hand: np.ndarray, dofs: np.ndarray, target: ObjectGeom
         contacts = hand_contacts(links, target.field, hand_points(tolerances.hand_point_spacing),
                                  threshold=tolerances.contact_distance,
                                  merge_cell=tolerances.contact_merge_distance,
-                                 max_per_link=tolerances.max_contacts_per_link)
+                                 max_per_link=tolerances.max_contacts_per_link,
+                                 model=tolerances.contact_model)
         start = target.field.signed_distance(obj_T_hand[:, :3, 3]) < 0  # palm origin inside
     else:
         start_flexion = dofs[:, 1:4] if close_from_dofs else None
