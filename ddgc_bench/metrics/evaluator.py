@@ -140,7 +140,8 @@ def _evaluate_chunk(W: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obs
         contacts = hand_contacts(links, target.field, hand_points(tolerances.hand_point_spacing),
                                  threshold=tolerances.contact_distance,
                                  merge_cell=tolerances.contact_merge_distance,
-                                 max_per_link=tolerances.max_contacts_per_link)
+                                 max_per_link=tolerances.max_contacts_per_link,
+                                 model=tolerances.contact_model)
         start = target.field.signed_distance(W[:, :3, 3]) < 0  # palm origin inside
         link_contact, cycles, final = contacts.link_flags(len(W)), np.zeros(len(W), np.int64), dofs
     else:
