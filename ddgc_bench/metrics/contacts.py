@@ -118,12 +118,13 @@ class Contacts:
         out[self.grasp, self.link] = True
         return out
 
-    def padded(self, n_grasps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def padded(self, n_grasps: int, torsion: bool = False) -> tuple[np.ndarray, ...]:
         """Per-grasp padded arrays for :func:`ddgc_bench.metrics.quality.epsilon_batch`.
 
         Returns points ``(n_grasps, n_max, 3)``, **inward** normals ``(n_grasps, n_max, 3)``
         (``−normal``: the direction of the force on the object, epsilon's convention) and
-        ``mask (n_grasps, n_max) bool``.
+        ``mask (n_grasps, n_max) bool``; with ``torsion`` also the torsion limits
+        ``(n_grasps, n_max)`` (m; 1.0 in the padding).
         """
         counts = self.counts(n_grasps)
         n_max = max(int(counts.max(initial=0)), 1)
@@ -138,7 +139,11 @@ class Contacts:
         pts[g, slot] = self.point[order]
         nrm[g, slot] = -self.normal[order]
         mask[g, slot] = True
-        return pts, nrm, mask
+        if not torsion:
+            return pts, nrm, mask
+        tau = np.ones((n_grasps, n_max))
+        tau[g, slot] = self.torsion[order]
+        return pts, nrm, mask, tau
 
     def to_dict(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in self._FIELDS}

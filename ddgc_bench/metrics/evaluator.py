@@ -14,7 +14,9 @@ for hands ``obj_T_hand (B, 4, 4)`` in the target object's frame:
    the given pose is no grasp: it is not closed, ε = −1, reason ``"start_collision"``;
 3. **quality** of the target contacts: :func:`~ddgc_bench.metrics.quality.epsilon_batch` with the
    :class:`~ddgc_bench.config.QualityConfig` given (friction, cone, ``hull="exact"|"graspit"``),
-   torques ÷ the target's max radius about its centre of mass; the GWS volume on request.
+   torques ÷ the target's max radius about its centre of mass; the GWS volume on request. With
+   the soft 20-edge cone each contact's torsion comes from the local curvature of hand and
+   object (:func:`~ddgc_bench.metrics.contacts.contact_torsion`, GraspIt!'s mattress model).
 
 The result is a struct of arrays (:class:`GraspEvaluation`); the evaluator owns no ranking, no
 collision-free label and no interpenetration (the harness adds those where it needs them).
@@ -29,7 +31,7 @@ from typing import Sequence
 import numpy as np
 
 from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
-from ddgc_bench.errors import unknown_name_error
+from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import dofs_to_joints
 from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
@@ -108,14 +110,16 @@ def contact_quality(contacts: Contacts, start_collision: np.ndarray, com, max_ra
     object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``. ``volume=False``
     skips the volume (NaN; see :func:`~ddgc_bench.metrics.quality.epsilon_batch`).
 
-    contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch; start_collision
-    ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
+    contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch (with their ``torsion``
+    for the soft20 cone); start_collision ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
     """
     from ddgc_bench.metrics.quality import epsilon_batch
 
     start = np.asarray(start_collision, dtype=bool)
-    p, n, m = contacts.padded(len(start))
-    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality, volume=volume)
+    soft = quality.cone == "soft20" and quality.mu > 0
+    p, n, m, *tau = contacts.padded(len(start), torsion=soft)
+    q = epsilon_batch(p, n, com, max_radius, m & ~start[:, None], config=quality, volume=volume,
+                      torsion_limits=tau[0] if soft else None)
     eps, vol = q.epsilon.copy(), q.volume.copy()
     reasons = np.array([str(x) for x in q.reasons], dtype=object)
     eps[start], reasons[start] = -1.0, START_COLLISION
@@ -129,6 +133,22 @@ def _closing(value) -> Closing:
         return Closing(str(value))
     except ValueError:
         raise unknown_name_error("closing", str(value), [c.value for c in Closing]) from None
+
+
+def _with_torsion(contacts: Contacts, W: np.ndarray, joints: np.ndarray, target: ObjectGeometry,
+                  tolerances: Tolerances) -> Contacts:
+    """The contacts with GraspIt!'s per-contact soft torsion (needs the target's mesh)."""
+    from ddgc_bench.hand.meshgen import load_link_meshes
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.metrics.contacts import contact_torsion
+
+    if target.mesh is None:
+        raise InputError("quality cone 'soft20': the target's mesh is needed for the contacts' "
+                         "torsion; give ObjectGeometry(mesh=...)")
+    meshes = load_link_meshes()
+    links = W[:, None] @ forward_kinematics_joints(joints)
+    return contact_torsion(contacts, target.mesh, links, [meshes[l.mesh] for l in BARRETT.links],
+                           tolerances)
 
 
 def _evaluate_chunk(W: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obstacles,
@@ -150,6 +170,8 @@ def _evaluate_chunk(W: np.ndarray, dofs: np.ndarray, target: ObjectGeometry, obs
                       start_flexion=start_flexion)
         joints, final, contacts, start = r.joints, r.dofs, r.contacts, r.start_collision
         link_contact, cycles = r.link_contact, r.cycles
+    if quality.cone == "soft20" and quality.mu > 0:  # soft contacts need each contact's torsion
+        contacts = _with_torsion(contacts, W, joints, target, tolerances)
     eps, vol, why = contact_quality(contacts, start, target.com, target.max_radius, quality, volume)
     return GraspEvaluation(np.asarray(start, bool), joints, np.asarray(final, np.float64),
                            link_contact, np.asarray(cycles, np.int64), contacts, eps, vol, why)
