@@ -84,6 +84,55 @@ class QualityConfig:
 
 DEFAULT_QUALITY = QualityConfig()
 
+#: the grasp qualities a run can rank by (``ddgc-bench run --quality``): ``"exact"`` and
+#: ``"graspit"`` are GraspIt!'s ε with :attr:`QualityConfig.hull` of that name; ``"paper-code"``
+#: ranks by the DDGC / Multi-FinGAN evaluation code's value (:mod:`ddgc_bench.metrics.paper_code`),
+#: its ε computed with the exact hull. Every run stores its ε and the paper-code value per grasp.
+QUALITIES = ("exact", "graspit", "paper-code")
+
+
+def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY) -> QualityConfig:
+    """The :class:`QualityConfig` of the ε a run of quality ``name`` (one of :data:`QUALITIES`)
+    computes; an unknown name is an :class:`~ddgc_bench.errors.InputError` with a did-you-mean."""
+    from dataclasses import replace
+
+    from ddgc_bench.errors import unknown_name_error
+
+    if name not in QUALITIES:
+        raise unknown_name_error("quality", name, QUALITIES)
+    return replace(base, hull="graspit" if name == "graspit" else "exact")
+
+
+@dataclass(frozen=True)
+class PaperCodeConfig:
+    """Constants of the DDGC / Multi-FinGAN public evaluation code (``test.py``; fact sheet
+    ``ddgc-and-multifingan.md`` §6, §1.5), see :mod:`ddgc_bench.metrics.paper_code`.
+
+    touch_distance: a hand part touches when one of its candidate vertices is within this of a
+        target surface sample (``--threshold_contact`` 0.009 m).
+    refine_distance: the finger sweep stops a finger at the first flexion where one of its
+        candidate vertices is within this of a target sample (``test.py``'s 0.004 m).
+    n_samples: surface samples of the target (800).
+    sample_seed: seed of those samples (the same target gets the same samples in every run).
+    sweep_steps: flexions of the sweep, evenly from open to the limit (41: 0–140° in 3.5°).
+    min_parts: fewest touching parts for the value to be computed (3); fewer give 0.
+    hull_tol: barycentric slack of the min-norm hull enumeration.
+    candidates: candidate points per part kind ``(palm, proximal, distal)``, as many as the
+        paper's candidate vertices of Barrett's meshes (14, 48, 62).
+    """
+
+    touch_distance: float = 9.0e-3
+    refine_distance: float = 4.0e-3
+    n_samples: int = 800
+    sample_seed: int = 0
+    sweep_steps: int = 41
+    min_parts: int = 3
+    hull_tol: float = 1.0e-12
+    candidates: tuple[int, int, int] = (14, 48, 62)
+
+
+DEFAULT_PAPER_CODE = PaperCodeConfig()
+
 
 @dataclass(frozen=True)
 class ImportConfig:
