@@ -14,6 +14,12 @@ Given the N grasps a method returned for one target, in this order:
 5. **score** = ε for collision-free force-closure grasps, else 0; grasps are ranked by score
    (ties keep the method's order); **top-k epsilon** = the mean score of the k best, so a method
    with fewer than k usable grasps is charged 0 for each missing one;
+   **paper-code value** (a compatibility column, :mod:`~ddgc_bench.metrics.paper_code`): the
+   "ε" of the DDGC / Multi-FinGAN evaluation code, from the method's pose and spread with the
+   fingers swept to 4 mm of the target (not the autograsp above); its score is the value for
+   collision-free grasps, else 0, and **top-k paper-code** the mean of its k best scores. With
+   ``rank_by="paper-code"`` (``run --quality paper-code``) grasps are ranked by that score,
+   descending as the paper's code does, for the top k of steps 6 and the stored top grasps;
 6. **interpenetration** of the top k = the exact volume (cm³) of the hand inside the target, the
    other objects and below the table, averaged over the k;
 7. **below table** = the hand's lowest vertex is more than ``below_table_tolerance`` under the
@@ -34,7 +40,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import trimesh
 
-from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
+from ddgc_bench.config import (DEFAULT_PAPER_CODE, DEFAULT_QUALITY, DEFAULT_TOLERANCES, PaperCodeConfig,
+                               QualityConfig, Tolerances)
 from ddgc_bench.geometry.se3 import invert_pose
 from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
 from ddgc_bench.hand.meshgen import load_link_meshes
@@ -60,6 +67,10 @@ class TargetScores:
     top_k_interpenetration_cm3: float
     reasons: Counter = field(default_factory=Counter)
     failures: dict = field(default_factory=dict)   # grasp index -> why the harness could not score it
+    paper_code: np.ndarray | None = None        # (N,) the paper code's value (NaN: not computed)
+    paper_code_parts: np.ndarray | None = None  # (N,) int, its touching hand parts
+    top_k_paper_code: float = 0.0               # mean paper-code score of its k best
+    rank_by: str = "epsilon"                    # "epsilon" | "paper-code": what ``rank`` orders by
 
     def summary(self) -> dict:
         """JSON-able aggregates and per-grasp lists, as stored in run results."""
@@ -78,6 +89,12 @@ class TargetScores:
             "rank": [int(i) for i in self.rank],
             "reasons": {str(k): int(v) for k, v in self.reasons.items()},
             "grasp_failures": [{"grasp": int(i), "reason": str(r)} for i, r in sorted(self.failures.items())],
+            "ranked_by": self.rank_by,
+            "top_k_paper_code": float(self.top_k_paper_code),
+            "paper_code": [None if not np.isfinite(v) else round(float(v), 8)
+                           for v in (self.paper_code if self.paper_code is not None else np.full(n, np.nan))],
+            "paper_code_parts": [int(p) for p in (self.paper_code_parts if self.paper_code_parts is not None
+                                                  else np.zeros(n, int))],
         }
 
 
@@ -184,13 +201,16 @@ def _scatter(parts: list[tuple[np.ndarray, tuple]], into: tuple[np.ndarray, ...]
 def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeometry], *,
                  top_k: int = 10, tolerances: Tolerances = DEFAULT_TOLERANCES,
                  quality: QualityConfig = DEFAULT_QUALITY,
-                 below_table_tolerance: float = 1.0e-3, method: str = "unnamed") -> TargetScores:
+                 below_table_tolerance: float = 1.0e-3, method: str = "unnamed",
+                 paper_code: PaperCodeConfig = DEFAULT_PAPER_CODE, rank_by: str = "epsilon") -> TargetScores:
     """Close, filter, score and rank ``out``'s grasps on ``scene.target`` (see module notes).
 
     DOFs within :data:`~ddgc_bench.config.DOF_LIMIT_SLACK` of the hand's limits are clamped onto
     them; further out is a :class:`~ddgc_bench.methods.contract.MethodError` of ``method``. A grasp
     whose scoring raises on its own fails alone: ε −1, score 0, not collision-free, ranked last,
-    reason :data:`HARNESS_ERROR`, its message in ``TargetScores.failures``.
+    reason :data:`HARNESS_ERROR`, its message in ``TargetScores.failures``. ``rank_by``:
+    ``"epsilon"`` or ``"paper-code"`` (module notes, step 5); a grasp whose paper-code value
+    raises gets NaN there (logged), its other figures are unaffected.
     """
     from ddgc_bench.grasps.transfer import label_collisions, scene_of
     from ddgc_bench.methods.contract import limit_dofs
@@ -203,10 +223,13 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     obj_T_hand = obj_T_world[None] @ world_T_hand
     dofs_in = limit_dofs(np.asarray(out.dofs, dtype=np.float64).reshape(n, 4), method)
     others = [j for j in range(len(geometry)) if j != k]
+    if rank_by not in ("epsilon", "paper-code"):
+        raise ValueError(f"rank_by {rank_by!r}: expected 'epsilon' or 'paper-code'")
     if n == 0:
         empty = np.zeros(0)
         return TargetScores(empty, empty.astype(bool), empty.astype(bool), empty,
-                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0)
+                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0,
+                            paper_code=empty, paper_code_parts=np.zeros(0, int), rank_by=rank_by)
     failures: dict[int, str] = {}
     everyone = np.arange(n)
 
@@ -219,6 +242,8 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
         _guarded("closing", close, everyone, failures),
         (dofs_to_joints(dofs_in, validate=False), dofs_in.copy(), np.full(n, -1.0), np.full(n, np.nan),
          np.full(n, HARNESS_ERROR, dtype=object), np.zeros(n, bool)))
+
+    pc_value, pc_parts = _paper_code_column(obj_T_hand, dofs_in[:, 0], target, paper_code)
 
     placed = {f"object{j}": (geometry[j].mesh, world_T_obj[j]) for j in others}
     collision_scene = scene_of(placed, scene.table_height)
@@ -249,7 +274,9 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
         failed = np.isin(everyone, list(failures))
         eps[failed], why[failed], collision_free[failed] = -1.0, HARNESS_ERROR, False
         score = np.where(collision_free & (eps > 0), eps, 0.0)
-        rank = np.lexsort((-score, failed))  # by score, best first, failed grasps last; ties stable
+        pc_score = np.where(collision_free & np.isfinite(pc_value), np.nan_to_num(pc_value), 0.0)
+        key = score if rank_by == "epsilon" else pc_score
+        rank = np.lexsort((-key, failed))  # by score, best first, failed grasps last; ties stable
         top = rank[:top_k]
         todo = [int(i) for i in top if i not in volumes and i not in failures]
         if not todo:
@@ -257,8 +284,34 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
         for i in todo:
             for _, (v,) in _guarded("interpenetration", penetration, np.array([i]), failures):
                 volumes[i] = float(v[0])
-    padded = np.concatenate([score[top], np.zeros(max(0, top_k - len(top)))])
     top_volumes = [volumes[int(i)] for i in top if int(i) in volumes]
     return TargetScores(eps, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
-                        top_k, float(padded.mean()), float(np.mean(top_volumes)) if top_volumes else 0.0,
-                        Counter(why.tolist()), failures)
+                        top_k, _top_mean(score, top_k), float(np.mean(top_volumes)) if top_volumes else 0.0,
+                        Counter(why.tolist()), failures, pc_value, pc_parts, _top_mean(pc_score, top_k),
+                        rank_by)
+
+
+def _top_mean(score: np.ndarray, k: int) -> float:
+    """Mean of the ``k`` largest of ``score (n,)``, a missing grasp counting 0."""
+    best = np.sort(score)[::-1][:k]
+    return float(np.concatenate([best, np.zeros(max(0, k - len(best)))]).mean())
+
+
+def _paper_code_column(obj_T_hand: np.ndarray, spread: np.ndarray, target: ObjectGeometry,
+                       config: PaperCodeConfig) -> tuple[np.ndarray, np.ndarray]:
+    """The paper code's value and touching parts of hands ``obj_T_hand (n, 4, 4)`` with
+    ``spread (n,)``: ``(value (n,), parts (n,) int)``; a grasp whose computation raises on its
+    own gets NaN and 0 (logged)."""
+    from ddgc_bench.metrics.paper_code import paper_code_scores, target_samples
+
+    n = len(obj_T_hand)
+    samples = target_samples(target.mesh, config)
+
+    def value(i):
+        r = paper_code_scores(obj_T_hand[i], spread[i], samples, config)
+        return r.value, r.n_parts
+
+    failed: dict[int, str] = {}
+    out = _scatter(_guarded("paper-code value", value, np.arange(n), failed),
+                   (np.full(n, np.nan), np.zeros(n, np.int64)))
+    return out

@@ -58,8 +58,15 @@ class RunConfig:
     #: the method's ``validate_inputs``; filled in by :func:`run_benchmark` (a given value is
     #: replaced), so a file changed at the same path is another configuration
     method_inputs: dict = field(default_factory=dict)
+    #: the quality the run ranks by and computes ε with, one of :data:`~ddgc_bench.config.QUALITIES`
+    #: (``"paper-code"`` ranks by the paper code's value; its ε uses the exact hull). Every run
+    #: stores both its ε and the paper-code value of every grasp.
+    quality: str = "exact"
 
     def check(self) -> None:
+        from ddgc_bench.config import quality_config
+
+        quality_config(self.quality)  # an unknown name -> did-you-mean
         if self.n_grasps < 1:
             raise InputError(f"--grasps {self.n_grasps}: must be at least 1")
         if self.top_k < 1:
@@ -72,10 +79,12 @@ class RunConfig:
             raise InputError(f"--targets-per-shard {self.targets_per_shard}: must be at least 1")
 
     def key(self) -> dict:
-        """The fields a resumed run must match (an unset ``scenes_per_level`` and empty
-        ``method_inputs`` are left out, so runs written before they existed still resume)."""
+        """The fields a resumed run must match (an unset ``scenes_per_level``, empty
+        ``method_inputs`` and the default ``quality`` are left out, so runs written before they
+        existed still resume)."""
         return {k: v for k, v in asdict(self).items()
-                if not (k == "scenes_per_level" and v is None) and not (k == "method_inputs" and not v)}
+                if not (k == "scenes_per_level" and v is None) and not (k == "method_inputs" and not v)
+                and not (k == "quality" and v == "exact")}
 
 
 def package_versions() -> dict[str, str]:
@@ -179,11 +188,12 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
     """Run the method on one target and score it; failures are returned as records, not raised."""
     from ddgc_bench.methods.conformance import scene_input_from
     from ddgc_bench.methods.contract import MethodError, check_output
+    from ddgc_bench.config import quality_config
     from ddgc_bench.runner.evaluate import score_grasps
 
     record: dict[str, Any] = {"scene": int(scene.index), "target": int(target), "level": int(scene.level),
                               "object_id": scene.object_ids[target],
-                              "object_real": bool(scene.object_real[target])}
+                              "object_real": bool(scene.object_real[target]), "quality": config.quality}
     method = _method(config)  # outside the try: a configuration error stops the run, uncached
     try:
         objset = _object_set(dataset.config.object_set)
@@ -206,14 +216,17 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
         log.warning("method %s failed on scene %d target %d: %s", config.method, scene.index, target, exc)
         return {**record, "ok": False, "failure": f"{type(exc).__name__}: {exc}"}
     try:  # a grasp the harness cannot score fails alone (score_grasps); anything else, the target
-        scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method)
+        scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method,
+                              quality=quality_config(config.quality),
+                              rank_by="paper-code" if config.quality == "paper-code" else "epsilon")
     except Exception as exc:  # noqa: BLE001 - never the run
         log.warning("scoring failed on scene %d target %d: %s", scene.index, target, exc)
         return {**record, "ok": False, "failure": f"harness: {type(exc).__name__}: {exc}"}
     # the k best grasps as scored (final pose and DOFs), for renders and later inspection
     top = [{"world_T_hand": np.round(out.world_T_hand[i], 7).tolist(),
             "dofs": np.round(scores.dofs[i], 7).tolist(),
-            "epsilon": float(scores.epsilon[i]), "score": float(scores.score[i])}
+            "epsilon": float(scores.epsilon[i]), "score": float(scores.score[i]),
+            "paper_code": None if not np.isfinite(scores.paper_code[i]) else float(scores.paper_code[i])}
            for i in scores.rank[:config.top_k]]
     return {**record, "ok": True, "time_n_timing_s": t1 - t0, "time_n_grasps_s": t2 - t1,
             "harness_s": time.perf_counter() - t2, "info": out.info, **scores.summary(),
@@ -338,6 +351,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
                "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
                "dataset": dataset_info, "method_config": method_config}
+    doc.setdefault("quality", _quality_doc(config.quality))
     doc["shards"] = shards
 
     def write_doc() -> None:
@@ -362,6 +376,14 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
+
+
+def _quality_doc(name: str) -> dict:
+    """``run.json``'s ``quality``: the run's quality, the ε conventions and the paper-code
+    constants its records were scored with."""
+    from ddgc_bench.config import DEFAULT_PAPER_CODE, quality_config
+
+    return {"name": name, "epsilon": asdict(quality_config(name)), "paper_code": asdict(DEFAULT_PAPER_CODE)}
 
 
 def _configure(config: RunConfig) -> tuple[RunConfig, dict]:
@@ -424,8 +446,10 @@ def aggregate(records: list[dict]) -> dict:
     def mean(key):
         return float(np.mean([r[key] for r in ok]))
 
+    with_pc = [r["top_k_paper_code"] for r in ok if "top_k_paper_code" in r]
     return {"targets": len(records), "ok": len(ok), "failures": len(records) - len(ok),
             "top_k_epsilon": mean("top_k_epsilon"),
+            **({"top_k_paper_code": float(np.mean(with_pc))} if with_pc else {}),
             "top_k_interpenetration_cm3": mean("top_k_interpenetration_cm3"),
             "time_n_timing_s": mean("time_n_timing_s"), "time_n_grasps_s": mean("time_n_grasps_s"),
             "fraction_collision_free": mean("fraction_collision_free"),
