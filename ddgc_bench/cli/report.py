@@ -13,9 +13,12 @@ from ddgc_bench.cli.console import err_console
 out = Console(soft_wrap=True, highlight=False)
 
 
-def _check(results: tuple[Path, ...], **_) -> None:
+def _check(results: tuple[Path, ...], quality: str | None = None, **_) -> None:
+    from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
 
+    if quality is not None:
+        quality_config(quality)
     for path in results:
         if not path.exists():
             raise InputError(f"{path}: no such results folder; give folders made by `ddgc-bench run`")
@@ -31,8 +34,11 @@ def _check(results: tuple[Path, ...], **_) -> None:
 @click.option("--renders", default=3, type=click.IntRange(0), help="Example grasp renders per method (0: none).")
 @click.option("--benchmark-md", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also regenerate this file's section between <!-- report:begin --> and <!-- report:end -->.")
+@click.option("--quality", default=None, metavar="NAME",
+              help="Require every run to have been made with this --quality (exact, graspit, "
+                   "paper-code).  [default: any; runs of different qualities are labelled]")
 def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, renders: int,
-           benchmark_md: Path | None) -> None:
+           benchmark_md: Path | None, quality: str | None = None) -> None:
     """Write the report of RESULTS (run folders made by `ddgc-bench run`, or folders holding them).
 
     The paper's Table I layout (method x object set, with target counts and bootstrap 95% CIs),
@@ -44,12 +50,16 @@ def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, ren
 
     with err_console.status("report") as status:
         rep = write_report(list(results), out_dir, seed=seed, n_boot=n_boot, renders=renders,
-                           benchmark_md=benchmark_md, on_step=lambda what: status.update(f"report: {what}"))
+                           benchmark_md=benchmark_md, quality=quality,
+                           on_step=lambda what: status.update(f"report: {what}"))
     ran = [c for c in rep["table1"]["cells"] if c["status"] != "not run"]
     for c in ran:
         eps = c["top_k_epsilon"]
         k = "/".join(map(str, c["top_k"]))
         shown = f"top-{k} epsilon {eps['mean']:.4g}" if eps and eps["mean"] is not None else "all failed"
+        pc = c.get("top_k_paper_code")
+        if pc and pc["mean"] is not None:
+            shown += f", top-{k} paper-code value {pc['mean']:.4g} (compatibility)"
         out.print(f"{c['method']} on {c['object_set']}: {c['targets']} targets, {shown}", markup=False)
     for what in ("fig4a", "fig4b"):
         if rep[what]["skipped"]:

@@ -38,11 +38,13 @@ def _dataset(set_name: str, data: Path | None) -> Path:
 
 
 def _check(method: str, set_name: str, data: Path | None, workers: int, scheduler: str | None,
-           **_) -> None:
+           quality: str = "exact", **_) -> None:
     """The names and paths, before the method's module (torch, numba...) is imported."""
+    from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
     from ddgc_bench.methods.registry import method_target
 
+    quality_config(quality)
     if workers > 1 and scheduler:
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
     method_target(method)
@@ -63,6 +65,11 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 @click.option("--seed", default=0, type=click.IntRange(0), help="Run seed; each target's stream derives from it.")
 @click.option("--top-k", default=10, type=click.IntRange(1), help="Grasps averaged in the top-k figures.")
 @click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
+@click.option("--quality", default="exact", metavar="NAME", show_default=True,
+              help="What grasps are ranked by and ε computed with: exact (GraspIt!'s ε, exact hull), "
+                   "graspit (GraspIt!'s own qhull call, with its failures), paper-code (the DDGC / "
+                   "Multi-FinGAN evaluation code's value, ranked descending; ε exact). Every run also "
+                   "stores the paper-code value of each grasp.")
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
               help="Method option (repeatable), e.g. --option steps=20000.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -75,7 +82,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,
         scenes_per_level: int | None, seed: int,
         top_k: int, targets_per_shard: int, options: tuple[str, ...], checkpoint: Path | None, workers: int,
-        scheduler: str | None, out_dir: Path | None) -> None:
+        scheduler: str | None, out_dir: Path | None, quality: str = "exact") -> None:
     """Generate N grasps per target with METHOD, close, filter, score and rank them.
 
     Results (per target: top-k epsilon, top-k interpenetration, timing for 10 and N grasps,
@@ -95,7 +102,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     config = RunConfig(method=method, data=str(data.resolve()), method_options=method_options,
                        n_grasps=n_grasps, limit=limit, scenes_per_level=scenes_per_level,
                        seed=seed, top_k=top_k,
-                       targets_per_shard=targets_per_shard)
+                       targets_per_shard=targets_per_shard, quality=quality)
     from ddgc_bench.data.reader import open_dataset
 
     with open_dataset(data) as ds:
@@ -126,6 +133,7 @@ def figure_labels(top_k: int, n_grasps: int, n_timing: int) -> dict[str, str]:
     """The run table's rows, ``{aggregate key: label}``; one timing row when N is the timing's
     own number of grasps (the two timings then measure the same thing)."""
     labels = {"top_k_epsilon": f"top-{top_k} epsilon (mean)",
+              "top_k_paper_code": f"top-{top_k} paper-code value (mean; compatibility)",
               "top_k_interpenetration_cm3": f"top-{top_k} interpenetration (cm³)",
               "time_n_timing_s": f"time for {n_timing} grasps (s)",
               "time_n_grasps_s": f"time for {n_grasps} grasps (s)",

@@ -27,10 +27,13 @@ REPORT_MD = "report.md"
 CONFIDENCE = 0.95
 
 
-def report_command(results, out, seed: int, n_boot: int, renders: int, benchmark_md) -> str:
+def report_command(results, out, seed: int, n_boot: int, renders: int, benchmark_md,
+                   quality: str | None = None) -> str:
     """The ``ddgc-bench report`` command that regenerates this report."""
     argv = ["ddgc-bench", "report", *map(str, results), "--out", str(out), "--seed", str(seed),
             "--bootstrap", str(n_boot), "--renders", str(renders)]
+    if quality is not None:
+        argv += ["--quality", quality]
     if benchmark_md is not None:
         argv += ["--benchmark-md", str(benchmark_md)]
     return " ".join(shlex.quote(a) for a in argv)
@@ -43,7 +46,7 @@ def _clear_stale_renders(out: Path, keep: set[str]) -> None:
 
 
 def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, renders: int = 3,
-                 render_size: int = 320, benchmark_md=None,
+                 render_size: int = 320, benchmark_md=None, quality: str | None = None,
                  on_step: Callable[[str], None] | None = None) -> dict:
     """Build the report of run folders ``results`` into folder ``out``.
 
@@ -51,6 +54,8 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
     ``fig4b_spread_histogram.png`` and ``renders/*.png`` (``renders`` targets per method; 0: none),
     all atomically. ``seed`` and ``n_boot`` fix the bootstrap intervals. With ``benchmark_md``,
     that file's report section (between the markers) is regenerated too, links relative to it.
+    ``quality``: every run must have been made with this ``--quality`` (else a one-line error);
+    without it runs of different qualities are reported side by side, each labelled.
     Returns the report dict (what ``report.json`` holds).
     """
     from ddgc_bench.data.manifest import git_commit, now_iso
@@ -62,7 +67,7 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
     check_writable(out)
     commit = git_commit()  # before the figures below overwrite tracked files (+dirty)
     step("reading results")
-    runs = load_results(results)
+    runs = load_results(results, quality)
     methods, sets = columns(runs)
     step("tables and bootstrap intervals")
     cells = cell_table(runs, seed, n_boot)
@@ -78,10 +83,11 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
     report = {
         "schema": REPORT_SCHEMA, "schema_version": REPORT_SCHEMA_VERSION, "created": now_iso(),
         "package_version": __version__, "git_commit": commit,
-        "command": report_command(results, out, seed, n_boot, renders, benchmark_md),
+        "command": report_command(results, out, seed, n_boot, renders, benchmark_md, quality),
+        "qualities": sorted({r.quality for r in runs}),
         "seed": seed, "bootstrap": n_boot, "confidence": CONFIDENCE,
         "methods": methods, "object_sets": sets,
-        "table1": {"rows": list(paper.TABLE1_ROWS), "cells": cells},
+        "table1": {"rows": list(paper.TABLE1_ROWS), "compat_rows": list(paper.COMPAT_ROWS), "cells": cells},
         "fig4a": {"file": None if why_a else FIG4A_FILE, "skipped": why_a, "series": series},
         "fig4b": {"file": None if why_b else FIG4B_FILE, "skipped": why_b, "series": hist},
         "renders": rend,

@@ -70,16 +70,19 @@ def _table1(cells: list[dict]) -> list[str]:
     cells = shown_cells(cells)
     header = ["figure"] + [f"{c['method']} · {_set_label(c['object_set'])}" for c in cells]
     rows = []
-    for key, title in paper.TABLE1_ROWS.items():
+    for key, title in {**paper.TABLE1_ROWS, **paper.COMPAT_ROWS}.items():
         row = [title]
         for c in cells:
             if c["status"] == NOT_RUN:
                 row.append(NOT_RUN)
             elif c["status"] == "failed":
                 row.append(f"all {c['failures']} failed")
+            elif c.get(key) is None or c[key]["mean"] is None:
+                row.append("—")
             else:
                 row.append(_stat(c[key]))
         rows.append(row)
+    rows.append(["quality (ε, ranking)"] + [", ".join(c.get("quality") or []) or "—" for c in cells])
     rows.append(["behind each figure"] + [_cell_size(c) for c in cells])
     return _table(header, rows)
 
@@ -166,6 +169,11 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
                   "(rerun its command to finish it)." for r in incomplete]
         lines.append("")
     lines += [f"{h}# Table I (our runs)", ""] + _table1(report["table1"]["cells"]) + [""]
+    lines += ["Quality `exact`: GraspIt!'s ε with the exact hull; `graspit`: GraspIt!'s own qhull call "
+              "(its failures score −1); `paper-code`: ranked by the paper code's value, ε exact. The "
+              "paper-code row is the DDGC / Multi-FinGAN evaluation code's frictionless, torque-free "
+              "value (fingers swept to 4 mm, no autograsp), a compatibility column stored by every "
+              "run: \"—\" for runs made before it existed. Definitions: BENCHMARK.md.", ""]
     lines += [f"{h}# Table I (paper)", "", f"{paper.CITATION}, Table I: {paper.PAPER_SCENES_PER_SET} "
               f"scenes per set, {paper.PAPER_GRASPS_PER_TARGET} grasps per target, GraspIt! at "
               f"{paper.PAPER_GRASPIT_STEPS:,} steps. Its ε conventions are not stated, so the columns "

@@ -25,6 +25,11 @@ TABLE1_ROWS = {
     "time_n_timing_s": "Grasp sampling for 10 grasps (s) ↓",
 }
 
+#: rows shown under Table I that are not the paper's: the paper code's own "ε" (see BENCHMARK.md)
+COMPAT_ROWS = {
+    "top_k_paper_code": "Paper code's 'ε' over its 10 best (compatibility; not GraspIt!'s ε; ↑ as the code ranks)",
+}
+
 #: Table I: {method: {set: {row: value}}}
 TABLE1 = {
     "graspit": {

@@ -22,6 +22,9 @@ from ddgc_bench.report.paper import PAPER_METHODS, PAPER_SETS, TABLE1_ROWS
 
 #: per-target means reported per cell (Table I rows, then the time for all N grasps)
 MEAN_KEYS = (*TABLE1_ROWS, "time_n_grasps_s")
+#: per-target means of the paper code's value, over the targets that have it (runs made before
+#: it existed do not): shown beside the ε rows, never pooled into them
+COMPAT_KEYS = ("top_k_paper_code",)
 #: per-target fractions of returned grasps
 FRACTION_KEYS = ("fraction_collision_free", "fraction_below_table", "fraction_force_closure")
 #: finger-spread histogram bins, degrees (the paper's 18° bins, over the BH8-280's 0–180°)
@@ -50,6 +53,11 @@ class RunResult:
         return method_label(self.config)
 
     @property
+    def quality(self) -> str:
+        """The run's ``--quality`` (runs made before the option existed: ``"exact"``)."""
+        return str(self.config.get("quality", "exact"))
+
+    @property
     def object_set(self) -> str:
         return str(self.doc["dataset"]["object_set"])
 
@@ -67,11 +75,15 @@ class RunResult:
 
 
 def method_label(config: dict) -> str:
-    """``"graspit"``, or ``"graspit (steps=20000)"`` for a run with method options."""
+    """``"graspit"``, or ``"graspit (steps=20000)"`` for a run with method options, and
+    ``"graspit (quality=graspit)"`` for a run of another quality than ``exact`` (so runs of
+    different qualities are never pooled into one cell)."""
     opts = config.get("method_options") or {}
-    if not opts:
-        return config["method"]
     inner = ", ".join(f"{k}={json.dumps(v) if not isinstance(v, str) else v}" for k, v in sorted(opts.items()))
+    if config.get("quality", "exact") != "exact":
+        inner = ", ".join(filter(None, [inner, f"quality={config['quality']}"]))
+    if not inner:
+        return config["method"]
     return f"{config['method']} ({inner})"
 
 
@@ -90,13 +102,18 @@ def _run_folders(path: Path) -> list[Path]:
                      "`ddgc-bench run`")
 
 
-def load_results(paths) -> list[RunResult]:
+def load_results(paths, quality: str | None = None) -> list[RunResult]:
     """Read run folders (a folder without ``run.json`` stands for its run subfolders).
 
     The same folder given twice is read once; two runs of one method configuration that scored
-    the same target of the same dataset are refused (they would count it twice).
+    the same target of the same dataset are refused (they would count it twice). ``quality``
+    (one of :data:`~ddgc_bench.config.QUALITIES`): every run must have been made with it.
     """
+    from ddgc_bench.config import quality_config
     from ddgc_bench.runner.run import load_records, load_run
+
+    if quality is not None:
+        quality_config(quality)  # an unknown name -> did-you-mean
 
     if not paths:
         raise InputError("no results given; pass run folders made by `ddgc-bench run`")
@@ -107,7 +124,12 @@ def load_results(paths) -> list[RunResult]:
             if folder.resolve() in seen:
                 continue
             seen.add(folder.resolve())
-            results.append(RunResult(folder, load_run(folder), load_records(folder)))
+            r = RunResult(folder, load_run(folder), load_records(folder))
+            if quality is not None and r.quality != quality:
+                raise InputError(f"{folder}: scored with --quality {r.quality}, not {quality}; leave it "
+                                 f"out, or rerun it with `ddgc-bench run ... --quality {quality}` into "
+                                 "another --out")
+            results.append(r)
     owner: dict[tuple, Path] = {}
     for r in results:
         for rec in r.records:
@@ -170,6 +192,8 @@ def summarise(records: list[dict], rng_key: tuple, seed: int, n_boot: int) -> di
                  "grasps": int(sum(r.get("n_grasps", len(r.get("epsilon", []))) for r in ok))}
     for key in MEAN_KEYS:
         out[key] = bootstrap_mean([r[key] for r in ok], cell_rng(seed, *rng_key, key), n_boot)
+    for key in COMPAT_KEYS:
+        out[key] = bootstrap_mean([r[key] for r in ok if key in r], cell_rng(seed, *rng_key, key), n_boot)
     n = [r.get("n_grasps", len(r.get("epsilon", []))) for r in ok]
     for key in FRACTION_KEYS:
         out[key] = bootstrap_mean([r[key] for r in ok], cell_rng(seed, *rng_key, key), n_boot, weights=n)
@@ -178,7 +202,7 @@ def summarise(records: list[dict], rng_key: tuple, seed: int, n_boot: int) -> di
 
 def _not_run() -> dict:
     return {"status": NOT_RUN, "targets": 0, "failures": 0, "scenes": 0, "grasps": 0,
-            **{k: None for k in (*MEAN_KEYS, *FRACTION_KEYS)}}
+            **{k: None for k in (*MEAN_KEYS, *COMPAT_KEYS, *FRACTION_KEYS)}}
 
 
 def _tagged(r: RunResult) -> list[dict]:
@@ -188,7 +212,8 @@ def _tagged(r: RunResult) -> list[dict]:
 def cell_table(results: list[RunResult], seed: int = 0, n_boot: int = 2000) -> list[dict]:
     """One cell per method label × object set (see :func:`columns`), each
     ``{"method", "object_set", "runs": [folders], "n_grasps": [N...], "top_k": [k...],
-    "status", "targets", "failures", "scenes", "grasps", <figure>: {"mean", "ci", "n"} | None}``."""
+    "quality": [the runs' --quality], "status", "targets", "failures", "scenes", "grasps",
+    <figure>: {"mean", "ci", "n"} | None}``."""
     methods, sets = columns(results)
     cells = []
     for m in methods:
@@ -199,6 +224,7 @@ def cell_table(results: list[RunResult], seed: int = 0, n_boot: int = 2000) -> l
             cells.append({"method": m, "object_set": s, "runs": [str(r.path) for r in runs],
                           "n_grasps": sorted({r.config["n_grasps"] for r in runs}),
                           "top_k": sorted({r.config["top_k"] for r in runs}),
+                          "quality": sorted({r.quality for r in runs}),
                           "n_timing": sorted({r.config.get("n_timing", 10) for r in runs}), **cell})
     return cells
 
