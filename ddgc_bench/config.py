@@ -110,14 +110,21 @@ QUALITIES = ("exact", "graspit", "paper-code")
 
 def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY) -> QualityConfig:
     """The :class:`QualityConfig` of the ε a run of quality ``name`` (one of :data:`QUALITIES`)
-    computes; an unknown name is an :class:`~ddgc_bench.errors.InputError` with a did-you-mean."""
+    computes; an unknown name is an :class:`~ddgc_bench.errors.InputError` with a did-you-mean.
+
+    ``exact`` and ``paper-code``: ``base`` (8-edge point contacts, the exact hull; paper-code
+    only ranks differently). ``graspit``: what the real GraspIt! computes for the BH8-280: soft
+    contacts (20 edges, each contact's torsion from the local curvature) and GraspIt!'s own qhull
+    call, its failures included."""
     from dataclasses import replace
 
     from ddgc_bench.errors import unknown_name_error
 
     if name not in QUALITIES:
         raise unknown_name_error("quality", name, QUALITIES)
-    return replace(base, hull="graspit" if name == "graspit" else "exact")
+    if name == "graspit":
+        return replace(base, cone="soft20", hull="graspit")
+    return replace(base, hull="exact")
 
 
 @dataclass(frozen=True)
