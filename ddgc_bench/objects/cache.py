@@ -25,7 +25,7 @@ import trimesh
 from ddgc_bench.io import atomic_path, atomic_write_text
 from ddgc_bench.paths import cache_dir
 
-from .sdf import DEFAULT_RESOLUTION, SdfGrid, compute_sdf_grid
+from .sdf import DEFAULT_RESOLUTION, SDF_METHOD, SdfGrid, compute_sdf_grid
 
 log = logging.getLogger(__name__)
 
@@ -156,7 +156,7 @@ def stable_poses(mesh: trimesh.Trimesh, *, seed: int = 0, n_samples: int = 1,
 def sdf_grid(mesh: trimesh.Trimesh, *, resolution: int = DEFAULT_RESOLUTION,
              content_key: str | None = None) -> SdfGrid:
     """The :class:`SdfGrid` of ``mesh`` at ``resolution``³ nodes (cached)."""
-    key = derived_key(content_key or mesh_content_key(mesh), "sdf", resolution=resolution)
+    key = derived_key(content_key or mesh_content_key(mesh), "sdf", resolution=resolution, method=SDF_METHOD)
 
     def compute() -> dict[str, np.ndarray]:
         g = compute_sdf_grid(mesh, resolution=resolution)

@@ -4,9 +4,12 @@ Built without trimesh's slow per-point queries:
 
 * sign: ray parity along the +x, +y and +z grid lines (every triangle rasterised onto the grid
   columns it covers), majority of the three votes, so one grazing ray cannot flip a voxel;
-* distance: exact point–triangle distance to candidate faces, the faces of the ``k`` nearest dense
-  surface samples (a KD-tree). The candidate set holds the nearest face except in rare ties, and
-  any error is bounded by the sample spacing.
+* distance: the exact distance to the nearest face, found by branch and bound over a box
+  hierarchy of the faces (:class:`~ddgc_bench.geometry.bvh.TriangleBVH`; no face can be missed).
+
+The node values are exact (to float64 rounding), which
+:class:`~ddgc_bench.metrics.fields.RefinedGridField` relies on: the true signed distance is
+1-Lipschitz, so the node values bound it everywhere in the grid.
 
 Negative inside, positive outside, metres.
 """
@@ -17,11 +20,11 @@ from dataclasses import dataclass
 
 import numpy as np
 import trimesh
-from scipy.spatial import cKDTree
 
 DEFAULT_RESOLUTION = 40
-_N_SAMPLES = 20000
-_K_CANDIDATES = 8
+#: Version of how the node values are computed (part of the grids' cache key): 2 = exact
+#: nearest-face distances (1 was the nearest of the faces of 8 nearest surface samples)
+SDF_METHOD = 2
 
 
 @dataclass(frozen=True)
@@ -183,25 +186,15 @@ def point_triangle_distance(points: np.ndarray, triangles: np.ndarray) -> np.nda
     return np.linalg.norm(points - result, axis=1)
 
 
-def unsigned_distance(mesh: trimesh.Trimesh, points: np.ndarray, seed: int = 0) -> np.ndarray:
-    """Distance from ``points (n, 3)`` to the surface of ``mesh`` → ``(n,) float64``."""
-    samples, face_idx = trimesh.sample.sample_surface(mesh, _N_SAMPLES, seed=seed)
-    samples = np.vstack([samples, mesh.triangles_center])
-    face_idx = np.concatenate([face_idx, np.arange(len(mesh.faces))])
-    tree = cKDTree(samples)
-    k = min(_K_CANDIDATES, len(samples))
-    _, nn = tree.query(points, k=k)
-    nn = nn.reshape(len(points), k)
-    tris = mesh.triangles
-    best = np.full(len(points), np.inf)
-    for j in range(k):
-        d = point_triangle_distance(points, tris[face_idx[nn[:, j]]])
-        best = np.minimum(best, d)
-    return best
+def unsigned_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
+    """Exact distance from ``points (n, 3)`` to the surface of ``mesh`` → ``(n,) float64``."""
+    from ddgc_bench.geometry.bvh import TriangleBVH
+
+    return TriangleBVH.from_mesh(mesh).nearest(points)[0]
 
 
 def compute_sdf_grid(mesh: trimesh.Trimesh, resolution: int = DEFAULT_RESOLUTION,
-                     pad_fraction: float = 0.15, seed: int = 0) -> SdfGrid:
+                     pad_fraction: float = 0.15) -> SdfGrid:
     """Signed distances of watertight ``mesh`` on a ``resolution``³ grid over its padded box.
 
     The padding is ``pad_fraction`` × the largest extent (at least 5 mm) on every side.
@@ -213,7 +206,7 @@ def compute_sdf_grid(mesh: trimesh.Trimesh, resolution: int = DEFAULT_RESOLUTION
     votes = sum(_parity_inside(tris, axes, a).astype(np.int64) for a in range(3))
     inside = votes >= 2
     nodes = np.stack(np.meshgrid(*axes, indexing="ij"), axis=-1).reshape(-1, 3)
-    dist = unsigned_distance(mesh, nodes, seed=seed).reshape(inside.shape)
+    dist = unsigned_distance(mesh, nodes).reshape(inside.shape)
     values = np.where(inside, -dist, dist)
     origin = np.array([ax[0] for ax in axes])
     spacing = np.array([ax[1] - ax[0] for ax in axes])
