@@ -24,6 +24,10 @@ class Tolerances:
         merged into one contact, the nearest to the surface (bounds the number of wrenches).
     max_contacts_per_link: at most this many contacts are kept per link and grasp (farthest-point
         selection over the merged contacts); 0 keeps all.
+    field_exact_within: an object's distance field
+        (:class:`~ddgc_bench.metrics.fields.RefinedGridField`) is exact (nearest-face distance)
+        wherever its certified bound does not rule out a distance below this; farther away its
+        value is the grid's, kept within the certified bounds.
     """
 
     contact_distance: float = 2.0e-4
@@ -34,6 +38,7 @@ class Tolerances:
     hand_point_spacing: float = 1.5e-3
     contact_merge_distance: float = 5.0e-3
     max_contacts_per_link: int = 2
+    field_exact_within: float = 1.0e-2
 
 
 DEFAULT_TOLERANCES = Tolerances()

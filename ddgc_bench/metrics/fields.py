@@ -9,19 +9,18 @@ uses to skip steps safely. Implementations:
   objects' :class:`~ddgc_bench.objects.sdf.SdfGrid`). Exact on the flat parts of an object whose
   grid cell corners all see the same face; elsewhere (edges, corners, thin parts) the interpolant
   rounds the surface off by up to about a third of a grid spacing.
-* :class:`RefinedGridField`: the grid, made exact within half a cell (+0.5 mm) of the surface (exact
-  point-triangle distances, :func:`triangle_distances`, to candidate faces); the default object
-  field of the autograsp. Outside that band its values are trilinear and may over-estimate the
-  distance by up to :attr:`RefinedGridField.coarse_error`; :func:`field_lower_bound` gives a
-  guaranteed lower bound (used to cull hand points safely).
+* :class:`RefinedGridField`: the grid of exact node values with certified (Lipschitz) bounds
+  everywhere, exact (nearest face of a box hierarchy) wherever ``|d| < 10 mm`` is not ruled out;
+  the default object field of the autograsp. :func:`field_lower_bound` gives its certified lower
+  bound (used to cull hand points safely).
 * :class:`MeshDistanceField`: exact, through trimesh's closest-point and containment queries
   (slow; for tests and validation).
 * :class:`PlaneField` (the table, ``z = height``, normal +z), :class:`TransformedField` (a field
   posed in the world by ``world_T_field``) and :class:`UnionField` (the minimum of several).
 
 With numba, grids and unions of grids and planes are evaluated by compiled kernels
-(:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.nearest`,
-:func:`~ddgc_bench.geometry.triangles.nearest_faces_of_samples`) that give the numpy code's values.
+(:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.bvh`) that give the numpy
+code's values.
 """
 
 from __future__ import annotations
@@ -33,11 +32,9 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.nearest import BucketGrid
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
-from ddgc_bench.geometry.triangles import closest_point_on_triangles, face_table, nearest_faces_of_samples
 from ddgc_bench.jit import AVAILABLE as JIT
-from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields, union_value
+from ddgc_bench.metrics.packed_fields import coarse_values, leaf_bounds, pack_fields, union_value
 
 __all__ = [
     "DistanceField",
@@ -226,96 +223,119 @@ class GridDistanceField:
 
 
 class RefinedGridField(GridDistanceField):
-    """A grid field made exact near the surface: where the grid value is within ``band`` of zero
-    (default half a cell plus 0.5 mm), the distance is recomputed exactly against the mesh
-    triangles and the sign taken from the nearest face's
-    normal; normals there point from the closest surface point. Candidate faces: those of the
-    ``k`` nearest of ``n_samples`` surface samples and their edge neighbours. Far values stay trilinear.
+    """A grid field with certified bounds, exact near the surface.
 
-    This removes the grid's rounding of convex edges and corners (trilinear interpolation
-    over-estimates the distance there by up to about a third of a cell), which matters for the
-    0.1 mm autograsp band.
+    The grid's node values must be exact signed distances of ``mesh``
+    (:func:`~ddgc_bench.objects.sdf.compute_sdf_grid` computes them so). The true signed distance
+    d is 1-Lipschitz, so at a point q of a grid cell every corner k bounds it:
+    ``d(node_k) − |q − node_k| <= d(q) <= d(node_k) + |q − node_k|``; the largest of the eight
+    lower and the smallest of the eight upper bounds are :meth:`bounds`. Outside the grid box,
+    d(x) lies between ``lo(q) − |x − q|`` (and ``|x − q| + gap``, the mesh being ``gap`` inside the
+    box) and ``up(q) + |x − q|``, q the nearest box point. These bounds hold everywhere, also
+    across thin walls and at sharp edges where the trilinear value is far off.
+
+    :meth:`signed_distance` is exact (the nearest face, :class:`~ddgc_bench.geometry.bvh.TriangleBVH`,
+    searched within the certified upper bound, so no face is missed) wherever the bounds do not
+    rule out ``|d| < exact_within`` (``Tolerances.field_exact_within``, 10 mm), and the trilinear
+    value clamped into the bounds elsewhere. The sign of an exact value is the certified one where
+    the bounds exclude zero, else that of the closest feature's angle-weighted pseudo-normal.
+    :meth:`lower_bound` is the certified lower bound (what the point-tree culling uses).
     """
 
-    def __init__(self, origin, spacing, values, mesh: trimesh.Trimesh, band: float | None = None,
-                 n_samples: int = 40000, k: int = 2, seed: int = 0):
+    def __init__(self, origin, spacing, values, mesh: trimesh.Trimesh, exact_within: float | None = None):
         super().__init__(origin, spacing, values)
+        from ddgc_bench.config import DEFAULT_TOLERANCES
+        from ddgc_bench.geometry.bvh import TriangleBVH
+
         self.mesh = mesh
-        self._tri = np.asarray(mesh.triangles, dtype=np.float64)
         self._fn = np.asarray(mesh.face_normals, dtype=np.float64)
-        self._table = face_table(self._tri)
-        samples, face = trimesh.sample.sample_surface(mesh, n_samples, seed=seed)
-        self._sface = np.concatenate([face, np.arange(len(mesh.faces))])
-        # nearest-sample search (exact, as a kd-tree would answer it; compiled)
-        self._buckets = BucketGrid(np.vstack([samples, mesh.triangles_center]), area=float(mesh.area))
-        self._k = int(min(k, len(self._sface)))
-        # edge neighbours of every face: the true closest face near an edge is one of them
-        nb = np.repeat(np.arange(len(mesh.faces))[:, None], 3, axis=1)
-        adj = np.asarray(mesh.face_adjacency, dtype=np.int64).reshape(-1, 2)
-        fill = np.zeros(len(mesh.faces), np.int64)
-        for a, b in ((0, 1), (1, 0)):
-            for f_, g_ in zip(adj[:, a], adj[:, b]):
-                if fill[f_] < 3:
-                    nb[f_, fill[f_]] = g_
-                    fill[f_] += 1
-        self._nb = nb
-        self.band = float(0.5 * self.cell_size + 5e-4 if band is None else band)
+        self._bvh = TriangleBVH.from_mesh(mesh)
+        self.exact_within = float(DEFAULT_TOLERANCES.field_exact_within if exact_within is None else exact_within)
+        lo, hi = np.asarray(mesh.bounds, dtype=np.float64)
+        #: how far inside the grid box the mesh lies at least (0 if it reaches out of the box)
+        self.gap = float(max(min((lo - self.origin).min(), (self._hi - hi).min()), 0.0))
 
     @classmethod
     def from_grid_and_mesh(cls, grid, mesh: trimesh.Trimesh, **kw) -> "RefinedGridField":
         """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
         return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
 
-    def _exact(self, p: np.ndarray, need_point: bool = True):
-        """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` (None unless
-        ``need_point``) and nearest face ``(n,)`` of points ``p (n, 3)``."""
-        # candidates: the faces of the k nearest samples and their edge neighbours
-        sd, face = nearest_faces_of_samples(p, self._table, self._buckets, self._k, self._sface, self._nb)
-        c = closest_point_on_triangles(p, self._tri[face]) if need_point else None
-        return sd, c, face
+    def bounds(self, points):
+        """Trilinear value and certified lower and upper bounds of the signed distance at
+        ``points (n, 3)``: three ``(n,)`` (compiled when numba is available:
+        :func:`~ddgc_bench.metrics.packed_fields.leaf_bounds`, the numbers of :meth:`bounds_numpy`)."""
+        if JIT:
+            if self._pack is None:
+                self._pack = pack_fields([self])
+            c, lo, up = leaf_bounds(self._pack, points)
+            return c[:, 0], lo[:, 0], up[:, 0]
+        return self.bounds_numpy(points)
 
-    @property
-    def coarse_error(self) -> float:
-        """Assumed bound on |grid value − exact value| (half a cell; trilinear interpolation of
-        an exact SDF errs by about a third of a cell at convex edges)."""
-        return 0.5 * self.cell_size
+    def bounds_numpy(self, points):
+        """The numpy reference of :meth:`bounds` (the same operations, the same bits)."""
+        p, q, t, base = self._locate(points)
+        corners = self._corners(base)
+        coarse, _ = trilinear_blend(corners, t)
+        i0 = np.minimum(((q - self.origin) / self.spacing).astype(np.int64), self.shape - 2)
+        a0 = q - (self.origin + i0 * self.spacing)
+        a1 = q - (self.origin + (i0 + 1) * self.spacing)
+        s0, s1 = a0 * a0, a1 * a1
+        lo = np.full(len(p), -np.inf)
+        up = np.full(len(p), np.inf)
+        for c, (ix, iy, iz) in zip(corners, np.ndindex(2, 2, 2)):
+            r = np.sqrt((s1 if ix else s0)[:, 0] + (s1 if iy else s0)[:, 1] + (s1 if iz else s0)[:, 2])
+            lo = np.maximum(lo, c - r)
+            up = np.minimum(up, c + r)
+        d = p - q
+        out = np.flatnonzero(np.any(d != 0, axis=1))
+        if len(out):
+            dist = np.sqrt(d[out, 0] * d[out, 0] + d[out, 1] * d[out, 1] + d[out, 2] * d[out, 2])
+            coarse[out] = coarse[out] + dist
+            lo[out] = np.maximum(lo[out] - dist, dist + self.gap)
+            up[out] = up[out] + dist
+        return coarse, lo, up
 
-    def coarse_distance(self, points) -> np.ndarray:
-        """The plain trilinear value (no refinement), ``(n,)``."""
-        return GridDistanceField.signed_distance(self, points)
+    def _exact(self, p: np.ndarray, lo: np.ndarray, up: np.ndarray):
+        """Exact signed distance ``(n,)``, closest surface point ``(n, 3)`` and nearest face
+        ``(n,)`` of points ``p (n, 3)`` with certified bounds ``lo, up (n,)``."""
+        bound = np.maximum(np.abs(lo), np.abs(up)) * (1.0 + 1e-9) + 1e-12
+        dist, face, closest, side = self._bvh.nearest(p, bound)
+        sign = np.where(lo > 0, 1.0, np.where(up < 0, -1.0, side))
+        return sign * dist, closest, face
 
-    def refine(self, points, coarse: np.ndarray) -> np.ndarray:
-        """Exact values where ``|coarse| < band``, ``coarse`` elsewhere (``points (n, 3)``)."""
+    def refine(self, points, coarse: np.ndarray, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
+        """:meth:`signed_distance` ``(n,)`` of ``points (n, 3)`` whose :meth:`bounds` are
+        ``coarse, lo, up``."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        g = np.array(coarse, dtype=np.float64)
-        near = np.flatnonzero(np.abs(g) < self.band)
+        lo, up = np.asarray(lo, np.float64), np.asarray(up, np.float64)
+        out = np.minimum(np.maximum(np.asarray(coarse, np.float64), lo), up)
+        near = self._near(lo, up)
         if len(near):
-            g[near] = self._exact(p[near], need_point=False)[0]
-        return g
+            out[near] = self._exact(p[near], lo[near], up[near])[0]
+        return out
+
+    def _near(self, lo: np.ndarray, up: np.ndarray) -> np.ndarray:
+        """Indices where the bounds do not rule out ``|d| < exact_within``."""
+        return np.flatnonzero((lo < self.exact_within) & (up > -self.exact_within))
 
     def signed_distance(self, points) -> np.ndarray:
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        return self.refine(p, GridDistanceField.signed_distance(self, p))
+        return self.refine(p, *self.bounds(p))
 
     def lower_bound(self, points) -> np.ndarray:
-        """A guaranteed lower bound of the exact signed distance, ``(n,)``: exact within the
-        band, the trilinear value minus :attr:`coarse_error` outside it (where
-        :meth:`signed_distance` may over-estimate; used to cull far points safely)."""
-        p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-        g = GridDistanceField.signed_distance(self, p)
-        near = np.abs(g) < self.band
-        out = g - self.coarse_error
-        if near.any():
-            out[near] = self._exact(p[near], need_point=False)[0]
-        return out
+        """A certified lower bound of the exact signed distance, ``(n,)`` (see :meth:`bounds`;
+        used to cull far points safely)."""
+        return self.bounds(points)[1]
 
     def normals(self, points) -> np.ndarray:
+        """Outward unit normals ``(n, 3)``: from the closest surface point where the distance is
+        exact (the face normal on the surface), the grid's gradient elsewhere."""
         p = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         n = super().normals(p)
-        g = super().signed_distance(p)
-        near = np.flatnonzero(np.abs(g) < self.band)
+        _, lo, up = self.bounds(p)
+        near = self._near(lo, up)
         if len(near):
-            sd, c, f = self._exact(p[near])
+            sd, c, f = self._exact(p[near], lo[near], up[near])
             away = (p[near] - c) * np.where(sd < 0, -1.0, 1.0)[:, None]
             n[near] = np.where((np.abs(sd) > 1e-7)[:, None], _unit(away), self._fn[f])
         return n
@@ -353,8 +373,8 @@ class MeshDistanceField:
 
 def field_lower_bound(field: DistanceField, points) -> np.ndarray:
     """A lower bound of ``field``'s exact signed distance at ``points (n, 3)`` -> ``(n,)``: its
-    ``lower_bound`` method where it has one (fields whose values far from the surface are
-    approximate, :class:`RefinedGridField`), else its signed distance."""
+    ``lower_bound`` method where it has one (:class:`RefinedGridField`: its certified bound),
+    else its signed distance."""
     lb = getattr(field, "lower_bound", None)
     return lb(points) if lb is not None else field.signed_distance(points)
 

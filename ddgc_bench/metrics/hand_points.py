@@ -10,15 +10,12 @@ equal-size leaves; every node stores a bounding sphere (centre, radius). :meth:`
 walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.fields.DistanceField`:
 a node whose lower bound ``lb(centre) − L·radius`` is at least ``band`` is not opened, so only the
 points near the object are evaluated; ``lb`` is
-:func:`~ddgc_bench.metrics.fields.field_lower_bound` (for a refined grid: the trilinear value
-minus its error bound away from the surface), so a node is never culled on an over-estimate.
-The result is each pose's minimum signed distance, exact where it is below ``band`` and a valid
-lower bound otherwise. With a two-stage field (one that offers ``coarse_distance``,
-``coarse_error``, ``band`` and ``refine``, e.g.
-:class:`~ddgc_bench.metrics.fields.RefinedGridField`) only the points that can be a pose's
-minimum, or that must be reported, are refined, and the minimum is exact only below
-``min(band, field.band − field.coarse_error)`` (0.5 mm: the field refines within its band, and a
-coarse value above it may over-estimate by the error, so it is reported less the error).
+:func:`~ddgc_bench.metrics.fields.field_lower_bound` (for a refined grid: its certified
+Lipschitz bound), so a node is never culled on an over-estimate. The result is each pose's
+minimum signed distance, exact where it is below ``band`` and a valid lower bound otherwise.
+With a field that offers certified ``bounds`` and an exact ``refine``
+(:class:`~ddgc_bench.metrics.fields.RefinedGridField`) only the points that can be a pose's
+minimum below ``band``, or that must be reported, are refined.
 For packed fields (:func:`~ddgc_bench.metrics.packed_fields.pack_of`) the node levels run in one
 compiled call, :func:`~ddgc_bench.metrics.packed_fields.walk_nodes`, with the same culling.
 """
@@ -197,13 +194,6 @@ class PointTree:
         radii = cat([self.radii[i] for i in node_levels], (0,))
         return NodeLevels(centres, radii, offsets, fan, float(radii.min()) if len(radii) else np.inf)
 
-    def _compiled_walk_exact(self, pack, L: float, band: float) -> bool:
-        """Whether the compiled node walk (coarse lower bounds only) culls exactly as the exact
-        bounds would: a node whose centre lies within a refined field's band (``|coarse| <
-        band_m``) has an exact value below ``band_m + error_m`` and is never culled when
-        ``L · radius >= band_m + error_m − band`` for every node; the walk keeps such nodes open."""
-        return L * self.node_levels.min_radius >= pack.reach - band
-
     def query(self, poses: np.ndarray, field, band: float, collect_below: float | None = None):
         """Minimum signed distance of the posed points per pose.
 
@@ -220,7 +210,7 @@ class PointTree:
         r_idx = np.arange(R)
         nodes = np.zeros(R, dtype=np.int64)
         pack = pack_of(field) if JIT else None
-        walked = pack is not None and self._compiled_walk_exact(pack, L, band)
+        walked = pack is not None
         if walked:  # the node levels in one compiled call, the same culling as the loop below
             lower, r_idx, nodes = walk_nodes(pack, rot, tr, self, L, band)
         for li, lv in enumerate(() if walked else self.levels):
@@ -245,40 +235,27 @@ class PointTree:
             return lower, (empty if collect_below is not None else None)
         w = leaf_points(self.points, self.leaf, nodes, r_idx, rot, tr)  # (N, leaf, 3)
         flat = w.reshape(-1, 3)
-        coarse = getattr(field, "coarse_distance", None)
-        if coarse is None:
+        bounds = getattr(field, "bounds", None)
+        if bounds is None:
             sd = field.signed_distance(flat).reshape(len(r_idx), self.leaf)
-            np.minimum.at(lower, r_idx, sd.min(axis=1))
         else:
-            # two-stage field (RefinedGridField): refine only the points that can be a pose's
-            # minimum or must be reported. The exact value differs from the coarse one by at most
-            # err, so first the coarse minimum of every candidate leaf is refined, which bounds
-            # each pose's exact minimum from above by U; then only points with coarse <= U + err
-            # can reach it (the same minimum as refining everything within 2 err of the coarse one)
-            err = float(field.coarse_error)
-            sd = coarse(flat).reshape(len(r_idx), self.leaf)
-            # what the field refines is exact; values above its band may over-estimate by up to
-            # err (deep penetrations stay coarse: any negative value is a collision)
-            slack = np.where(sd < field.band, 0.0, err)
-            col = sd.argmin(axis=1)
-            rowmin = sd[np.arange(len(r_idx)), col]
-            req = np.full(R, np.inf)
-            np.minimum.at(req, r_idx, rowmin)
-            lead = np.flatnonzero(rowmin <= req[r_idx] + 2.0 * err)
-            first = lead * self.leaf + col[lead]
-            sd.flat[first] = field.refine(flat[first], sd.flat[first])
+            # a field with certified bounds and a refinement to its signed distance
+            # (RefinedGridField): refine only the points that can hold a pose's minimum below
+            # ``band`` (lower bound below band and not above the pose's smallest upper bound) or
+            # must be reported; the others keep their lower bounds, so the minimum is the
+            # field's value below band and a lower bound above it
+            coarse, lo, up = bounds(flat)
+            lo, up = lo.reshape(len(r_idx), self.leaf), up.reshape(len(r_idx), self.leaf)
             upper = np.full(R, np.inf)
-            np.minimum.at(upper, r_idx[lead], sd.flat[first])
-            cut = upper[r_idx][:, None] + err
+            np.minimum.at(upper, r_idx, up.min(axis=1))
+            todo = (lo < band) & (lo <= upper[r_idx][:, None])
             if collect_below is not None:
-                cut = np.maximum(cut, collect_below + err)
-            todo = sd <= cut
-            todo.flat[first] = False
+                todo |= lo < collect_below
+            sd = lo
             need = np.flatnonzero(todo)
             if len(need):
-                sd.flat[need] = field.refine(flat[need], sd.flat[need])
-            # (unrefined points inside the band are above U, so they never hold the minimum)
-            np.minimum.at(lower, r_idx, (sd - slack).min(axis=1))
+                sd.flat[need] = field.refine(flat[need], coarse[need], lo.flat[need], up.flat[need])
+        np.minimum.at(lower, r_idx, sd.min(axis=1))
         if collect_below is None:
             return lower, None
         rows, cols = np.nonzero(sd < collect_below)

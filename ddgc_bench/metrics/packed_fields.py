@@ -6,8 +6,9 @@ Evaluated member by member, each query costs a handful of numpy calls per member
 batches of a planner's closings that overhead is most of the time. :class:`PackedFields` flattens
 such a union into *leaves* (a plane or an SDF grid, each with its ``local_T_frame`` pose) and
 evaluates every leaf's coarse value (the plane's exact value, the grid's trilinear value) at every
-point in one numba kernel, :func:`coarse_values`. The exact near-surface refinement of
-:class:`~ddgc_bench.metrics.fields.RefinedGridField` leaves stays in numpy, and the union runs it
+point in one numba kernel, :func:`coarse_values`; for
+:class:`~ddgc_bench.metrics.fields.RefinedGridField` leaves also their certified (Lipschitz)
+bounds, :func:`leaf_bounds`. The exact nearest-face distances of refined leaves are computed
 only for the points and leaves that can hold the minimum (:func:`union_value`).
 :func:`walk_nodes` runs the node levels of a hand sphere-tree query
 (:meth:`~ddgc_bench.metrics.hand_points.PointTree.query`) on packed fields in one call.
@@ -29,7 +30,8 @@ import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["PackedFields", "pack_fields", "pack_of", "coarse_values", "union_value", "walk_nodes"]
+__all__ = ["PackedFields", "pack_fields", "pack_of", "coarse_values", "leaf_bounds", "union_value",
+           "walk_nodes"]
 
 PLANE, GRID = 0, 1  #: leaf kinds
 
@@ -40,24 +42,26 @@ _FLAT_CACHE_SIZE = 8
 _FLAT_LOCK = threading.Lock()
 
 
-COARSE, VALUE, LOWER, NODE = 0, 1, 2, 3
+COARSE, VALUE, LOWER, BOUNDS = 0, 1, 2, 3
 
 
 @jit
 def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, strides, offset, flat,
-            error, band, floor, coarse, val, need):
-    """mode COARSE: coarse (n, M) = every leaf's coarse value. VALUE / LOWER: val (n,) = the
-    union's value (or lower bound) over the leaves that need no exact value, need (n, M) = the
-    refined leaves whose exact value can be the minimum, coarse = scratch; a grid leaf whose box
-    bound (its value outside the box is a boundary value, at least ``floor``, plus the distance
-    to the box) less its error is above the running minimum of the upper bounds is not
-    evaluated, as it can be neither the minimum nor refined. NODE: val = the union of the coarse
-    lower bounds (no exact values), need = the evaluated refined leaves within their band.
-    Returns the number of needs.
+            band, floor, coarse, lo, up, val, need):
+    """Every leaf's coarse value ``coarse (n, M)`` and certified bounds ``lo, up (n, M)`` (a
+    refined grid's Lipschitz bounds; the coarse value itself for planes and plain grids).
+
+    mode COARSE / BOUNDS: every leaf evaluated, nothing else. VALUE: val (n,) = the union's value
+    over the leaves that need no exact value (a refined leaf's coarse value clamped into its
+    bounds where they rule out |d| < band), need (n, M) = the refined leaves whose exact value
+    can be the minimum (lo not above the smallest upper bound). LOWER: val = the union of the
+    lower bounds. A grid leaf is not evaluated (its entries are inf) where the point is outside
+    its box and its box bound (``floor`` plus the distance to the box: no value of the leaf there
+    is below it) is above the running minimum of what is minimised. Returns the number of needs.
     (One function on purpose: calls between numba functions that pass many arrays cost ~100 ns.)
     """
     M = kind.shape[0]
-    lower = mode == LOWER or mode == NODE
+    every = mode == COARSE or mode == BOUNDS
     count = 0
     for i in range(P.shape[0]):
         px, py, pz = P[i, 0], P[i, 1], P[i, 2]
@@ -70,6 +74,7 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 z = rot[m, 2, 0] * px + rot[m, 2, 1] * py + rot[m, 2, 2] * pz + tr[m, 2]
             if kind[m] == 0:
                 v = z - height[m]
+                lo_v, up_v = v, v
             else:
                 qx = min(max(x, origin[m, 0]), hi[m, 0])
                 qy = min(max(y, origin[m, 1]), hi[m, 1])
@@ -78,9 +83,11 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 outside = dx != 0.0 or dy != 0.0 or dz != 0.0
                 dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
                 # shrunk by a relative 1e-9 so that rounding cannot lift the bound above the value
-                if (mode != COARSE and outside and umin < np.inf
-                        and dist * (1.0 - 1e-9) + floor[m] - 1e-12 - error[m] > umin):
+                if (not every and outside and umin < np.inf
+                        and dist * (1.0 - 1e-9) + floor[m] - 1e-12 > umin):
                     coarse[i, m] = np.inf
+                    lo[i, m] = np.inf
+                    up[i, m] = np.inf
                     continue
                 fx = (qx - origin[m, 0]) / spacing[m, 0]
                 fy = (qy - origin[m, 1]) / spacing[m, 1]
@@ -104,29 +111,51 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 v = c0 + (c1 - c0) * tx
                 if outside:
                     v = v + dist
+                lo_v, up_v = v, v
+                if band[m] > -np.inf:  # refined: |d(q) − d(node)| <= |q − node| at each corner
+                    ax0 = qx - (origin[m, 0] + ix * spacing[m, 0])
+                    ax1 = qx - (origin[m, 0] + (ix + 1) * spacing[m, 0])
+                    ay0 = qy - (origin[m, 1] + iy * spacing[m, 1])
+                    ay1 = qy - (origin[m, 1] + (iy + 1) * spacing[m, 1])
+                    az0 = qz - (origin[m, 2] + iz * spacing[m, 2])
+                    az1 = qz - (origin[m, 2] + (iz + 1) * spacing[m, 2])
+                    xx0, xx1, yy0, yy1 = ax0 * ax0, ax1 * ax1, ay0 * ay0, ay1 * ay1
+                    zz0, zz1 = az0 * az0, az1 * az1
+                    r000 = math.sqrt(xx0 + yy0 + zz0)
+                    r001 = math.sqrt(xx0 + yy0 + zz1)
+                    r010 = math.sqrt(xx0 + yy1 + zz0)
+                    r011 = math.sqrt(xx0 + yy1 + zz1)
+                    r100 = math.sqrt(xx1 + yy0 + zz0)
+                    r101 = math.sqrt(xx1 + yy0 + zz1)
+                    r110 = math.sqrt(xx1 + yy1 + zz0)
+                    r111 = math.sqrt(xx1 + yy1 + zz1)
+                    lo_v = max(c000 - r000, c001 - r001, c010 - r010, c011 - r011,
+                               c100 - r100, c101 - r101, c110 - r110, c111 - r111)
+                    up_v = min(c000 + r000, c001 + r001, c010 + r010, c011 + r011,
+                               c100 + r100, c101 + r101, c110 + r110, c111 + r111)
+                    if outside:  # 1-Lipschitz from q, and the mesh lies floor inside the box
+                        lo_v = max(lo_v - dist, dist + floor[m])
+                        up_v = up_v + dist
             coarse[i, m] = v
-            u = v
-            if band[m] > -np.inf and (lower or abs(v) < band[m]):
-                u = v + error[m]
-            umin = min(umin, u)
-        if mode == COARSE:
+            lo[i, m] = lo_v
+            up[i, m] = up_v
+            umin = min(umin, up_v if mode == VALUE else lo_v)
+        if every:
             continue
         best = np.inf
         for m in range(M):
-            c = coarse[i, m]
+            c = lo[i, m]
             need[i, m] = False
-            if band[m] > -np.inf:
-                if mode == NODE:  # coarse lower bound; need = "within the refined band"
-                    if abs(c) < band[m]:
-                        need[i, m] = True
-                        count += 1
-                    c = c - error[m]
-                elif abs(c) < band[m] and c - error[m] <= umin:
-                    need[i, m] = True
-                    count += 1
-                    continue
-                elif lower:
-                    c = c - error[m]
+            if mode == VALUE:
+                c = coarse[i, m]
+                if band[m] > -np.inf and c < np.inf:
+                    l, u = lo[i, m], up[i, m]
+                    if l < band[m] and u > -band[m]:  # |d| < band not ruled out: exact
+                        if l <= umin:
+                            need[i, m] = True
+                            count += 1
+                        continue
+                    c = min(max(c, l), u)
             best = min(best, c)
         val[i] = best
     return count
@@ -140,10 +169,11 @@ class PackedFields:
     posed ``(M,) bool``; rot ``(M, 3, 3)`` and tr ``(M, 3)``: ``local = rot @ p + tr`` (identity
     where not posed); kind ``(M,)`` (0 plane, 1 grid); height ``(M,)`` plane heights; origin,
     spacing, hi ``(M, 3)`` and shape, strides ``(M, 3) int64`` of the grids; offset ``(M,) int64``
-    into flat ``(K,)``, the concatenated grid values; error ``(M,)``: each leaf's bound on
-    |coarse − exact| (0 for planes and plain grids); band ``(M,)``: where a refined leaf is made
-    exact (``|coarse| < band``; −inf for leaves that are never refined); floor ``(M,)``: a grid's
-    smallest value on its box boundary (−inf for planes).
+    into flat ``(K,)``, the concatenated grid values; band ``(M,)``: a refined leaf is exact
+    where its certified bounds do not rule out ``|d| < band`` (−inf for leaves that are never
+    refined); floor ``(M,)``: outside a grid's box, no value (or lower bound) of the grid is below
+    floor plus the distance to the box (a plain grid: its smallest value on the box boundary; a
+    refined grid: the gap between its box and the mesh's bounding box; −inf for planes).
     """
 
     fields: tuple
@@ -159,10 +189,8 @@ class PackedFields:
     strides: np.ndarray
     offset: np.ndarray
     flat: np.ndarray
-    error: np.ndarray
     band: np.ndarray
     floor: np.ndarray
-    reach: float = -np.inf  #: max over refined leaves of band + error (−inf without any)
 
     def __len__(self) -> int:
         return len(self.fields)
@@ -176,15 +204,16 @@ class PackedFields:
 
 def _run(pack: PackedFields, P: np.ndarray, mode: int):
     n, M = len(P), len(pack)
-    coarse = np.empty((n, M))
-    val = np.empty(n if mode != COARSE else 0)
-    need = np.empty((n, M) if mode != COARSE else (0, M), bool)
+    coarse, lo, up = np.empty((n, M)), np.empty((n, M)), np.empty((n, M))
+    every = mode in (COARSE, BOUNDS)
+    val = np.empty(0 if every else n)
+    need = np.empty((0, M) if every else (n, M), bool)
     count = 0
     if n:
         count = _kernel(P, mode, pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
                         pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
-                        pack.error, pack.band, pack.floor, coarse, val, need)
-    return coarse, val, need, count
+                        pack.band, pack.floor, coarse, lo, up, val, need)
+    return coarse, lo, up, val, need, count
 
 
 def coarse_values(pack: PackedFields, points: np.ndarray) -> np.ndarray:
@@ -193,27 +222,34 @@ def coarse_values(pack: PackedFields, points: np.ndarray) -> np.ndarray:
     return _run(pack, P, COARSE)[0]
 
 
+def leaf_bounds(pack: PackedFields, points: np.ndarray):
+    """Every leaf's coarse value and certified lower and upper bounds at every point:
+    ``points (n, 3)`` -> three ``(n, M) float64`` (the bounds of a plane or plain grid are its
+    value)."""
+    P = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+    return _run(pack, P, BOUNDS)[:3]
+
+
 def union_value(pack: PackedFields, points: np.ndarray, lower: bool = False) -> np.ndarray:
     """The union of the leaves at ``points (n, 3)`` -> ``(n,)``: the minimum of each leaf's signed
-    distance (a refined grid exact where ``|coarse| < band``, its coarse value elsewhere), or with
-    ``lower`` the minimum of each leaf's guaranteed lower bound (a refined grid's coarse value
-    less its error outside the band). A refined leaf's exact value is computed only where it can
-    be the minimum: where ``coarse − error`` is not above every leaf's upper bound (``coarse +
-    error`` where that leaf can be refined or, with ``lower``, anywhere; ``coarse`` elsewhere).
-    The result equals the member-wise minimum."""
+    distance (a refined grid exact where its bounds do not rule out ``|d| < band``, its coarse
+    value clamped into its bounds elsewhere), or with ``lower`` the minimum of each leaf's
+    certified lower bound. A refined leaf's exact value is computed only where it can be the
+    minimum (its lower bound not above every leaf's upper bound). The result equals the
+    member-wise minimum."""
     P = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    _, val, need, count = _run(pack, P, LOWER if lower else VALUE)
+    coarse, lo, up, val, need, count = _run(pack, P, LOWER if lower else VALUE)
     if count:
         for m in np.flatnonzero(need.any(axis=0)):
             rows = np.flatnonzero(need[:, m])
-            exact = pack.fields[m]._exact(pack.local(m, P[rows]), need_point=False)[0]
+            exact = pack.fields[m].refine(pack.local(m, P[rows]), coarse[rows, m], lo[rows, m], up[rows, m])
             val[rows] = np.minimum(val[rows], exact)
     return val
 
 
 @jit
 def _walk_kernel(rot, tr, centres, offsets, radii, fan, n_levels, L, band, posed, lrot, ltr, kind,
-                 height, origin, spacing, hi, shape, strides, offset, flat, error, band_m, floor,
+                 height, origin, spacing, hi, shape, strides, offset, flat, band_m, floor,
                  lower, cur_r, cur_n, nxt_r, nxt_n):
     """The node levels of :meth:`~ddgc_bench.metrics.hand_points.PointTree.query` for packed
     fields: returns the number of (pose, node) pairs left at the leaf level, held in
@@ -230,19 +266,16 @@ def _walk_kernel(rot, tr, centres, offsets, radii, fan, n_levels, L, band, posed
             for a in range(3):
                 P[i, a] = ((rot[r, a, 0] * centres[c, 0] + rot[r, a, 2] * centres[c, 2])
                            + rot[r, a, 1] * centres[c, 1]) + tr[r, a]  # as hand_points._rotate
-        coarse = np.empty((n, M))
+        coarse, lo, up = np.empty((n, M)), np.empty((n, M)), np.empty((n, M))
         val = np.empty(n)
         need = np.empty((n, M), np.bool_)
-        _kernel(P, NODE, posed, lrot, ltr, kind, height, origin, spacing, hi, shape, strides, offset,
-                flat, error, band_m, floor, coarse, val, need)
+        _kernel(P, LOWER, posed, lrot, ltr, kind, height, origin, spacing, hi, shape, strides, offset,
+                flat, band_m, floor, coarse, lo, up, val, need)
         k = 0
         for i in range(n):
             r = cur_r[i]
             lb = val[i] - L * radii[offsets[li] + cur_n[i]]
-            flagged = False
-            for m in range(M):
-                flagged = flagged or need[i, m]
-            if not flagged and lb >= band:
+            if lb >= band:
                 lower[r] = min(lower[r], lb)
             else:
                 for j in range(fan[li]):
@@ -284,7 +317,7 @@ def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: flo
                          lv.offsets, lv.radii, lv.fan, nl, float(L), float(band),
                          pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
                          pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
-                         pack.error, pack.band, pack.floor, lower, *bufs)
+                         pack.band, pack.floor, lower, *bufs)
     r_idx, nodes = (bufs[0], bufs[1]) if nl % 2 == 0 else (bufs[2], bufs[3])
     return lower, r_idx[:n].copy(), nodes[:n].copy()
 
@@ -331,7 +364,6 @@ def pack_fields(fields) -> PackedFields | None:
     shape = np.full((M, 3), 2, np.int64)
     strides = np.zeros((M, 3), np.int64)
     offset = np.zeros(M, np.int64)
-    error = np.zeros(M)
     band = np.full(M, -np.inf)
     floor = np.full(M, -np.inf)
     grids = []
@@ -347,13 +379,12 @@ def pack_fields(fields) -> PackedFields | None:
         floor[m] = f.boundary_min
         grids.append((m, f))
         if isinstance(f, RefinedGridField):
-            error[m], band[m] = f.coarse_error, f.band
+            band[m], floor[m] = f.exact_within, f.gap
     flat, offs = _concatenated([f for _, f in grids])
     for (m, _), o in zip(grids, offs):
         offset[m] = o
     return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
-                        origin, spacing, hi, shape, strides, offset, flat, error, band, floor,
-                        float((band + error).max()) if np.isfinite(band).any() else -np.inf)
+                        origin, spacing, hi, shape, strides, offset, flat, band, floor)
 
 
 def _concatenated(grids: list):
