@@ -37,8 +37,8 @@ def test_query_minimum_equals_refining_every_point(field, rng, name):
     world = np.einsum("nij,pj->npi", poses[:, :3, :3], pts) + poses[:, None, :3, 3]
     full = field.signed_distance(world.reshape(-1, 3)).reshape(len(poses), -1)
     ref = full.min(axis=1)
-    # exact below the field's refinement band less its grid error (0.5 mm), a lower bound above
-    near = ref < min(band, field.band - field.coarse_error)
+    # exact below the band (the field's bounds are certified), a lower bound above
+    near = ref < band
     assert near.sum() >= 10  # the poses do reach the surface
     np.testing.assert_allclose(lower[near], ref[near], rtol=0, atol=1e-12)
     assert (lower[~near] <= ref[~near] + 1e-12).all()
@@ -54,12 +54,6 @@ def fine_field():
     return RefinedGridField.from_grid_and_mesh(compute_sdf_grid(mesh, resolution=64), mesh)
 
 
-def tree_walk_ok(fld):
-    from ddgc_bench.metrics.packed_fields import pack_of
-
-    return all(t._compiled_walk_exact(pack_of(fld), 1.0, 1e-3) for t in hand_points().trees.values())
-
-
 @pytest.mark.parametrize("name", ["palm", "knuckle", "proximal", "distal"])
 @pytest.mark.parametrize("scene", [False, True])
 def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monkeypatch, name, scene):
@@ -72,8 +66,6 @@ def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monk
 
     if not AVAILABLE:
         pytest.skip("numba is not installed")
-    # the walk needs node radii above the field's refinement reach (cell − 0.5 mm): a 64³ grid
-    assert not tree_walk_ok(field)  # the coarse module grid takes the numpy levels instead
     fld = field = fine_field
     if scene:
         T = np.eye(4)
@@ -81,7 +73,7 @@ def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monk
         fld = UnionField([field, TransformedField(field, T), PlaneField(-0.03)])
     tree = hand_points().trees[name]
     poses = _poses(rng, 80, 0.045)
-    assert tree._compiled_walk_exact(hp_mod.pack_of(fld), 1.0, 1e-3)
+    assert hp_mod.pack_of(fld) is not None  # the compiled walk runs
     lo, (ri, pts, d) = tree.query(poses, fld, 1e-3, collect_below=2e-4)
     monkeypatch.setattr(hp_mod, "JIT", False)
     lo_np, (ri_np, pts_np, d_np) = tree.query(poses, fld, 1e-3, collect_below=2e-4)

@@ -110,15 +110,23 @@ def test_box_bound_skips_far_grids_without_changing_the_value(rng):
 
 
 def test_nearest_faces_compiled_equals_numpy(rng, monkeypatch):
-    f = _refined(trimesh.creation.capsule(height=0.05, radius=0.02))
-    s, _ = trimesh.sample.sample_surface(f.mesh, 3000, seed=1)
-    p = np.concatenate([s + rng.normal(scale=0.003, size=s.shape), f.mesh.vertices])  # incl. vertex ties
-    args = (f._table, f._buckets, f._k, f._sface, f._nb)
+    from ddgc_bench.geometry.nearest import BucketGrid
+
+    mesh = trimesh.creation.capsule(height=0.05, radius=0.02)
+    s, _ = trimesh.sample.sample_surface(mesh, 3000, seed=1)
+    p = np.concatenate([s + rng.normal(scale=0.003, size=s.shape), mesh.vertices])  # incl. vertex ties
+    samples, sface = trimesh.sample.sample_surface(mesh, 20000, seed=0)
+    adj = np.asarray(mesh.face_adjacency, dtype=np.int64)
+    adj = np.concatenate([adj, adj[:, ::-1]])
+    adj = adj[np.argsort(adj[:, 0], kind="stable")]
+    nbs = adj[:, 1].reshape(len(mesh.faces), 3)  # each face's 3 edge neighbours (a closed mesh)
+    table, buckets, k = triangles.face_table(mesh.triangles), BucketGrid(samples, area=float(mesh.area)), 2
+    args = (table, buckets, k, np.asarray(sface, np.int64), nbs)
     sd, face = triangles.nearest_faces_of_samples(p, *args)  # one compiled pass
-    _, nn = f._buckets.query(p, k=f._k)
-    base = f._sface[nn]
-    cand = np.concatenate([base, f._nb[base].reshape(len(p), -1)], axis=1)
-    sd_c, face_c = triangles.nearest_faces(p, f._table, cand)  # compiled, explicit candidates
+    _, nn = buckets.query(p, k=k)
+    base = args[3][nn]
+    cand = np.concatenate([base, nbs[base].reshape(len(p), -1)], axis=1)
+    sd_c, face_c = triangles.nearest_faces(p, table, cand)  # compiled, explicit candidates
     monkeypatch.setattr(triangles, "JIT", False)
     sd_np, face_np = triangles.nearest_faces_of_samples(p, *args)  # candidates, then numpy
     for s_, f_ in ((sd_c, face_c), (sd_np, face_np)):
