@@ -35,6 +35,10 @@ class Tolerances:
     torsion_youngs, torsion_thickness, torsion_force: the mattress model of soft contacts:
         Young's modulus (the larger of the two bodies; BH8-280 links 1500, SI as GraspIt! uses
         it), layer thickness (m) and nominal normal force (N) (GraspIt!: 1500, 3 mm, 5 N).
+    field_exact_within: an object's distance field
+        (:class:`~ddgc_bench.metrics.fields.RefinedGridField`) is exact (nearest-face distance)
+        wherever its certified bound does not rule out a distance below this; farther away its
+        value is the grid's, kept within the certified bounds.
     """
 
     contact_distance: float = 2.0e-4
@@ -51,6 +55,7 @@ class Tolerances:
     torsion_youngs: float = 1500.0
     torsion_thickness: float = 3.0e-3
     torsion_force: float = 5.0
+    field_exact_within: float = 1.0e-2
 
 
 DEFAULT_TOLERANCES = Tolerances()
