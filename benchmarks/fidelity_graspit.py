@@ -28,17 +28,11 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from ddgc_bench.config import QualityConfig  # noqa: E402
 from ddgc_bench.metrics import evaluate_grasps  # noqa: E402
-from ddgc_bench.metrics.graspit_reference import load_contact_sets, load_pregrasps  # noqa: E402
+from ddgc_bench.metrics.graspit_reference import (  # noqa: E402
+    load_contact_sets, load_pregrasps, pregrasp_agreement)
 from ddgc_bench.metrics.quality import Reason, epsilon_batch  # noqa: E402
 
 SHARED = Path(__file__).resolve().parents[2] / "shared" / "reference-data"
-
-
-def spearman(a: np.ndarray, b: np.ndarray) -> float:
-    """Spearman's ρ of two ``(n,)`` samples (average ranks for ties); NaN for n < 3."""
-    from scipy.stats import spearmanr
-
-    return float(spearmanr(a, b).statistic) if len(a) >= 3 else float("nan")
 
 
 def contact_set_figures(golden: Path, name: str, hull: str) -> dict:
@@ -57,17 +51,8 @@ def pregrasp_figures(golden: Path, meshes: Path, name: str, quality: QualityConf
 
     pg = load_pregrasps(golden / f"{name}.json")
     mesh = trimesh.load(meshes / f"{name}.obj", force="mesh", process=False)
-    target = object_geometry(mesh)
-    ev = evaluate_grasps(pg.pose, pg.dofs, target, closing="from_dofs", quality=quality)
-    free = pg.prefree & ~ev.start_collision
-    fc_ours, fc_them = ev.epsilon > 0, pg.eps > 0
-    both = free & fc_ours & fc_them
-    return {"n": len(pg.eps), "start_agree": float(np.mean(pg.prefree == ~ev.start_collision)),
-            "free_both": int(free.sum()), "fc_agree": float(np.mean(fc_ours[free] == fc_them[free])),
-            "fc_ours": int(fc_ours[free].sum()), "fc_them": int(fc_them[free].sum()),
-            "rho": spearman(ev.epsilon[both], pg.eps[both]), "both_fc": int(both.sum()),
-            "links_agree": float(np.mean((ev.link_contact[free] == pg.link_contact[free]).all(axis=1))),
-            "dof_err": float(np.median(np.abs(ev.dofs[free, 1:] - pg.dofs_post[free, 1:])))}
+    ev = evaluate_grasps(pg.pose, pg.dofs, object_geometry(mesh), closing="from_dofs", quality=quality)
+    return pregrasp_agreement(pg, ev)
 
 
 def main(argv=None) -> None:
@@ -100,8 +85,8 @@ def main(argv=None) -> None:
         quality = QualityConfig(mu=float(mu[name]), cone=args.cone, hull=args.hull)
         f = pregrasp_figures(args.golden, args.meshes, name, quality)
         print(f"{name:>9} {f['start_agree']:>7.1%} {f['free_both']:>5} {f['fc_agree']:>9.1%} "
-              f"{f['fc_ours']:>7}/{f['fc_them']:<8} {f['rho']:>6.3f} {f['both_fc']:>4} "
-              f"{f['links_agree']:>6.1%} {f['dof_err']:>8.4f}")
+              f"{f['fc_ours']:>7}/{f['fc_graspit']:<8} {f['rho']:>6.3f} {f['both_fc']:>4} "
+              f"{f['links_agree']:>6.1%} {f['dof_error']:>8.4f}")
 
 
 if __name__ == "__main__":

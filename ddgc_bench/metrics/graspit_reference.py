@@ -134,3 +134,26 @@ def load_contact_sets(path: str | Path) -> GraspItContactSets:
             from_planner=np.array([p for _, _, p in recs]),
             com=np.asarray(d["cog_obj_m"], dtype=np.float64),
             max_radius=float(d["maxRadius_m"]), mu=float(d["cof_hand_object"]))
+
+
+def pregrasp_agreement(pregrasps: GraspItPregrasps, evaluation) -> dict:
+    """How our evaluation of GraspIt!'s pre-grasps agrees with what GraspIt! did.
+
+    evaluation: the :class:`~ddgc_bench.metrics.evaluator.GraspEvaluation` of ``pregrasps.pose``
+    / ``pregrasps.dofs``. Returns the start-collision agreement (all pre-grasps); over those
+    collision-free in both (``free_both``): force-closure agreement and counts, the contact-link-set
+    agreement and the median |ΔDOF| of the flexions; Spearman ρ of ε where both are force closure.
+    """
+    from scipy.stats import spearmanr
+
+    pg, ev = pregrasps, evaluation
+    free = pg.prefree & ~ev.start_collision
+    ours, theirs = ev.epsilon > 0, pg.eps > 0
+    both = free & ours & theirs
+    rho = float(spearmanr(ev.epsilon[both], pg.eps[both]).statistic) if both.sum() >= 3 else float("nan")
+    return {"n": len(pg.eps), "start_agree": float(np.mean(pg.prefree == ~ev.start_collision)),
+            "free_both": int(free.sum()), "fc_agree": float(np.mean(ours[free] == theirs[free])),
+            "fc_ours": int(ours[free].sum()), "fc_graspit": int(theirs[free].sum()),
+            "rho": rho, "both_fc": int(both.sum()),
+            "links_agree": float(np.mean((ev.link_contact[free] == pg.link_contact[free]).all(axis=1))),
+            "dof_error": float(np.median(np.abs(ev.dofs[free, 1:] - pg.dofs_post[free, 1:])))}
