@@ -9,9 +9,8 @@ command's own modules imported and the work done.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import logging
+from collections.abc import Callable
 
 import click
 
