@@ -9,6 +9,7 @@ from ddgc_bench.errors import InputError
 from ddgc_bench.metrics import Closing, ObjectGeometry, evaluate_grasps
 from ddgc_bench.metrics.autograsp import autograsp
 from ddgc_bench.metrics.fields import PlaneField, RefinedGridField
+from ddgc_bench.metrics.quality import epsilon_batch
 from ddgc_bench.objects.sdf import compute_sdf_grid
 from tests.metrics._poses import palm_down as _down
 
@@ -32,7 +33,10 @@ def test_open_closing_is_autograsp_then_epsilon(box, poses):
     np.testing.assert_array_equal(ev.start_collision, r.start_collision)
     assert ev.start_collision.tolist() == [False, False, False, True]
     assert ev.reasons[3] == "start_collision" and ev.epsilon[3] == -1
-    assert (ev.epsilon[:3] > 0).all() and np.isnan(ev.volume).all()  # volume only when asked
+    p, n, m = r.contacts.padded(4)
+    q = epsilon_batch(p, n, np.zeros(3), box.max_radius, m, volume=False)
+    np.testing.assert_array_equal(ev.epsilon[:3], q.epsilon[:3])  # ε of autograsp's own contacts
+    assert (ev.epsilon[:3] > 0).any() and np.isnan(ev.volume).all()  # volume only when asked
     assert ev.link_contact.shape == (4, 9) and (ev.contacts.counts(4)[:3] > 0).all()
 
 
@@ -68,7 +72,11 @@ def test_chunks_volume_hull_and_bad_input(box, poses):
     assert len(parts.contacts) == len(whole.contacts)
     assert (whole.volume[:3] > 0).all() and whole.volume[3] == 0
     g = evaluate_grasps(poses, np.full(4, 0.3), box, quality=QualityConfig(hull="graspit"))
-    assert ((g.epsilon > 0) == (whole.epsilon > 0)).all() or "qhull_error" in set(g.reasons)
+    # where GraspIt!'s qhull ran, the same force closure, but for GraspIt!'s lack of a closure
+    # tolerance: an origin on the hull's boundary (ε ~ 1e-11) is force closure there
+    ran = g.reasons != "qhull_error"
+    closed = g.epsilon > QualityConfig().closure_tol
+    np.testing.assert_array_equal(closed[ran], (whole.epsilon > 0)[ran])
     with pytest.raises(InputError, match="did you mean 'open'"):
         evaluate_grasps(poses, np.zeros(4), box, closing="opne")
     assert len(evaluate_grasps(np.zeros((0, 4, 4)), np.zeros((0, 4)), box)) == 0
