@@ -47,13 +47,17 @@ def graspit_reference_dir() -> Path | None:
     return _reference_dir("DDGC_BENCH_GRASPIT_REF", "graspit-meshes", "meshes.json")
 
 
+def _present(path: Path | None, folder: str) -> Path:
+    """``path``, or skip the test: the reference data is absent."""
+    if path is None:
+        pytest.skip(f"GraspIt! reference data (shared/reference-data/{folder}) not present")
+    return path
+
+
 @pytest.fixture(scope="session")
 def graspit_ref() -> Path:
-    """Path of the GraspIt! reference data; skips the test when it is absent."""
-    d = graspit_reference_dir()
-    if d is None:
-        pytest.skip("GraspIt! reference data (shared/reference-data/graspit-meshes) not present")
-    return d
+    """Path of GraspIt!'s meshes; skips the test when they are absent."""
+    return _present(graspit_reference_dir(), "graspit-meshes")
 
 
 def graspit_golden_dir() -> Path | None:
@@ -64,7 +68,4 @@ def graspit_golden_dir() -> Path | None:
 @pytest.fixture(scope="session")
 def graspit_golden() -> Path:
     """Path of the GraspIt! golden results; skips the test when they are absent."""
-    d = graspit_golden_dir()
-    if d is None:
-        pytest.skip("GraspIt! golden data (shared/reference-data/graspit-golden) not present")
-    return d
+    return _present(graspit_golden_dir(), "graspit-golden")

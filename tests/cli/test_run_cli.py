@@ -13,17 +13,13 @@ import pytest
 from ddgc_bench.methods import register, unregister
 from ddgc_bench.methods.random_approach import RandomApproach
 from tests.cli._util import run
+from tests.data._util import household_dataset
 from tests.ddgc_model.test_checkpoint import _Evil
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    from ddgc_bench.data import GenConfig, generate_dataset
-
-    path = tmp_path_factory.mktemp("run-cli") / "ds"
-    generate_dataset(path, GenConfig(object_set="household", levels=(1,), scenes_per_level=1, seed=2,
-                                     image_size=48, scenes_per_shard=1, grasps=False))
-    return path
+    return household_dataset(tmp_path_factory.mktemp("run-cli") / "ds", levels=(1,))
 
 
 def _argv(dataset, checkpoint, out, method="ddgc"):

@@ -10,16 +10,12 @@ import numpy as np
 import pytest
 
 from tests.cli._util import run
+from tests.data._util import household_dataset
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
-    from ddgc_bench.data import GenConfig, generate_dataset
-
-    path = tmp_path_factory.mktemp("run-quality") / "ds"
-    generate_dataset(path, GenConfig(object_set="household", levels=(2,), scenes_per_level=1, seed=2,
-                                     image_size=48, scenes_per_shard=1, grasps=False))
-    return path
+    return household_dataset(tmp_path_factory.mktemp("run-quality") / "ds", levels=(2,))
 
 
 def _run(dataset, out, capsys, *extra):

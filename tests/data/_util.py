@@ -49,3 +49,14 @@ def write_manifest(path: Path, doc: dict) -> None:
 
     doc = {**doc, "digest": manifest_digest(doc)}
     (Path(path) / "manifest.json").write_text(json.dumps(doc, indent=1))
+
+
+def household_dataset(path: Path, levels: tuple[int, ...] = (1,), seed: int = 2,
+                      image_size: int = 48) -> Path:
+    """A tiny dataset at ``path``: one scene per level of household objects, no grasps."""
+    from ddgc_bench.data import GenConfig, generate_dataset
+
+    generate_dataset(path, GenConfig(object_set="household", levels=levels, scenes_per_level=1,
+                                     seed=seed, image_size=image_size, scenes_per_shard=1,
+                                     grasps=False))
+    return path
