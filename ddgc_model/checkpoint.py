@@ -69,6 +69,8 @@ def _load_failure(exc: BaseException) -> str:
     differently across versions) whose informative sentence, the refused global or opcode, is
     kept. Otherwise the first sentence of the message. Nothing is cut inside a word.
     """
+    if isinstance(exc, KeyError):  # torch looked up a legacy-format magic number it did not find
+        return "not a file torch wrote"
     text = re.sub(r"\x1b\[[0-9;]*m", "", str(exc)).replace("WeightsUnpickler error:", "\n")
     lines = [ln.strip() for ln in text.splitlines() if ln.strip()]
     if not lines:

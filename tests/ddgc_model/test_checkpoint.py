@@ -37,6 +37,7 @@ def test_refusals_are_whole_sentences_naming_the_file_and_what_to_do(tmp_path):
     (tmp_path / "evil-plain.pt").write_bytes(pickle.dumps({"format": _Evil(marker)}))
     good = default_checkpoint("ddgc").read_bytes()
     (tmp_path / "trunc.pt").write_bytes(good[: len(good) // 2])
+    (tmp_path / "text.pt").write_text("junk\n")  # torch reads it as a legacy magic number: KeyError
 
     evil = _refusal(tmp_path / "evil.pt")
     assert "refused without running them" in evil and "GLOBAL io.open" in evil
@@ -45,7 +46,8 @@ def test_refusals_are_whole_sentences_naming_the_file_and_what_to_do(tmp_path):
     trunc = _refusal(tmp_path / "trunc.pt")
     assert "(truncated or foreign: PytorchStreamReader failed reading zip archive: failed finding " \
            "central directory);" in trunc
-    for path in ("evil.pt", "evil-plain.pt", "trunc.pt"):
+    assert "(truncated or foreign: not a file torch wrote);" in _refusal(tmp_path / "text.pt")
+    for path in ("evil.pt", "evil-plain.pt", "trunc.pt", "text.pt"):
         msg = _refusal(tmp_path / path)
         assert "\n" not in msg and msg.startswith(str(tmp_path / path))
         assert msg.endswith("and pass --checkpoint CKPT.pt")
