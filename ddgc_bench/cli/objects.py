@@ -122,7 +122,7 @@ def import_cmd(source: str, path: Path, overwrite: bool, max_faces: int | None) 
     Large meshes: sanitising takes about 5 s and 0.2 GB of memory per 100,000 faces. A mesh
     over 200,000 faces (ImportConfig.large_mesh_faces in ddgc_bench/config.py) gets a warning
     and a status line per stage; --max-faces N simplifies such meshes to N faces first (a
-    2-million-face scan to 100,000 in a few seconds).
+    620,000-face mesh: 36 s and 1.1 GB whole, 12 s and 0.6 GB with --max-faces 100000).
     """
     from ddgc_bench.cli.console import err_console
     from ddgc_bench.cli.progress import Counter

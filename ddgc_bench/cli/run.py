@@ -66,8 +66,10 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 @click.option("--top-k", default=10, type=click.IntRange(1), help="Grasps averaged in the top-k figures.")
 @click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
 @click.option("--quality", default="exact", metavar="NAME", show_default=True,
-              help="What grasps are ranked by and ε computed with: exact (GraspIt!'s ε, exact hull), "
-                   "graspit (GraspIt!'s own qhull call, with its failures), paper-code (the DDGC / "
+              help="What grasps are ranked by and ε computed with: exact (GraspIt!'s ε, exact hull, "
+                   "8-edge point contacts), graspit (what GraspIt! computes for the BH8-280: soft "
+                   "20-edge contacts with curvature torsion and its own qhull call, failures "
+                   "included; about 50 ms a grasp more), paper-code (the DDGC / "
                    "Multi-FinGAN evaluation code's value, ranked descending; ε exact). Every run also "
                    "stores the paper-code value of each grasp.")
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
