@@ -6,6 +6,17 @@ is computed once; N input rotations are drawn with the approach direction within
 translation seed is the target mesh's centre (mean of its surface samples); the generator gives
 pose and spread; the refinement closes each finger to within ``touch_distance`` of the scene's
 objects; the harness then autograsps from those flexions, filters and scores like any method.
+
+With ``table_aware`` (the default; issue #16) inference respects the table: the seed cap is
+:data:`TABLE_AWARE_CONE_DEG` (chosen by measurement on held-out scenes); a hand whose open pose
+reaches under the table top is backed off along its approach (at most ``lift_max``); the
+refinement stops fingers at the table too (within 1 mm of it) and clamps to the joint limits; candidates whose open
+hand collides with any object or the table, whose closing sweep (``sweep_checks`` flexion steps
+from open to the refined value) hits the table or another object, or whose finger the table or
+another object stops before the target are rejected before ranking (python-fcl on the link
+meshes, as the harness), and ``reject_oversample × N`` candidates are drawn so that N survive
+(where fewer do, the least-bad rejected fill up to N). The harness closes the returned grasps
+from the open hand (``close_from_dofs=False``), so it reproduces the closing itself.
 """
 
 from __future__ import annotations
@@ -23,7 +34,11 @@ import torch
 from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
 
-__all__ = ["DDGCMethod", "default_checkpoint", "downward_seeds", "load_model"]
+__all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "load_model"]
+
+#: seed cap (deg) of table-aware inference, set from measurement (issue #16: 20/30/45/60 on
+#: held-out egad-val scenes, best top-10 ε with at most 5 % of grasps below the table)
+TABLE_AWARE_CONE_DEG = 30.0
 
 _CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
@@ -85,7 +100,12 @@ class DDGCMethod(GraspMethod):
     a trained model must beat); oversample: generate ``oversample × N`` candidates and return the
     N with the smallest penalty of the model's own geometric losses (collision with any scene
     object, depth below the table, contact distance, with the training weights), best first;
-    1 returns the generator's N as they come.
+    1 returns the generator's N as they come. table_aware (default True; module notes): lift,
+    table-aware refinement, collision rejection, closing from open, cone :data:`TABLE_AWARE_CONE_DEG`;
+    False is the earlier inference (cone from the checkpoint, harness closes from the refined
+    flexions). lift_max: longest back-off (m) along the approach of an open hand under the
+    table; reject_oversample: candidates drawn per returned grasp for the rejection;
+    sweep_checks: flexion steps of the closing sweep tested.
     """
 
     name: ClassVar[str] = "ddgc"
@@ -98,6 +118,10 @@ class DDGCMethod(GraspMethod):
     untrained: bool = False
     oversample: int = 1
     threads: int | None = None
+    table_aware: bool = True
+    lift_max: float = 0.05
+    reject_oversample: int = 4
+    sweep_checks: int = 3
     _state: dict = field(default_factory=dict, repr=False, compare=False)
 
     def _model(self):
@@ -138,39 +162,149 @@ class DDGCMethod(GraspMethod):
         if self.threads:
             torch.set_num_threads(int(self.threads))
         model, cfg, refine = self._model()
-        n_out, n = n, n * max(1, int(self.oversample))  # n: candidates generated
+        aware = bool(self.table_aware)
+        n_out = n
+        factor = max(1, int(self.oversample))
+        if aware:
+            factor = max(factor, int(self.reject_oversample))
+        n = n * factor  # n: candidates generated
         pts_world, nrm_world = [], []
         for mesh, T in zip(scene.meshes, scene.world_T_object):
             p, q = object_samples(mesh, None, cfg.object_points)
             pts_world.append(p @ np.asarray(T)[:3, :3].T + np.asarray(T)[:3, 3])
             nrm_world.append(q @ np.asarray(T)[:3, :3].T)
         centre = pts_world[scene.target].mean(0)
-        R0 = downward_seeds(n, self.cone_deg if self.cone_deg is not None else cfg.test_cone_deg, rng)
+        cone = self.cone_deg if self.cone_deg is not None else (
+            TABLE_AWARE_CONE_DEG if aware else cfg.test_cone_deg)
+        R0 = downward_seeds(n, cone, rng)
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+        info: dict = {}
         with torch.no_grad():
             image = scene_image(scene.rgb, scene.masks, scene.target, cfg)[None].to(self.device)
             feat, logits = model.encode(image)
             types = None
-            info_types = {}
             if cfg.n_types:
                 p = torch.sigmoid(logits[0]).cpu().numpy().astype(np.float64) + 1e-6
                 types_np = rng.choice(len(p), size=n, p=p / p.sum())
                 types = torch.as_tensor(types_np, device=self.device)
-                info_types = {"type_probabilities": [round(float(v), 4) for v in p],
-                              "type_counts": np.bincount(types_np, minlength=len(p)).tolist()}
+                info = {"type_probabilities": [round(float(v), 4) for v in p],
+                        "type_counts": np.bincount(types_np, minlength=len(p)).tolist()}
             R, spread, T = model.generate(feat.expand(n, -1), f32(R0), f32(centre).expand(n, 3), types)
             pose = pose_matrix(R, T)
-            dofs, touched = refine(pose, spread, f32(np.concatenate(pts_world))[None].expand(n, -1, 3))
-            if n > n_out:
-                keep = self._select(cfg, pose, dofs, pts_world, nrm_world, scene, n_out)
-                pose, dofs, touched = pose[keep], dofs[keep], touched[keep]
+            if not aware:
+                all_pts = f32(np.concatenate(pts_world))[None].expand(n, -1, 3)
+                dofs, touched = refine(pose, spread, all_pts)
+                keep = self._select(cfg, pose, dofs, pts_world, nrm_world, scene, n_out) \
+                    if n > n_out else torch.arange(n)
+            else:
+                spread = spread.clamp(refine.posed.dof_lower[0], refine.posed.dof_upper[0])
+                pose, lifted = self._lift(pose, spread, scene.table_height)
+                dofs, touched, blocked = self._refine_aware(refine, pose, spread, pts_world, scene)
+                order = self._select(cfg, pose, dofs, pts_world, nrm_world, scene, n) \
+                    if self.oversample > 1 else torch.arange(n)
+                keep, n_free = self._reject(pose, dofs, blocked, order, scene, n_out)
+                info.update(lifted=float(lifted.float().mean()), candidates=n, returned_free=n_free)
+            pose, dofs, touched = pose[keep], dofs[keep], touched[keep]
         out_T = pose.double().cpu().numpy()
         # re-orthonormalise in float64 so the harness's rigidity check holds exactly
         u, _, vt = np.linalg.svd(out_T[:, :3, :3])
         out_T[:, :3, :3] = u @ vt
-        return MethodOutput(out_T, dofs.double().cpu().numpy(), closed=False, close_from_dofs=True,
+        out_dofs = dofs.double().cpu().numpy()
+        if aware:  # the harness closes from the open hand with the spread; flexions are advice only
+            info["refined_flexion_mean"] = float(out_dofs[:, 1:].mean()) if len(out_dofs) else 0.0
+            out_dofs[:, 1:] = 0.0
+        return MethodOutput(out_T, out_dofs, closed=False, close_from_dofs=not aware,
                             info={"checkpoint_sha256": self._state["sha"],
-                                  "fingers_touched": float(touched.float().mean()), **info_types})
+                                  "fingers_touched": float(touched.float().mean()), **info})
+
+    def _lift(self, pose: torch.Tensor, spread: torch.Tensor, table_height: float,
+              margin: float = 2e-3) -> tuple[torch.Tensor, torch.Tensor]:
+        """Back each open hand off along its approach until its lowest surface sample is
+        ``margin`` above the table top: ``pose (B, 4, 4)``, ``spread (B,)`` -> lifted pose
+        ``(B, 4, 4)`` and ``(B,) bool`` which moved. A hand that would need more than
+        ``lift_max`` (or whose approach is within ~78° of horizontal) is left where it is; the
+        collision rejection removes it."""
+        posed = self._state["refine"].posed
+        open_dofs = torch.zeros(len(pose), 4, dtype=pose.dtype, device=pose.device)
+        open_dofs[:, 0] = spread
+        low = posed.points(pose, open_dofs, "surface")[..., 2].amin(1)           # (B,)
+        deficit = (table_height + margin - low).clamp_min(0.0)
+        a = pose[:, :3, :3] @ posed.approach                                     # (B, 3) world approach
+        rise = (-a[:, 2]).clamp_min(0.0)                                         # height gained per m back
+        back = deficit / rise.clamp_min(0.2)
+        move = (deficit > 0) & (rise >= 0.2) & (back <= self.lift_max)
+        out = pose.clone()
+        out[:, :3, 3] = pose[:, :3, 3] - torch.where(move, back, torch.zeros_like(back))[:, None] * a
+        return out, move
+
+    def _refine_aware(self, refine, pose: torch.Tensor, spread: torch.Tensor, pts_world, scene,
+                      contact: float = 1e-3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """Table-aware refinement: ``pose (B, 4, 4)``, ``spread (B,)`` -> ``dofs (B, 4)``,
+        ``touched (B, 3) bool`` and ``blocked (B,) bool``.
+
+        Each finger closes until it is within ``touch_distance`` of an object or within
+        ``contact`` of the table top (the refinement's touch distance would stop the fingertips
+        of a hand over a small object short of it), whichever comes first; blocked: some finger
+        is stopped by the table or another object before the target (closing from open, the
+        harness would end it there, touching them)."""
+        f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+        B = len(pose)
+        fd = list(refine.posed.sets.finger_dof)
+        on_t, hit_t = refine(pose, spread, f32(pts_world[scene.target])[None].expand(B, -1, 3))
+        others = [p for k, p in enumerate(pts_world) if k != scene.target]
+        obst = f32(np.concatenate(others) if others else np.full((1, 3), 1e3))[None].expand(B, -1, 3)
+        on_o, hit_o = refine(pose, spread, obst, scene.table_height - refine.touch_distance + contact)
+        inf = torch.full_like(on_t[:, fd], float("inf"))
+        stop_t = torch.where(hit_t, on_t[:, fd], inf)
+        stop_o = torch.where(hit_o, on_o[:, fd], inf)
+        touched = hit_t | hit_o
+        dofs = on_t.clone()
+        dofs[:, fd] = torch.where(touched, torch.minimum(stop_t, stop_o), torch.zeros_like(stop_t))
+        return dofs, touched, (hit_o & (stop_o < stop_t)).any(1)
+
+    def _reject(self, pose: torch.Tensor, dofs: torch.Tensor, blocked: torch.Tensor, order: torch.Tensor,
+                scene, n_out: int) -> tuple[torch.Tensor, int]:
+        """Indices of ``n_out`` candidates, taken in ``order (B,)``: first those that pass the
+        collision tests (module notes), then where too few do, the rejected with the fewest
+        failed tests. Returns the indices and how many passed. ``pose (B, 4, 4)``, ``dofs (B, 4)``."""
+        from ddgc_bench.grasps.transfer import label_collisions, scene_of
+        from ddgc_bench.hand.model import dofs_to_joints
+
+        if "collision" not in self._state or self._state["collision"][0] is not scene:
+            placed = [(m, np.asarray(T, dtype=np.float64)) for m, T in zip(scene.meshes, scene.world_T_object)]
+            self._state["collision"] = (scene, scene_of(placed, scene.table_height))
+        cscene = self._state["collision"][1]
+        W = pose.double().cpu().numpy()
+        u, _, vt = np.linalg.svd(W[:, :3, :3])
+        W[:, :3, :3] = u @ vt
+        D = dofs.double().cpu().numpy()
+        steps = np.linspace(0.0, 1.0, max(1, int(self.sweep_checks)) + 1)        # 0 = open hand
+        others = np.arange(len(scene.meshes)) != scene.target
+        order_np = order.cpu().numpy()
+        bad = blocked.cpu().numpy().astype(int)                                   # (B,) failed tests
+        chosen: list[int] = []
+        chunk = max(n_out, 8)
+        for s in range(0, len(order_np), chunk):
+            idx = order_np[s:s + chunk]
+            idx = idx[bad[idx] == 0]   # the refinement already rejects these
+            if len(idx):
+                scaled = D[idx][None].repeat(len(steps), 0)                        # (S, m, 4)
+                scaled[:, :, 1:] *= steps[:, None, None]
+                joints = dofs_to_joints(scaled.reshape(-1, 4), validate=False)
+                flags, table = label_collisions(np.tile(W[idx], (len(steps), 1, 1)), joints, cscene)
+                flags, table = flags.reshape(len(steps), len(idx), -1), table.reshape(len(steps), len(idx))
+                open_hit = flags[0].any(1) | table[0]                              # incl. the target
+                sweep_hit = (flags[1:][..., others].any(-1) | table[1:]).any(0)
+                bad[idx] += 2 * open_hit + sweep_hit
+                chosen += [int(i) for i in idx if bad[i] == 0][:n_out - len(chosen)]
+            if len(chosen) >= n_out:
+                break
+        n_free = len(chosen)
+        if n_free < n_out:
+            rest = [int(i) for i in order_np if i not in set(chosen)]
+            rest.sort(key=lambda i: bad[i])  # stable: fewest failed tests, then in order
+            chosen += rest[:n_out - n_free]
+        return torch.as_tensor(chosen, dtype=torch.long, device=pose.device), n_free
 
     def _select(self, cfg, pose, dofs, pts_world, nrm_world, scene, n_out: int) -> torch.Tensor:
         """Indices of the ``n_out`` candidates with the smallest geometric penalty, best first
@@ -195,4 +329,6 @@ class DDGCMethod(GraspMethod):
         path = self.checkpoint or str(default_checkpoint(self.name))
         return {"checkpoint": str(path), "device": self.device, "cone_deg": self.cone_deg,
                 "touch_distance": self.touch_distance, "untrained": self.untrained,
-                "oversample": self.oversample}
+                "oversample": self.oversample, "table_aware": self.table_aware,
+                "lift_max": self.lift_max, "reject_oversample": self.reject_oversample,
+                "sweep_checks": self.sweep_checks}
