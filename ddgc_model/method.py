@@ -38,7 +38,8 @@ __all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward
 
 #: seed cap (deg) of table-aware inference, set from measurement (issue #16: 20/30/45/60 on
 #: held-out egad-val scenes (gen --seed 1), best top-10 ε with at most 5 % of grasps below the
-#: table: 20° for both models, ε falling with the cap, 0.152 / 0.144 / 0.131 at 20 / 30 / 45° for DDGC)
+#: table: 20° for both models, ε falling with the cap: DDGC 0.152 / 0.144 / 0.135 at 20 / 30 / 45°,
+#: Multi-FinGAN 0.149 / 0.149 / 0.144)
 TABLE_AWARE_CONE_DEG = 20.0
 
 _CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"

@@ -143,7 +143,8 @@ def test_methods_conform_and_sample_from_checkpoints(trained, tmp_path):
         m = get_method(method, checkpoint=str(small))
         out = m.sample(scene, 7, np.random.default_rng(0))
         assert out.world_T_hand.shape == (7, 4, 4) and out.dofs.shape == (7, 4)
-        assert out.close_from_dofs and not out.closed
+        # table-aware inference (#16): the harness closes from the open hand
+        assert not out.close_from_dofs and not out.closed and (out.dofs[:, 1:] == 0).all()
         # seeds approach from above: the palm's +z points down within the cone
         assert (out.world_T_hand[:, 2, 2] < 0).all()
         assert out.info["checkpoint_sha256"]
