@@ -12,9 +12,9 @@ import pytest
 from tests.conftest import REPO_ROOT
 
 PACKAGES = ("ddgc_bench", "baselines", "ddgc_model")
-_COMPILE = ("import numpy as np; from ddgc_bench.geometry.nearest import BucketGrid; "
-            "rng = np.random.default_rng(0); g = BucketGrid(rng.random((50, 3))); "
-            "g.query(rng.random((5, 3)), k=2); "
+_COMPILE = ("import numpy as np, trimesh; from ddgc_bench.geometry.bvh import TriangleBVH; "
+            "m = trimesh.creation.box((0.1, 0.1, 0.1)); "
+            "TriangleBVH.from_mesh(m).nearest(np.random.default_rng(0).random((5, 3))); "
             "from ddgc_bench.jit import AVAILABLE; print(AVAILABLE)")
 
 

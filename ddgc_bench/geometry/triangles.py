@@ -2,15 +2,11 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ddgc_bench.geometry.nearest import knn_point
-from ddgc_bench.jit import AVAILABLE as JIT, jit
+from ddgc_bench.jit import jit
 
-__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances", "nearest_faces",
-           "nearest_faces_of_samples"]
+__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances"]
 
 
 def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -116,68 +112,6 @@ def triangle_distances(points: np.ndarray, table: np.ndarray, faces: np.ndarray
 
 
 @jit
-def _nearest_kernel(P, F, T, sd, face):
-    k = F.shape[1]
-    dist = np.empty(k)
-    off = np.empty(k)
-    for i in range(F.shape[0]):
-        face[i], sd[i] = _nearest_one(P[i, 0], P[i, 1], P[i, 2], F[i], T, dist, off)
-
-
-@jit
-def _nearest_one(px, py, pz, cand, T, dist, off):
-    """(face, signed distance) of one point among its candidate faces ``cand (K,)``;
-    dist, off: ``(K,)`` scratch."""
-    best = np.inf
-    for j in range(len(cand)):  # pass 1: the smallest distance
-        dd, off[j] = _pair(px, py, pz, T, cand[j])
-        dist[j] = math.sqrt(dd)
-        best = min(best, dist[j])
-    lim = best * (1 + 1e-6) + 1e-12
-    pick, score = -1, -np.inf
-    for j in range(len(cand)):  # pass 2: among the ties, the face that faces the point most squarely
-        sc = abs(off[j]) if dist[j] <= lim else -1.0
-        if sc > score:
-            pick, score = j, sc
-    return cand[pick], (-dist[pick] if off[pick] < 0 else dist[pick])
-
-
-@jit
-def _sampled_kernel(P, k, origin, h, dims, start, order, pts, sample_face, neighbours, T, sd, face):
-    nb = neighbours.shape[1]
-    idx, d2 = np.empty(k, np.int64), np.empty(k)
-    cand = np.empty(k * (1 + nb), np.int64)
-    dist, off = np.empty(len(cand)), np.empty(len(cand))
-    for i in range(P.shape[0]):
-        knn_point(P[i, 0], P[i, 1], P[i, 2], k, origin, h, dims, start, order, pts, idx, d2)
-        for j in range(k):
-            cand[j] = sample_face[idx[j]]
-        for j in range(k):
-            for m in range(nb):
-                cand[k + j * nb + m] = neighbours[cand[j], m]
-        face[i], sd[i] = _nearest_one(P[i, 0], P[i, 1], P[i, 2], cand, T, dist, off)
-
-
-def nearest_faces_of_samples(points: np.ndarray, table: np.ndarray, grid, k: int,
-                             sample_face: np.ndarray, neighbours: np.ndarray
-                             ) -> tuple[np.ndarray, np.ndarray]:
-    """:func:`nearest_faces` with the candidates of each point = the faces of its ``k`` nearest
-    surface samples (``grid``: a :class:`~ddgc_bench.geometry.nearest.BucketGrid` of them;
-    ``sample_face (S,) int``) followed by those faces' ``neighbours (F, m) int``, in one compiled
-    pass (the same candidates, order and numbers as building them with ``grid.query``).
-    Returns ``signed distance (n,)`` and ``face (n,) int64``."""
-    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    n = len(p)
-    if not JIT or n == 0:
-        _, nn = grid.query(p, k=k)
-        base = sample_face[nn.reshape(n, k)]
-        return nearest_faces(p, table, np.concatenate([base, neighbours[base].reshape(n, -1)], axis=1))
-    sd, face = np.empty(n), np.empty(n, np.int64)
-    _sampled_kernel(p, int(k), *grid.arrays, sample_face, neighbours, table, sd, face)
-    return sd, face
-
-
-@jit
 def _pair(px, py, pz, T, f):
     """:func:`_pair_distances` of one pair, operation for operation (same rounding)."""
     wx, wy, wz = px - T[0, f], py - T[1, f], pz - T[2, f]
@@ -197,33 +131,3 @@ def _pair(px, py, pz, T, f):
     dd = min(ww - t0 * (2.0 * d1 - t0 * g00), ww - t1 * (2.0 * d2 - t1 * g11))
     dd = min(dd, ww - 2.0 * d1 + g00 - t2 * (2.0 * d3 - t2 * T[19, f]))
     return max(dd, 0.0), s
-
-
-def nearest_faces(points: np.ndarray, table: np.ndarray, candidates: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray]:
-    """The nearest of each point's candidate faces, with the signed distance to it.
-
-    points ``(n, 3)``; table: :func:`face_table` ``(20, F)``; candidates ``(n, K) int``. Among
-    faces whose distance is within a relative 1e-6 (+1e-12 m) of the smallest (a closest point on
-    a shared edge or vertex), the one whose plane offset is largest in magnitude wins: it faces
-    the point most squarely, so its side is the point's side (a cheap stand-in for the
-    angle-weighted pseudo-normal). Returns ``signed distance (n,)`` (negative on the back side
-    of that face) and ``face (n,) int64``. Compiled when numba is available; the numpy path
-    gives the same numbers.
-    """
-    p = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
-    fi = np.ascontiguousarray(candidates, dtype=np.int64).reshape(len(p), -1)
-    n, k = fi.shape
-    if JIT and n:
-        sd, face = np.empty(n), np.empty(n, np.int64)
-        _nearest_kernel(p, fi, np.ascontiguousarray(table, dtype=np.float64), sd, face)
-        return sd, face
-    dd, s = triangle_distances(np.repeat(p, k, axis=0), table, fi.reshape(-1))
-    d = np.sqrt(dd).reshape(n, k)
-    s = s.reshape(n, k)  # = (p − closest)·face normal, as the closest point is on the face
-    best = d.min(axis=1, keepdims=True) if k else np.zeros((n, 1))
-    tie = d <= best * (1 + 1e-6) + 1e-12
-    j = np.argmax(np.where(tie, np.abs(s), -1.0), axis=1)
-    rows = np.arange(n)
-    sign = np.where(s[rows, j] < 0, -1.0, 1.0)
-    return sign * d[rows, j], fi[rows, j]

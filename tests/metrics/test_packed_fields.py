@@ -4,7 +4,6 @@ import numpy as np
 import pytest
 import trimesh
 
-import ddgc_bench.geometry.triangles as triangles
 from ddgc_bench.geometry.se3 import axis_angle_to_matrix, make_pose
 from ddgc_bench.jit import AVAILABLE
 from ddgc_bench.metrics.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
@@ -107,31 +106,6 @@ def test_box_bound_skips_far_grids_without_changing_the_value(rng):
     p = np.concatenate([rng.uniform(-0.05, 0.05, (3000, 3)), rng.uniform(0.95, 1.05, (3000, 3))])
     np.testing.assert_allclose(u.signed_distance(p), ref.signed_distance(p), rtol=0, atol=1e-15)
     np.testing.assert_allclose(u.lower_bound(p), ref.lower_bound(p), rtol=0, atol=1e-15)
-
-
-def test_nearest_faces_compiled_equals_numpy(rng, monkeypatch):
-    from ddgc_bench.geometry.nearest import BucketGrid
-
-    mesh = trimesh.creation.capsule(height=0.05, radius=0.02)
-    s, _ = trimesh.sample.sample_surface(mesh, 3000, seed=1)
-    p = np.concatenate([s + rng.normal(scale=0.003, size=s.shape), mesh.vertices])  # incl. vertex ties
-    samples, sface = trimesh.sample.sample_surface(mesh, 20000, seed=0)
-    adj = np.asarray(mesh.face_adjacency, dtype=np.int64)
-    adj = np.concatenate([adj, adj[:, ::-1]])
-    adj = adj[np.argsort(adj[:, 0], kind="stable")]
-    nbs = adj[:, 1].reshape(len(mesh.faces), 3)  # each face's 3 edge neighbours (a closed mesh)
-    table, buckets, k = triangles.face_table(mesh.triangles), BucketGrid(samples, area=float(mesh.area)), 2
-    args = (table, buckets, k, np.asarray(sface, np.int64), nbs)
-    sd, face = triangles.nearest_faces_of_samples(p, *args)  # one compiled pass
-    _, nn = buckets.query(p, k=k)
-    base = args[3][nn]
-    cand = np.concatenate([base, nbs[base].reshape(len(p), -1)], axis=1)
-    sd_c, face_c = triangles.nearest_faces(p, table, cand)  # compiled, explicit candidates
-    monkeypatch.setattr(triangles, "JIT", False)
-    sd_np, face_np = triangles.nearest_faces_of_samples(p, *args)  # candidates, then numpy
-    for s_, f_ in ((sd_c, face_c), (sd_np, face_np)):
-        np.testing.assert_array_equal(sd, s_)
-        np.testing.assert_array_equal(face, f_)
 
 
 def test_object_field_and_hand_points_are_cached_per_content():
