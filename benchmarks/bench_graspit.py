@@ -33,7 +33,8 @@ from baselines.graspit.eigengrasps import ORIGIN, dofs_to_amplitudes
 from baselines.graspit.method import GraspItMethod, scene_fields, upright_reference
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.objects import get_object_set, record_for_id
-from ddgc_bench.runner.evaluate import object_geometry, score_grasps
+from ddgc_bench.metrics.scene import object_geometry
+from ddgc_bench.runner.evaluate import score_grasps
 
 RANDOM_IDS = (0, 1, 2, 3, 4, 10, 20, 50, 100, 200)
 

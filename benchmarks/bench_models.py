@@ -4,7 +4,7 @@ Sampling: for targets of 4-object scenes of a dataset (default ``datasets/egad-v
 the wall time of ``method.sample(scene, N, rng)`` (image encoding, seeds, generator, finger
 refinement) plus the collision computation the paper's timing includes: the python-fcl check of
 the N returned hands against the table and the other objects
-(:func:`ddgc_bench.grasps.transfer.label_collisions`). One warm-up call per method first (model
+(:func:`ddgc_bench.metrics.scene.label_collisions`). One warm-up call per method first (model
 load); medians over the targets.
 
 Training: scenes (training targets) per second of :func:`ddgc_model.train.train_model` for a
@@ -30,7 +30,7 @@ import torch
 
 def sample_times(method_name: str, data: Path, n_targets: int, checkpoint: str | None) -> dict:
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.grasps.transfer import label_collisions, scene_of
+    from ddgc_bench.metrics.scene import label_collisions, scene_of
     from ddgc_bench.hand.model import dofs_to_joints
     from ddgc_bench.methods import get_method
     from ddgc_bench.methods.conformance import scene_input_from

@@ -92,7 +92,7 @@ def compare(name: str, golden: Path, meshes: Path, model: str, threshold: float,
     from ddgc_bench.metrics.hand_points import hand_points
     from ddgc_bench.metrics.quality import epsilon_batch
     from ddgc_bench.metrics.torsion import mattress_torsion
-    from ddgc_bench.runner.evaluate import object_geometry
+    from ddgc_bench.metrics.scene import object_geometry
 
     tol = dataclasses.replace(DEFAULT_TOLERANCES, contact_model=model, contact_distance=threshold)
     pose, dofs, ref_counts, ref_tors, ref_eps, max_radius, mu = golden_grasps(golden / f"{name}.json",

@@ -47,7 +47,7 @@ def contact_set_figures(golden: Path, name: str, hull: str) -> dict:
 def pregrasp_figures(golden: Path, meshes: Path, name: str, quality: QualityConfig) -> dict:
     import trimesh
 
-    from ddgc_bench.runner.evaluate import object_geometry
+    from ddgc_bench.metrics.scene import object_geometry
 
     pg = load_pregrasps(golden / f"{name}.json")
     mesh = trimesh.load(meshes / f"{name}.obj", force="mesh", process=False)

@@ -269,7 +269,7 @@ class DDGCMethod(GraspMethod):
         """Indices of ``n_out`` candidates, taken in ``order (B,)``: first those that pass the
         collision tests (module notes), then where too few do, the rejected with the fewest
         failed tests. Returns the indices and how many passed. ``pose (B, 4, 4)``, ``dofs (B, 4)``."""
-        from ddgc_bench.grasps.transfer import label_collisions, scene_of
+        from ddgc_bench.metrics.scene import label_collisions, scene_of
         from ddgc_bench.hand.model import dofs_to_joints
 
         if "collision" not in self._state or self._state["collision"][0] is not scene:

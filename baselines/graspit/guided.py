@@ -86,7 +86,7 @@ class StrictAutoGraspEnergy:
     legal: ``states (n, 8) -> (n,) bool`` (the planner's collision test); object_T_reference
     ``(4, 4)``: the search frame in the target's frame; target: the harness's
     :class:`~ddgc_bench.metrics.evaluator.ObjectGeometry` of the target; obstacles: the fields that
-    stop fingers, in the target's frame (:func:`~ddgc_bench.runner.evaluate.target_frame`).
+    stop fingers, in the target's frame (:func:`~ddgc_bench.metrics.scene.target_frame`).
     Calling it on ``states (n, 8)`` returns ``energy (n,)``, the states after the approach
     ``(n, 8)`` and ``epsilon (n,)``.
     """

@@ -242,9 +242,7 @@ class GraspItMethod:
                 target_field, obstacle_field, rng):
         """GraspIt!'s GuidedPlanner children on the best planned states (:mod:`.guided`): the
         children's best grasps first (by strict energy), then the other planned states."""
-        from types import SimpleNamespace
-
-        from ddgc_bench.runner.evaluate import object_geometry, target_frame
+        from ddgc_bench.metrics.scene import object_geometry, target_frame
 
         from .energy import Evaluator, SceneGeometry
         from .guided import ChildConfig, StrictAutoGraspEnergy, child_seeds, refine_children
@@ -258,8 +256,7 @@ class GraspItMethod:
         ref = upright_reference(Wt)
         meshes = [o.mesh() if hasattr(o, "mesh") and callable(o.mesh) else o for o in objects]
         geometry = [object_geometry(m, getattr(o, "content_key", None)) for m, o in zip(meshes, objects)]
-        scene = SimpleNamespace(target=target_index, world_T_object=W, table_height=float(table_height))
-        obj_T_world, target, obstacles = target_frame(scene, geometry)
+        obj_T_world, target, obstacles = target_frame(W, target_index, float(table_height), geometry)
         ev = Evaluator(SceneGeometry(target_field, obstacle_field, Wt, ref), "contact")
         strict = StrictAutoGraspEnergy(lambda x: _legal(ev, x), obj_T_world @ ref, target, obstacles, cfg)
         out = refine_children(states[seeds], strict, rng, cfg)

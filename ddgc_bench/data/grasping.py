@@ -67,7 +67,8 @@ def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Sc
     """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled
     collision-free when the hand touches neither the table nor another object; the canonical
     poses are kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
-    from ddgc_bench.grasps.transfer import scene_of, transfer_grasps
+    from ddgc_bench.grasps.transfer import transfer_grasps
+    from ddgc_bench.metrics.scene import scene_of
 
     recs = [object_set.get(oid) for oid in scene.object_ids]
     meshes = [r.mesh() for r in recs]

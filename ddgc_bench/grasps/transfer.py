@@ -12,48 +12,14 @@ invariant to the rigid transform).
 from __future__ import annotations
 
 from dataclasses import replace
-from typing import Mapping, Sequence
-
-import numpy as np
-import trimesh
-
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.collision import CollisionScene, collision_flags
+from ddgc_bench.geometry.collision import CollisionScene
 from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.grasps.grasp_set import GraspSet
-from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.hand.surface import fcl_link_geometry
+from ddgc_bench.metrics.scene import label_collisions
 
-__all__ = ["transfer_grasps", "label_collisions", "scene_of"]
-
-
-def scene_of(others: Mapping[str, tuple[trimesh.Trimesh, np.ndarray]] | Sequence[tuple[trimesh.Trimesh, np.ndarray]],
-             table_height: float | None = 0.0) -> CollisionScene:
-    """A :class:`CollisionScene` of the non-target objects ``{name: (mesh (object frame),
-    world_T_object (4, 4))}`` (or a sequence of pairs) and the table top at ``table_height``."""
-    if not isinstance(others, Mapping):
-        others = {str(i): v for i, v in enumerate(others)}
-    placed = {}
-    for name, (mesh, T) in others.items():
-        T = check_rigid(T, f"world_T_object of '{name}'")
-        m = mesh.copy()
-        m.apply_transform(T)
-        placed[name] = m
-    return CollisionScene(placed, table_height=table_height)
-
-
-def label_collisions(world_T_hand: np.ndarray, joints: np.ndarray, scene: CollisionScene,
-                     hand: HandModel = BARRETT) -> tuple[np.ndarray, np.ndarray]:
-    """Per grasp, collisions of the posed hand with the scene: ``world_T_hand (n, 4, 4)``,
-    ``joints (n, 8)`` -> ``object flags (n, n_objects) bool`` (order ``scene.names``) and
-    ``table flags (n,) bool``."""
-    W = check_rigid(world_T_hand, "world_T_hand")
-    if W.ndim == 2:
-        W = W[None]
-    links = W[:, None] @ forward_kinematics_joints(joints, hand)
-    geoms = [fcl_link_geometry(link.mesh) for link in hand.links]
-    return collision_flags(geoms, links, scene)
+__all__ = ["transfer_grasps"]
 
 
 def transfer_grasps(grasps: GraspSet, world_T_object, scene: CollisionScene | None = None,
@@ -62,7 +28,7 @@ def transfer_grasps(grasps: GraspSet, world_T_object, scene: CollisionScene | No
     labelled.
 
     world_T_object: ``(4, 4)`` the object's scene pose; scene: the table and the *other* objects
-    (see :func:`scene_of`); None labels nothing new (collision_free kept). Adds
+    (see :func:`~ddgc_bench.metrics.scene.scene_of`); None labels nothing new (collision_free kept). Adds
     ``extra["table_collision"] (n,) bool`` and ``extra["object_collision"] (n, n_objects) bool``
     and records ``meta["scene_objects"]``. Raises :class:`InputError` for NaN / non-rigid poses.
     """

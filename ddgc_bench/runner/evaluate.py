@@ -9,7 +9,9 @@ Given the N grasps a method returned for one target, in this order:
    table stop fingers like the target; a hand that starts inside the target is not closed and
    scores ε = −1;
 3. **collision-free** = the hand in its final configuration (python-fcl, link meshes) touches
-   neither the table nor any other object (the paper removes the others);
+   neither the table nor any other object (the paper removes the others) and did not start in
+   collision; the geometry of steps 2–3 is :mod:`ddgc_bench.metrics.scene`'s, which the
+   dataset's in-scene labels use too (:func:`~ddgc_bench.grasps.transfer.label_in_scene`);
 4. ε of the target contacts (:func:`~ddgc_bench.metrics.quality.epsilon_batch`: μ = 1, 8-edge
    cones, torques ÷ the target's max radius; the GWS volume is not needed and not computed);
 5. **score** = ε for collision-free force-closure grasps, else 0; grasps are ranked by score
@@ -39,16 +41,16 @@ from collections import Counter
 from dataclasses import dataclass, field
 
 import numpy as np
-import trimesh
 
 from ddgc_bench.config import (DEFAULT_PAPER_CODE, DEFAULT_QUALITY, DEFAULT_TOLERANCES, PaperCodeConfig,
                                QualityConfig, Tolerances)
-from ddgc_bench.geometry.se3 import invert_pose
 from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
 from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.hand.model import BARRETT, dofs_to_joints
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.metrics.evaluator import Closing, ObjectGeometry, evaluate_grasps
+from ddgc_bench.metrics.scene import collision_free as collision_free_of
+from ddgc_bench.metrics.scene import label_collisions, scene_of, target_frame
 
 log = logging.getLogger(__name__)
 
@@ -100,31 +102,9 @@ class TargetScores:
         }
 
 
-def object_geometry(mesh: trimesh.Trimesh, content_key: str | None = None) -> ObjectGeometry:
-    """Build the harness geometry of an object (distance field cached by content)."""
-    from ddgc_bench.grasps.canonical import CanonicalParams, object_field
-
-    fld = object_field(mesh, CanonicalParams(), content_key)
-    return ObjectGeometry(mesh, fld, float(np.linalg.norm(mesh.vertices, axis=1).max()))
-
-
 def _hand_vertices(link_poses: np.ndarray) -> np.ndarray:
     meshes = load_link_meshes()
     return pose_link_points(link_poses, [meshes[link.mesh].vertices for link in BARRETT.links])
-
-
-def target_frame(scene: SceneInput, geometry: list[ObjectGeometry]):
-    """The target's frame and the fields that stop fingers there: ``(obj_T_world (4, 4),
-    target ObjectGeometry, obstacles)`` (the other objects and the table, posed in that frame)."""
-    from ddgc_bench.metrics.fields import PlaneField, TransformedField
-
-    k = scene.target
-    world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
-    obj_T_world = invert_pose(world_T_obj[k])
-    obstacles = [TransformedField(geometry[j].field, obj_T_world @ world_T_obj[j])
-                 for j in range(len(geometry)) if j != k]
-    obstacles.append(TransformedField(PlaneField(scene.table_height), obj_T_world))
-    return obj_T_world, geometry[k], obstacles
 
 
 def closing_of(out: MethodOutput) -> Closing:
@@ -181,13 +161,12 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     ``"epsilon"`` or ``"paper-code"`` (module notes, step 5); a grasp whose paper-code value
     raises gets NaN there (logged), its other figures are unaffected.
     """
-    from ddgc_bench.grasps.transfer import label_collisions, scene_of
     from ddgc_bench.methods.contract import limit_dofs
 
     k = scene.target
     n = len(out.world_T_hand)
     world_T_obj = np.asarray(scene.world_T_object, dtype=np.float64)
-    obj_T_world, target, obstacles = target_frame(scene, geometry)
+    obj_T_world, target, obstacles = target_frame(world_T_obj, k, scene.table_height, geometry)
     world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
     obj_T_hand = obj_T_world[None] @ world_T_hand
     dofs_in = limit_dofs(np.asarray(out.dofs, dtype=np.float64).reshape(n, 4), method)
@@ -223,7 +202,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     def collide(i):
         obj_flags, table_flags = label_collisions(world_T_hand[i], joints[i], collision_scene)
         lowest = _hand_vertices(world_links[i])[..., 2].min(axis=1)
-        return ~(obj_flags.any(axis=1) | table_flags) & ~start[i], lowest < scene.table_height - below_table_tolerance
+        return collision_free_of(obj_flags, table_flags, start[i]), lowest < scene.table_height - below_table_tolerance
 
     live = np.array([i for i in everyone if i not in failures], dtype=int)
     collision_free, below = _scatter(_guarded("collision check", collide, live, failures),

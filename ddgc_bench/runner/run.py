@@ -166,7 +166,7 @@ def _method(config: RunConfig):
 
 
 def _geometry(object_set, object_id: str):
-    from ddgc_bench.runner.evaluate import object_geometry
+    from ddgc_bench.metrics.scene import object_geometry
 
     geo = _worker_cache.setdefault("geometry", {})
     if object_id not in geo:

@@ -18,7 +18,7 @@ from ddgc_bench.metrics.autograsp import link_min_distance
 from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.metrics import evaluate_grasps
-from ddgc_bench.runner.evaluate import object_geometry
+from ddgc_bench.metrics.scene import object_geometry
 
 BOX = (0.06, 0.08, 0.10)
 

@@ -7,7 +7,8 @@ import trimesh
 from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.se3 import axis_angle_to_matrix, make_pose
 from ddgc_bench.grasps.grasp_set import GraspSet
-from ddgc_bench.grasps.transfer import scene_of, transfer_grasps
+from ddgc_bench.grasps.transfer import transfer_grasps
+from ddgc_bench.metrics.scene import scene_of
 
 
 def _canonical():

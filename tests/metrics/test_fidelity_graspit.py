@@ -24,7 +24,7 @@ OBJECTS = ("mug", "cylinder", "box", "flask")
 def agreement(graspit_golden, graspit_ref):
     import trimesh
 
-    from ddgc_bench.runner.evaluate import object_geometry
+    from ddgc_bench.metrics.scene import object_geometry
 
     out = {}
     for name in OBJECTS:

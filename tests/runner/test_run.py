@@ -179,7 +179,7 @@ def _scene_and_geometry(dataset, scene_index: int = 0, target: int = 0):
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.methods.conformance import scene_input_from
     from ddgc_bench.objects import get_object_set
-    from ddgc_bench.runner.evaluate import object_geometry
+    from ddgc_bench.metrics.scene import object_geometry
 
     with open_dataset(dataset) as ds:
         scene = ds.scene(scene_index, grasps=False)

@@ -1,0 +1,136 @@
+"""Scene scoring geometry: what the benchmark harness and the dataset's in-scene labels share.
+
+A grasp on target object ``k`` of a scene is scored in ``k``'s frame (the frame ε is defined in):
+
+* :func:`object_geometry` — an object's :class:`~ddgc_bench.metrics.evaluator.ObjectGeometry`
+  (its distance field, cached by content; max radius about the mesh origin);
+* :func:`target_frame` — ``obj_T_world`` of the target and the fields that stop its fingers there:
+  the other objects (posed fields) and the table (a plane field);
+* :func:`scene_of` / :func:`label_collisions` — python-fcl link-mesh collisions of posed hands with
+  the other objects and the table (:mod:`ddgc_bench.geometry.collision`);
+* :func:`collision_free` — the harness's label: the final hand touches neither the table nor an
+  other object, and the evaluator did not find it in collision at the start pose;
+* :func:`palm_collisions` — the palm link alone against the same scene. The palm does not move
+  when the fingers close, so a palm that touches the scene at the start pose is a hand that is
+  not collision-free whatever the closing does (an exact, cheap necessary condition).
+
+:func:`ddgc_bench.runner.evaluate.score_grasps` (the harness) and
+:func:`ddgc_bench.grasps.transfer.label_in_scene` (the dataset's in-scene labels) both build on
+these, so a stored label is what the harness gives for the same grasp.
+"""
+
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Mapping, Sequence
+
+import numpy as np
+
+from ddgc_bench.metrics.evaluator import ObjectGeometry
+
+if TYPE_CHECKING:  # python-fcl is imported only where collisions are checked
+    import trimesh
+
+    from ddgc_bench.geometry.collision import CollisionScene
+    from ddgc_bench.hand.model import HandModel
+
+__all__ = ["object_geometry", "target_frame", "scene_of", "label_collisions", "collision_free",
+           "palm_collisions"]
+
+
+def object_geometry(mesh: "trimesh.Trimesh", content_key: str | None = None) -> ObjectGeometry:
+    """The harness geometry of an object: its autograsp field at the default SDF resolution
+    (cached by ``content_key``, or by the mesh's arrays) and its max vertex radius about the
+    mesh origin."""
+    from ddgc_bench.grasps.canonical import CanonicalParams, object_field
+
+    fld = object_field(mesh, CanonicalParams(), content_key)
+    return ObjectGeometry(mesh, fld, float(np.linalg.norm(mesh.vertices, axis=1).max()))
+
+
+def target_frame(world_T_object, target: int, table_height: float,
+                 geometry: Sequence[ObjectGeometry]):
+    """The target's frame and the fields that stop fingers there.
+
+    world_T_object: ``(K, 4, 4) float`` the scene's object poses; target: the index ``k``;
+    table_height: the table top is the plane z = table_height (world); geometry: the K objects'
+    :class:`ObjectGeometry`. Returns ``(obj_T_world (4, 4), geometry[k], obstacles)``: the other
+    objects and the table, as distance fields posed in the target's frame.
+    """
+    from ddgc_bench.geometry.se3 import invert_pose
+    from ddgc_bench.metrics.fields import PlaneField, TransformedField
+
+    k = int(target)
+    world_T_obj = np.asarray(world_T_object, dtype=np.float64)
+    obj_T_world = invert_pose(world_T_obj[k])
+    obstacles = [TransformedField(geometry[j].field, obj_T_world @ world_T_obj[j])
+                 for j in range(len(geometry)) if j != k]
+    obstacles.append(TransformedField(PlaneField(float(table_height)), obj_T_world))
+    return obj_T_world, geometry[k], obstacles
+
+
+def scene_of(others: "Mapping[str, tuple[trimesh.Trimesh, np.ndarray]] | Sequence[tuple[trimesh.Trimesh, np.ndarray]]",
+             table_height: float | None = 0.0) -> "CollisionScene":
+    """A :class:`~ddgc_bench.geometry.collision.CollisionScene` of the non-target objects
+    ``{name: (mesh (object frame), world_T_object (4, 4))}`` (or a sequence of pairs) and the
+    table top at ``table_height`` (None: no table)."""
+    from ddgc_bench.geometry.collision import CollisionScene
+    from ddgc_bench.geometry.se3 import check_rigid
+
+    if not isinstance(others, Mapping):
+        others = {str(i): v for i, v in enumerate(others)}
+    placed = {}
+    for name, (mesh, T) in others.items():
+        T = check_rigid(T, f"world_T_object of '{name}'")
+        m = mesh.copy()
+        m.apply_transform(T)
+        placed[name] = m
+    return CollisionScene(placed, table_height=table_height)
+
+
+def _world_links(world_T_hand: np.ndarray, joints: np.ndarray, hand) -> np.ndarray:
+    from ddgc_bench.geometry.se3 import check_rigid
+    from ddgc_bench.hand.kinematics import forward_kinematics_joints
+
+    W = check_rigid(world_T_hand, "world_T_hand")
+    if W.ndim == 2:
+        W = W[None]
+    return W[:, None] @ forward_kinematics_joints(joints, hand)
+
+
+def label_collisions(world_T_hand: np.ndarray, joints: np.ndarray, scene: "CollisionScene",
+                     hand: "HandModel | None" = None) -> tuple[np.ndarray, np.ndarray]:
+    """Per grasp, collisions of the posed hand with the scene: ``world_T_hand (n, 4, 4)``,
+    ``joints (n, 8)`` -> ``object flags (n, n_objects) bool`` (order ``scene.names``) and
+    ``table flags (n,) bool``."""
+    from ddgc_bench.geometry.collision import collision_flags
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.hand.surface import fcl_link_geometry
+
+    hand = hand or BARRETT
+    links = _world_links(world_T_hand, joints, hand)
+    return collision_flags([fcl_link_geometry(link.mesh) for link in hand.links], links, scene)
+
+
+def collision_free(object_flags: np.ndarray, table_flags: np.ndarray,
+                   start_collision: np.ndarray) -> np.ndarray:
+    """The harness's collision-free label ``(n,) bool`` from :func:`label_collisions`' flags of
+    the final hands (``(n, n_objects)``, ``(n,)``) and the evaluator's ``start_collision (n,)``."""
+    return ~(np.asarray(object_flags, bool).any(axis=1) | np.asarray(table_flags, bool)) \
+        & ~np.asarray(start_collision, bool)
+
+
+def palm_collisions(world_T_hand: np.ndarray, scene: "CollisionScene",
+                    hand: "HandModel | None" = None) -> tuple[np.ndarray, np.ndarray]:
+    """Collisions of each hand's palm link alone (closing does not move it) with ``scene``:
+    ``world_T_hand (n, 4, 4)`` -> ``object flags (n, n_objects) bool`` and ``table flags (n,)
+    bool``. The palm is posed exactly as :func:`label_collisions` poses it, so a flag set here
+    is set there for the same hand whatever its finger joints."""
+    from ddgc_bench.geometry.collision import collision_flags
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.hand.surface import fcl_link_geometry
+
+    hand = hand or BARRETT
+    W = np.asarray(world_T_hand, dtype=np.float64).reshape(-1, 4, 4)
+    palm = int(hand.palm_link)
+    links = _world_links(W, np.zeros((len(W), len(hand.joints))), hand)[:, [palm]]
+    return collision_flags([fcl_link_geometry(hand.links[palm].mesh)], links, scene)
