@@ -87,6 +87,7 @@ class SceneGraspDataset(torch.utils.data.Dataset):
 
     def __init__(self, path, cfg: ModelConfig, seed: int = 0, scenes: list[int] | None = None,
                  progress=None) -> None:
+        from ddgc_bench.data.manifest import check_grasp_labels
         from ddgc_bench.data.reader import open_dataset
         from ddgc_bench.objects import get_object_set
 
@@ -96,6 +97,7 @@ class SceneGraspDataset(torch.utils.data.Dataset):
             if not ds.config.grasps:
                 raise DataError(f"{path}: the dataset has no grasps; make one with `ddgc-bench gen` "
                                 "(grasps are on by default, do not pass --no-grasps)")
+            check_grasp_labels(ds.config, path)
             if len(ds) == 0:
                 raise DataError(f"{path}: the dataset holds no finished scenes; run `ddgc-bench gen` first")
             objset = get_object_set(ds.config.object_set)

@@ -87,9 +87,11 @@ def _fill_settings(config: GenConfig, scene_fn: Callable | None) -> GenConfig:
     """``config`` with every scene-generator setting and grasp parameter filled in (so that a
     changed default shows up as a configuration change on resume)."""
     from .grasping import canonical_params
+    from .manifest import GRASP_LABELS
 
     if config.grasps:
-        config = dataclasses.replace(config, grasp_params=canonical_params(config.grasp_params))
+        config = dataclasses.replace(config, grasp_params=canonical_params(config.grasp_params),
+                                     grasp_labels=GRASP_LABELS)
     if scene_fn is not None:
         return config
     sc = scene_config_for(config)

@@ -1,6 +1,8 @@
 """Grasps for dataset scenes: each object's canonical grasps (cached per object), transferred into
-the scene and labelled collision-free against the table and the other objects
-(:mod:`ddgc_bench.grasps`), and the conversion between stored fields and a ``GraspSet``.
+the scene and labelled there exactly as the benchmark harness scores them (closed from open with
+the table and the other objects stopping the fingers; see
+:func:`ddgc_bench.grasps.transfer.label_in_scene`), and the conversion between stored fields and
+a ``GraspSet``.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ def grasps_available() -> bool:
     """Whether this installation can make grasps (the grasps package is present)."""
     try:
         from ddgc_bench.grasps.canonical import canonical_grasps  # noqa: F401
-        from ddgc_bench.grasps.transfer import transfer_grasps  # noqa: F401
+        from ddgc_bench.grasps.transfer import label_in_scene  # noqa: F401
     except ImportError:
         return False
     return True
@@ -64,24 +66,23 @@ def canonical_job(job: tuple[str, str, int, dict]) -> tuple[int, int, float]:
 
 
 def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Scene:
-    """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled
-    collision-free when the hand touches neither the table nor another object; the canonical
-    poses are kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
-    from ddgc_bench.grasps.transfer import transfer_grasps
-    from ddgc_bench.metrics.scene import scene_of
+    """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled as
+    the harness scores them (:func:`~ddgc_bench.grasps.transfer.label_in_scene`: in-scene DOFs,
+    joints, ε and collision-free; the object-alone values in ``extra``); the canonical poses are
+    kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
+    from ddgc_bench.grasps.canonical import CanonicalParams
+    from ddgc_bench.grasps.transfer import label_in_scene
+    from ddgc_bench.metrics.scene import object_geometry
 
     recs = [object_set.get(oid) for oid in scene.object_ids]
-    meshes = [r.mesh() for r in recs]
+    geometry = [object_geometry(r.mesh(), r.content_key) for r in recs]
+    same_field = canonical_params(params)["sdf_resolution"] == CanonicalParams().sdf_resolution
     grasps = {}
     for k, rec in enumerate(recs):
         canon = canonical_for(rec, params)
-        others = {str(j): (meshes[j], scene.world_T_object[j])
-                  for j in range(len(recs)) if j != k}
-        world = transfer_grasps(canon, scene.world_T_object[k],
-                                scene_of(others, table_height=scene.table.height))
-        extra = {key: v for key, v in world.extra.items() if key != "object_collision"}
-        extra["object_T_hand"] = canon.poses
-        grasps[k] = dataclasses.replace(world, extra=extra)
+        world = label_in_scene(canon, scene.world_T_object, k, scene.table.height, geometry,
+                               start_prune=same_field)
+        grasps[k] = dataclasses.replace(world, extra={**world.extra, "object_T_hand": canon.poses})
     return dataclasses.replace(scene, grasps=grasps)
 
 

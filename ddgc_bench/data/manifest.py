@@ -38,7 +38,11 @@ class GenConfig:
 
     object_set: a named set or a TOML set file path; levels: objects per scene, one level after the
     other; scene: the scene generator's own settings (``SceneConfig`` fields), JSON-able;
-    grasp_params: the canonical grasp sampling (``CanonicalParams`` fields; {} = its defaults).
+    grasp_params: the canonical grasp sampling (``CanonicalParams`` fields; {} = its defaults);
+    grasp_labels: what the stored grasp labels mean, filled in by ``gen`` when grasps are on
+    (:data:`GRASP_LABELS`: in-scene, as the harness scores); ``""`` in a dataset made before
+    labels were in-scene (object-alone ε and DOFs), which ``gen`` does not resume and training
+    refuses (:func:`check_grasp_labels`).
     """
 
     object_set: str = "egad-val"
@@ -50,6 +54,7 @@ class GenConfig:
     grasps: bool = True
     scene: dict = field(default_factory=dict)
     grasp_params: dict = field(default_factory=dict)
+    grasp_labels: str = ""
 
     def __post_init__(self) -> None:
         if not self.levels or any(int(k) < 1 for k in self.levels):
@@ -76,6 +81,22 @@ class GenConfig:
     def from_json(cls, d: dict[str, Any]) -> GenConfig:
         known = {f.name for f in dataclasses.fields(cls)}
         return cls(**{k: (tuple(v) if k == "levels" else v) for k, v in d.items() if k in known})
+
+
+#: the meaning of the grasp labels ``gen`` stores now (see :mod:`ddgc_bench.grasps.transfer`):
+#: DOFs, joints, ε and collision-free of each grasp closed in its scene exactly as the harness
+#: closes and scores it. Change it whenever that meaning changes.
+GRASP_LABELS = "in-scene-harness-v1"
+
+
+def check_grasp_labels(config: GenConfig, where) -> None:
+    """DataError naming ``where`` when the dataset ``config`` describes has grasp labels of
+    another meaning than :data:`GRASP_LABELS` (one made by an older ddgc-bench)."""
+    if config.grasps and config.grasp_labels != GRASP_LABELS:
+        made = config.grasp_labels or "object-alone, made before in-scene labels"
+        raise DataError(f"{where}: its grasp labels are '{made}', this ddgc-bench learns from "
+                        f"'{GRASP_LABELS}' (closed in the scene as the harness scores); regenerate "
+                        "it with `ddgc-bench gen ... --overwrite` (or into a new --out)")
 
 
 def scene_seed(root_seed: int, index: int) -> int:
@@ -272,6 +293,9 @@ def describe_mismatch(old: dict[str, Any], new: dict[str, Any]) -> str:
         if a != b:
             if key == "objects":
                 parts.append("object set contents differ")
+            elif key == "grasp_labels":
+                parts.append(f"grasp labels '{a or 'object-alone (older ddgc-bench)'}' ≠ '{b or 'none'}' "
+                             "(the meaning of stored labels changed; regenerate)")
             elif key in ("scene", "grasp_params"):
                 diff = sorted(k for k in set(a or {}) | set(b or {}) if (a or {}).get(k) != (b or {}).get(k))
                 parts.append(f"{key.replace('_', ' ')} {', '.join(diff)} differ")

@@ -316,3 +316,33 @@ def test_shard_recording_another_config_is_named_and_remade_even_in_a_legacy_man
     assert make(path).made == [2]
     assert verify_dataset(path).ok and dataset_content(path) == dataset_content(reference)
     assert "digest" in json.loads((path / "manifest.json").read_text())  # written anew
+
+
+def test_dataset_with_object_alone_labels_is_not_resumed_nor_learned_from(tmp_path):
+    """A dataset made before grasp labels were in-scene (config.grasp_labels empty) must not be
+    mixed with new labels: resuming it is a one-line error naming the folder and what to do, and
+    training refuses it naming the folder."""
+    import dataclasses
+
+    from ddgc_bench.data.build import _fill_settings
+    from ddgc_bench.data.manifest import GRASP_LABELS, Manifest, check_grasp_labels
+
+    cfg = GenConfig(object_set="household", levels=(1,), scenes_per_level=2, image_size=32,
+                    scenes_per_shard=2, grasps=True)
+    new = _fill_settings(cfg, fake_scene)
+    assert new.grasp_labels == GRASP_LABELS
+    old = dataclasses.replace(new, grasp_labels="")
+    objset = get_object_set("household")
+    path = tmp_path / "old"
+    path.mkdir()
+    Manifest.new(old, objset.name, objset.manifest()).save(path)
+    with pytest.raises(InputError) as exc:
+        make(path, cfg)
+    msg = str(exc.value)
+    assert "\n" not in msg and str(path) in msg and "grasp labels" in msg
+    assert "regenerate" in msg and "--overwrite" in msg
+    with pytest.raises(DataError) as exc:
+        check_grasp_labels(old, path)
+    assert "\n" not in str(exc.value) and str(path) in str(exc.value) and "--overwrite" in str(exc.value)
+    check_grasp_labels(new, path)  # the current meaning passes
+    check_grasp_labels(dataclasses.replace(old, grasps=False), path)  # no grasps, no labels
