@@ -34,7 +34,8 @@ def default_out(set_name: str) -> Path:
     return Path("datasets") / name
 
 
-def _check(set_name: str, levels: str, workers: int | None, scheduler: str | None, **_) -> None:
+def _check(set_name: str, levels: str, workers: int | None, scheduler: str | None,
+           grasp_standoffs: str = "0.02,0.08", **_) -> None:
     from ddgc_bench.errors import InputError
     from ddgc_bench.objects.names import check_set_name
 
@@ -43,6 +44,7 @@ def _check(set_name: str, levels: str, workers: int | None, scheduler: str | Non
                          "--scheduler, not both")
     check_set_name(set_name)
     parse_levels(levels)
+    parse_standoffs(grasp_standoffs)
 
 
 @click.command("gen", cls=Command, precheck=_check)
@@ -69,14 +71,17 @@ def _check(set_name: str, levels: str, workers: int | None, scheduler: str | Non
               help="tiny: PyBullet's software renderer (same images on every machine); egl: the "
                    "hardware renderer (error if absent); auto: egl where it works, else tiny.")
 @click.option("--grasp-directions", default=64, type=click.IntRange(1),
-              help="Canonical grasps: approach directions per object (x rolls x 2 standoffs x 3 spreads).")
+              help="Canonical grasps: approach directions per object (x rolls x standoffs x 3 spreads).")
 @click.option("--grasp-rolls", default=8, type=click.IntRange(1),
               help="Canonical grasps: roll angles about each approach direction.")
+@click.option("--grasp-standoffs", default="0.02,0.08", metavar="M,M,...",
+              help="Canonical grasps: palm-to-surface standoffs, metres (the paper: 2 and 8 cm).")
 @click.option("--overwrite", is_flag=True,
               help="Delete the dataset already in --out (its manifest and shards) first.")
 def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str, seed: int,
         image_size: int, scenes_per_shard: int, workers: int | None, scheduler: str | None,
-        grasps: bool, renderer: str, grasp_directions: int, grasp_rolls: int, overwrite: bool) -> None:
+        grasps: bool, renderer: str, grasp_directions: int, grasp_rolls: int, grasp_standoffs: str,
+        overwrite: bool) -> None:
     """Generate cluttered-scene shards (RGB, depth, masks, poses, grasps) into an HDF5 dataset.
 
     Running the same command again resumes an interrupted run: finished shards (checksums in
@@ -91,7 +96,8 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
     config = GenConfig(object_set=set_name, levels=parse_levels(levels),
                        scenes_per_level=scenes_per_level, seed=seed, image_size=image_size,
                        scenes_per_shard=scenes_per_shard, grasps=grasps,
-                       grasp_params=_grasp_params(grasp_directions, grasp_rolls),
+                       grasp_params=_grasp_params(grasp_directions, grasp_rolls,
+                                                 parse_standoffs(grasp_standoffs)),
                        scene={"renderer": renderer} if renderer != "tiny" else {})
     executor = make_executor(workers, scheduler, preload=WORKER_PRELOAD)
     with terminate_as_interrupt(), \
@@ -115,13 +121,28 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
               f"ddgc-bench show {out_dir} --scene 0 --out scene.png", markup=False)
 
 
-def _grasp_params(directions: int, rolls: int) -> dict:
+def parse_standoffs(text: str) -> tuple[float, ...]:
+    """``"0.02,0.08"`` → ``(0.02, 0.08)`` metres; InputError naming the option otherwise."""
+    from ddgc_bench.errors import InputError
+
+    try:
+        values = tuple(float(t) for t in text.replace(" ", "").split(",") if t)
+    except ValueError:
+        values = ()
+    if not values or any(not (0.0 <= v < 0.5) for v in values):
+        raise InputError(f"--grasp-standoffs {text!r}: give comma-separated distances in metres "
+                         "in [0, 0.5), e.g. --grasp-standoffs 0.02,0.08")
+    return values
+
+
+def _grasp_params(directions: int, rolls: int, standoffs: tuple[float, ...] | None = None) -> dict:
     """Grasp-sampling overrides; empty at the defaults so default datasets keep their config."""
     from ddgc_bench.grasps.canonical import CanonicalParams
 
     d = CanonicalParams()
-    return {k: v for k, v in (("n_directions", directions), ("n_rolls", rolls))
-            if v != getattr(d, k)}
+    return {k: (list(v) if isinstance(v, tuple) else v)
+            for k, v in (("n_directions", directions), ("n_rolls", rolls), ("standoffs", standoffs))
+            if v is not None and v != getattr(d, k)}
 
 
 def _fmt(v) -> str:

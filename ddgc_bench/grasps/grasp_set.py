@@ -33,9 +33,11 @@ class GraspSet:
     """n grasps.
 
     poses ``(n, 4, 4) float64`` in ``frame``; dofs ``(n, 4)`` (spread, f1, f2, f3) rad;
-    joints ``(n, 8)`` rad; epsilon ``(n,)`` (−1: not force closure); volume ``(n,)`` (GWS hull
-    volume); collision_free ``(n,) bool`` (the paper's success label once transferred into a
-    scene; for canonical grasps: the hand does not penetrate the object at the start pose);
+    joints ``(n, 8)`` rad; epsilon ``(n,)`` (−1: not force closure; NaN: not evaluated, as for
+    the in-scene labels of grasps that cannot be collision-free, see
+    :func:`~ddgc_bench.grasps.transfer.label_in_scene`); volume ``(n,)`` (GWS hull volume);
+    collision_free ``(n,) bool`` (the paper's success label once labelled in a scene; for
+    canonical grasps: the hand does not penetrate the object at the start pose);
     sampling parameters: approach ``(n, 3)`` unit approach direction (palm +z) in ``frame``,
     roll ``(n,)`` rad about it, standoff ``(n,)`` m palm-to-surface, spread ``(n,)`` rad;
     extra: further per-grasp arrays (``n_contacts``, ``start_collision``, ...);

@@ -14,8 +14,8 @@ Two exact, cheap necessary conditions skip the closing of grasps that cannot be 
 
 * the canonical grasp starts inside its own object (``extra["start_collision"]`` of the
   canonical set; the harness's field is the same one, so it starts in collision there too);
-* the palm link, which closing does not move, already touches the table or another object
-  (:func:`~ddgc_bench.metrics.scene.palm_collisions`).
+* the palm or a knuckle, which closing does not move, already touches the table or another
+  object (:func:`~ddgc_bench.metrics.scene.static_collisions`).
 
 Such a grasp is stored with ``extra["scene_evaluated"] = False``, ``collision_free = False``,
 ε = **NaN** (not computed; its harness score is 0 whatever its ε) and the open hand as its DOFs
@@ -42,8 +42,8 @@ from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.hand.model import BARRETT, HandModel, dofs_to_joints
 from ddgc_bench.metrics.evaluator import Closing, ObjectGeometry, evaluate_grasps
-from ddgc_bench.metrics.scene import (collision_free, label_collisions, palm_collisions, scene_of,
-                                      target_frame)
+from ddgc_bench.metrics.scene import (collision_free, label_collisions, scene_of,
+                                      static_collisions, target_frame)
 
 __all__ = ["transfer_grasps", "label_in_scene"]
 
@@ -98,8 +98,9 @@ def label_in_scene(grasps: GraspSet, world_T_object, target: int, table_height: 
     grasps were made with the harness's field, i.e. the default SDF resolution).
 
     Returns a world-frame :class:`GraspSet` (see the module notes) with, besides the object-alone
-    extras, ``scene_evaluated``, ``palm_collision``, ``table_collision`` and ``other_collision``
-    ``(n,) bool`` (for a grasp not evaluated the last two are the palm's alone) and
+    extras, ``scene_evaluated``, ``static_collision`` (palm or knuckle touches the scene),
+    ``table_collision`` and ``other_collision`` ``(n,) bool`` (for a grasp not evaluated the last
+    two are those of the palm and knuckles alone) and
     ``n_contacts (n,)`` target contacts after the in-scene closing (0 where not evaluated).
     """
     _check_canonical(grasps)
@@ -111,16 +112,16 @@ def label_in_scene(grasps: GraspSet, world_T_object, target: int, table_height: 
     W = wTo[k][None] @ grasps.poses
     others = {f"object{j}": (geometry[j].mesh, wTo[j]) for j in range(len(wTo)) if j != k}
     cscene = scene_of(others, table_height)
-    palm_obj, palm_table = palm_collisions(W, cscene)
-    palm = palm_obj.any(axis=1) | palm_table
+    fixed_obj, fixed_table = static_collisions(W, grasps.spread, cscene)
+    fixed = fixed_obj.any(axis=1) | fixed_table
     start = grasps.extra.get("start_collision", np.zeros(n, bool)).astype(bool)
-    evaluated = ~palm & (~start if start_prune else True)
+    evaluated = ~fixed & (~start if start_prune else True)
     idx = np.flatnonzero(evaluated)
 
     open_dofs = np.column_stack([grasps.spread, np.zeros((n, 3))])
     dofs, joints = open_dofs.copy(), dofs_to_joints(open_dofs, validate=False)
     eps, free = np.full(n, np.nan), np.zeros(n, bool)
-    table, other = palm_table.copy(), palm_obj.any(axis=1)
+    table, other = fixed_table.copy(), fixed_obj.any(axis=1)
     n_contacts = np.zeros(n, np.int64)
     if len(idx):
         obj_T_world, tgt, obstacles = target_frame(wTo, k, table_height, geometry)
@@ -133,7 +134,7 @@ def label_in_scene(grasps: GraspSet, world_T_object, target: int, table_height: 
         n_contacts[idx] = ev.contacts.counts(len(idx))
     extra = {"object_epsilon": grasps.epsilon.copy(), "object_dofs": grasps.dofs.copy(),
              "object_start_collision": start, "scene_evaluated": evaluated,
-             "palm_collision": palm, "table_collision": table, "other_collision": other,
+             "static_collision": fixed, "table_collision": table, "other_collision": other,
              "n_contacts": n_contacts}
     meta = {**grasps.meta, "world_T_object": wTo[k].tolist(), "table_height": float(table_height)}
     return replace(grasps, poses=W, dofs=dofs, joints=joints, epsilon=eps, collision_free=free,

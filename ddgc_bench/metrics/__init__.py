@@ -30,8 +30,9 @@ from ddgc_bench.metrics.scene import (
     collision_free,
     label_collisions,
     object_geometry,
-    palm_collisions,
     scene_of,
+    static_collisions,
+    static_links,
     target_frame,
 )
 
@@ -39,6 +40,6 @@ __all__ = [
     "BatchQuality", "Closing", "GraspEvaluation", "ObjectGeometry", "evaluate_grasps", "Interpenetration", "QualityResult", "Reason", "epsilon_batch",
     "epsilon_quality", "friction_coefficient", "hand_interpenetration", "intersection_volume",
     "object_reference", "primitive_wrenches", "volume_below_plane",
-    "collision_free", "label_collisions", "object_geometry", "palm_collisions", "scene_of",
-    "target_frame",
+    "collision_free", "label_collisions", "object_geometry", "scene_of",
+    "static_collisions", "static_links", "target_frame",
 ]

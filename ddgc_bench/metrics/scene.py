@@ -10,9 +10,10 @@ A grasp on target object ``k`` of a scene is scored in ``k``'s frame (the frame 
   the other objects and the table (:mod:`ddgc_bench.geometry.collision`);
 * :func:`collision_free` — the harness's label: the final hand touches neither the table nor an
   other object, and the evaluator did not find it in collision at the start pose;
-* :func:`palm_collisions` — the palm link alone against the same scene. The palm does not move
-  when the fingers close, so a palm that touches the scene at the start pose is a hand that is
-  not collision-free whatever the closing does (an exact, cheap necessary condition).
+* :func:`static_collisions` — the links closing does not move (the palm, and the knuckles, which
+  follow the spread only) against the same scene: one of them touching the scene at the start
+  pose is a hand that is not collision-free whatever the closing does (an exact, cheap necessary
+  condition).
 
 :func:`ddgc_bench.runner.evaluate.score_grasps` (the harness) and
 :func:`ddgc_bench.grasps.transfer.label_in_scene` (the dataset's in-scene labels) both build on
@@ -34,7 +35,7 @@ if TYPE_CHECKING:  # python-fcl is imported only where collisions are checked
     from ddgc_bench.hand.model import HandModel
 
 __all__ = ["object_geometry", "target_frame", "scene_of", "label_collisions", "collision_free",
-           "palm_collisions"]
+           "static_collisions", "static_links"]
 
 
 def object_geometry(mesh: "trimesh.Trimesh", content_key: str | None = None) -> ObjectGeometry:
@@ -119,18 +120,31 @@ def collision_free(object_flags: np.ndarray, table_flags: np.ndarray,
         & ~np.asarray(start_collision, bool)
 
 
-def palm_collisions(world_T_hand: np.ndarray, scene: "CollisionScene",
-                    hand: "HandModel | None" = None) -> tuple[np.ndarray, np.ndarray]:
-    """Collisions of each hand's palm link alone (closing does not move it) with ``scene``:
-    ``world_T_hand (n, 4, 4)`` -> ``object flags (n, n_objects) bool`` and ``table flags (n,)
-    bool``. The palm is posed exactly as :func:`label_collisions` poses it, so a flag set here
-    is set there for the same hand whatever its finger joints."""
-    from ddgc_bench.geometry.collision import collision_flags
+def static_links(hand: "HandModel | None" = None) -> list[int]:
+    """Indices of the links that closing the fingers does not move: the palm and the links that
+    follow only a spread joint (the BH8-280's two knuckles)."""
     from ddgc_bench.hand.model import BARRETT
+
+    hand = hand or BARRETT
+    return [i for i, link in enumerate(hand.links)
+            if link.joint < 0 or hand.joints[link.joint].dof == 0]
+
+
+def static_collisions(world_T_hand: np.ndarray, spread: np.ndarray, scene: "CollisionScene",
+                      hand: "HandModel | None" = None) -> tuple[np.ndarray, np.ndarray]:
+    """Collisions with ``scene`` of each hand's :func:`static_links` (palm and knuckles) at
+    ``spread (n,)`` rad: ``world_T_hand (n, 4, 4)`` -> ``object flags (n, n_objects) bool`` and
+    ``table flags (n,) bool``. Closing keeps the spread, and these links are posed exactly as
+    :func:`label_collisions` poses them, so a flag set here is set there for the same hand and
+    spread whatever its flexions."""
+    from ddgc_bench.geometry.collision import collision_flags
+    from ddgc_bench.hand.model import BARRETT, dofs_to_joints
     from ddgc_bench.hand.surface import fcl_link_geometry
 
     hand = hand or BARRETT
     W = np.asarray(world_T_hand, dtype=np.float64).reshape(-1, 4, 4)
-    palm = int(hand.palm_link)
-    links = _world_links(W, np.zeros((len(W), len(hand.joints))), hand)[:, [palm]]
-    return collision_flags([fcl_link_geometry(hand.links[palm].mesh)], links, scene)
+    dofs = np.zeros((len(W), len(hand.dofs)))
+    dofs[:, 0] = spread
+    fixed = static_links(hand)
+    links = _world_links(W, dofs_to_joints(dofs, hand, validate=False), hand)[:, fixed]
+    return collision_flags([fcl_link_geometry(hand.links[i].mesh) for i in fixed], links, scene)
