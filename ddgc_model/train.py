@@ -196,7 +196,8 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
     info = {"data": str(Path(data).resolve()), "seed": seed, "n_items": len(dataset)}
     t_start = time.perf_counter()
     seconds_before = float(history[-1]["seconds"]) if history else 0.0
-    n_iter = (len(dataset) + cfg.batch_size - 1) // cfg.batch_size
+    # the encoder's batch norm cannot train on one item: a last batch of one is left out
+    n_iter = len(dataset) // cfg.batch_size + int(len(dataset) % cfg.batch_size > 1 or len(dataset) == 1)
     last: dict = {}
     for epoch in range(epoch0, total_epochs):
         dataset.set_epoch(epoch)
