@@ -89,6 +89,7 @@ def test_scenes_are_rendered_and_settled(small):
     (["gen", "--set", "housold"], "did you mean 'household'"),
     (["gen", *SMALL, "--levels", "1,x"], "--levels '1,x'"),
     (["gen", *SMALL, "--workers", "2", "--scheduler", "tcp://x:1"], "either --workers or --scheduler"),
+    (["gen", *SMALL, "--grasp-standoffs", "0.02,-1"], "--grasp-standoffs '0.02,-1'"),
     (["info", "/does/not/exist"], "/does/not/exist"),
     (["show", "/does/not/exist"], "/does/not/exist"),
 ])
@@ -191,3 +192,11 @@ def test_ctrl_c_keeps_finished_shards_and_says_rerun(tmp_path):
     assert 1 <= len(done) < 100
     assert sorted(p.name for p in out.glob("shard-*.h5")) == sorted(done)  # nothing half-made
     assert not list(out.glob(".*.tmp"))
+
+
+def test_grasp_standoffs_option_sets_the_canonical_standoffs():
+    from ddgc_bench.cli.gen import _grasp_params, parse_standoffs
+
+    assert parse_standoffs("0.01, 0.02,0.08") == (0.01, 0.02, 0.08)
+    assert _grasp_params(64, 8, (0.02, 0.08)) == {}  # defaults keep a default dataset's config
+    assert _grasp_params(64, 8, (0.01, 0.04)) == {"standoffs": [0.01, 0.04]}
