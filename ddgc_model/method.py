@@ -4,8 +4,9 @@ Inference (paper's simulation experiments): the image feature of the scene (RGB 
 is computed once; N input rotations are drawn with the approach direction within
 ``cone_deg`` of the negative table normal (uniform on that cap, uniform roll about it); the
 translation seed is the target mesh's centre (mean of its surface samples); the generator gives
-pose and spread; the refinement closes each finger to within ``touch_distance`` of the scene's
-objects; the harness then autograsps from those flexions, filters and scores like any method.
+pose and spread (a checkpoint with ``yaw_aligned`` sees seeds and centre in the
+camera-yaw-aligned frame of :mod:`ddgc_model.frames`, its output is rotated back to the world);
+the refinement closes each finger to within ``touch_distance`` of the scene's objects; the harness then autograsps from those flexions, filters and scores like any method.
 
 With ``table_aware`` (the default; issue #16) inference respects the table: the seed cap is
 :data:`TABLE_AWARE_CONE_DEG` (chosen by measurement on held-out scenes); a hand whose open pose
@@ -22,7 +23,6 @@ from the open hand (``close_from_dofs=False``), so it reproduces the closing its
 from __future__ import annotations
 
 import hashlib
-import math
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,16 +31,10 @@ from typing import ClassVar
 import numpy as np
 import torch
 
-from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
+from ddgc_model.frames import TABLE_AWARE_CONE_DEG, downward_seeds, to_net, world_T_net
 
 __all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "load_model"]
-
-#: seed cap (deg) of table-aware inference, set from measurement (issue #16: 20/30/45/60 on
-#: held-out egad-val scenes (gen --seed 1), best top-10 ε with at most 5 % of grasps below the
-#: table: 20° for both models, ε falling with the cap: DDGC 0.152 / 0.144 / 0.135 at 20 / 30 / 45°,
-#: Multi-FinGAN 0.149 / 0.149 / 0.144)
-TABLE_AWARE_CONE_DEG = 20.0
 
 _CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
@@ -52,17 +46,6 @@ def default_checkpoint(method: str = "ddgc") -> Path:
     from baselines.multifingan import default_checkpoint as mf
 
     return mf()
-
-
-def downward_seeds(n: int, cone_deg: float, rng: np.random.Generator) -> np.ndarray:
-    """``(n, 3, 3)`` rotations whose z axis (the approach) is uniform on the cap of half-angle
-    ``cone_deg`` around −z, with a uniform roll about it."""
-    cos_max = math.cos(math.radians(cone_deg))
-    cz = rng.uniform(cos_max, 1.0, n)
-    phi = rng.uniform(0.0, 2 * math.pi, n)
-    sz = np.sqrt(1.0 - cz**2)
-    z = np.stack([sz * np.cos(phi), sz * np.sin(phi), -cz], axis=1)
-    return approach_frames(z, rng.uniform(0.0, 2 * math.pi, n), ref_switch=0.99)
 
 
 _loaded: dict[tuple, tuple] = {}
@@ -159,7 +142,6 @@ class DDGCMethod(GraspMethod):
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         from ddgc_model.data import object_samples, scene_image
-        from ddgc_model.geometry import pose_matrix
 
         if self.threads:
             torch.set_num_threads(int(self.threads))
@@ -191,8 +173,7 @@ class DDGCMethod(GraspMethod):
                 types = torch.as_tensor(types_np, device=self.device)
                 info = {"type_probabilities": [round(float(v), 4) for v in p],
                         "type_counts": np.bincount(types_np, minlength=len(p)).tolist()}
-            R, spread, T = model.generate(feat.expand(n, -1), f32(R0), f32(centre).expand(n, 3), types)
-            pose = pose_matrix(R, T)
+            pose, spread = self._generate(model, cfg, feat, R0, centre, scene.world_T_camera, types)
             if not aware:
                 all_pts = f32(np.concatenate(pts_world))[None].expand(n, -1, 3)
                 dofs, touched = refine(pose, spread, all_pts)
@@ -218,6 +199,21 @@ class DDGCMethod(GraspMethod):
         return MethodOutput(out_T, out_dofs, closed=False, close_from_dofs=not aware,
                             info={"checkpoint_sha256": self._state["sha"],
                                   "fingers_touched": float(touched.float().mean()), **info})
+
+    def _generate(self, model, cfg, feat: torch.Tensor, R0: np.ndarray, centre: np.ndarray,
+                  world_T_camera: np.ndarray, types: torch.Tensor | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """The generator's grasps in the world: image features ``feat (1, F)``, seeds ``R0 (n, 3,
+        3)`` drawn in the network frame, the target centre ``(3,)`` in the world -> world poses
+        ``(n, 4, 4)`` and spreads ``(n,)``. The network frame is the checkpoint's
+        (:func:`~ddgc_model.frames.world_T_net`: camera-yaw-aligned when ``cfg.yaw_aligned``)."""
+        from ddgc_model.geometry import pose_matrix
+
+        f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+        W = world_T_net(world_T_camera, cfg.yaw_aligned)
+        c_net, _, _ = to_net(np.linalg.inv(W), points=centre)
+        n = len(R0)
+        R, spread, T = model.generate(feat.expand(n, -1), f32(R0), f32(c_net).expand(n, 3), types)
+        return f32(W) @ pose_matrix(R, T), spread
 
     def _lift(self, pose: torch.Tensor, spread: torch.Tensor, table_height: float,
               margin: float = 2e-3) -> tuple[torch.Tensor, torch.Tensor]:
