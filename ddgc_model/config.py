@@ -11,6 +11,7 @@ import json
 from dataclasses import asdict, dataclass, field, replace
 
 from ddgc_bench.errors import InputError, unknown_name_error
+from ddgc_model.frames import TABLE_AWARE_CONE_DEG
 from ddgc_model.losses import LossWeights
 
 __all__ = ["ModelConfig", "PRESETS", "ddgc_config", "preset_fields", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
@@ -28,6 +29,16 @@ class ModelConfig:
     types (0 for DDGC): here the types are the sampled spreads of the dataset's canonical grasps
     (0°, 45°, 90° by default) and ``type_dofs`` the mean final DOFs of each type's good grasps,
     filled in from the training data.
+
+    Fields added after the first checkpoints default to the behaviour those were trained with
+    (a checkpoint without them loads and runs as before); the presets set the new behaviour:
+    seed_mode: training input rotations ``"gt-noise"`` (the drawn real grasp's rotation perturbed
+    by ``seed_rotation_std``) or ``"test"`` (drawn as at inference, :func:`~ddgc_model.frames.
+    downward_seeds` on a cap of ``train_seed_cone_deg``); yaw_aligned: the network sees the scene
+    in the camera-yaw-aligned frame (:mod:`ddgc_model.frames`) instead of the world frame;
+    plane_sweep_steps: the plane loss also acts on the open hand and on this many intermediate
+    flexions between open and refined (0: on the refined hand only); train_levels: learn only
+    from scenes of these clutter levels (empty: all).
     """
 
     method: str = "ddgc"
@@ -49,6 +60,11 @@ class ModelConfig:
     train_cone_deg: float = 180.0     # learn only from grasps approaching within this of -table normal
     seed_rotation_std: float = 0.2    # rad, training input-rotation noise
     test_cone_deg: float = 60.0       # inference seeds: approach within this of -table normal
+    seed_mode: str = "gt-noise"       # training input rotations: "gt-noise" | "test"
+    train_seed_cone_deg: float = TABLE_AWARE_CONE_DEG  # seed cap of seed_mode "test"
+    yaw_aligned: bool = False         # scene in the camera-yaw-aligned frame
+    plane_sweep_steps: int = 0        # plane loss on the open hand + this many closing steps
+    train_levels: tuple[int, ...] = ()  # learn only from scenes of these clutter levels
     weights: LossWeights = field(default_factory=LossWeights)
     lr: float = 5e-4
     betas: tuple[float, float] = (0.5, 0.999)
@@ -67,7 +83,7 @@ class ModelConfig:
     def from_json(cls, text: str) -> ModelConfig:
         d = json.loads(text)
         d["weights"] = LossWeights(**d.get("weights", {}))
-        for k in ("hidden", "type_spreads", "betas"):
+        for k in ("hidden", "type_spreads", "betas", "train_levels"):
             if k in d:
                 d[k] = tuple(d[k])
         if "type_dofs" in d:
@@ -78,25 +94,31 @@ class ModelConfig:
     def replace(self, **changes) -> ModelConfig:
         return replace(self, **changes)
 
+    def __post_init__(self) -> None:
+        if self.seed_mode not in SEED_MODES:
+            raise unknown_name_error("seed_mode", self.seed_mode, SEED_MODES)
 
-#: Presets: ``cpu-small`` trains in minutes on two CPU cores: a small ResNet at 128², a
-#: generator step on every iteration (the critic is a small MLP, the generator step with its
-#: refinement costs 5x more, so the paper's one-in-five would leave a CPU run few generator
-#: updates), and the adversarial and orientation terms weighted like the geometric ones (100):
-#: at the paper's 1 : 100 the rotations drifted away from the object in 4-minute trainings and
-#: the model scored below its own initialisation (see ddgc_model/checkpoints/README.md); and it
-#: learns only from grasps that approach within 60° of straight down, the cone its inference
-#: seeds come from (trained on every direction for the same 12 minutes it scored below its
-#: initialisation on top-10 ε). ``paper`` is the published setup (ResNet-50 at 256², batch 100,
-#: Adam 1e-4, 800 epochs at constant lr here where the paper decays over the last 400, critic
-#: 5 : generator 1, every good grasp).
+
+#: Presets: ``cpu-small`` trains in minutes on two CPU cores: a small ResNet at 128², batch 32,
+#: and the paper's / public code's optimisation (adversarial and orientation weights 1, Adam
+#: 1e-4 with betas (0.5, 0.999), five critic steps per generator step; issue #16 measured the
+#: earlier 100 / 100 / 5e-4 / 1 : 1 recipe leaving the critic's Wasserstein estimate negative in
+#: most epochs), training seeds drawn as at inference (``seed_mode="test"``), the scene in the
+#: camera-yaw-aligned frame, the plane loss on the open hand and the closing sweep too, and only
+#: grasps that approach within 60° of straight down (trained on every direction it scored below
+#: its initialisation). ``paper`` is the published setup (ResNet-50 at 256², batch 100, Adam
+#: 1e-4, 800 epochs at constant lr here where the paper decays over the last 400, critic
+#: 5 : generator 1, every good grasp, world frame, ground truth + noise seeds). The figures
+#: behind these choices are in ddgc_model/checkpoints/README.md.
 PRESETS: dict[str, dict] = {
-    "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=5e-4, epochs=400,
-                      n_critic=1, weights={"disc": 100.0, "orientation": 100.0},
-                      train_cone_deg=60.0),
+    "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=1e-4, epochs=400,
+                      n_critic=5, train_cone_deg=60.0, seed_mode="test", yaw_aligned=True,
+                      plane_sweep_steps=3),
     "paper": dict(encoder="resnet50", image_size=256, batch_size=100, lr=1e-4, epochs=800,
                   n_critic=5),
 }
+
+SEED_MODES = ("gt-noise", "test")
 
 
 def preset_fields(preset: str, base: LossWeights | None = None) -> dict:

@@ -79,16 +79,21 @@ class SceneGraspDataset(torch.utils.data.Dataset):
     """Training items of a dataset folder for model config ``cfg``.
 
     ``ds[i]`` -> dict of tensors: image ``(C, S, S)``, centre ``(3,)``, R ``(3, 3)``, spread
-    ``()``, T ``(3,)`` (the drawn real grasp, world frame), gtype ``()`` long, type_hot
+    ``()``, T ``(3,)`` (the drawn real grasp), gtype ``()`` long, type_hot
     ``(n_types,)``, obj_points / obj_normals ``(K_max, P, 3)``, obj_valid ``(K_max,)`` bool,
-    target ``()`` long, table_height ``()``. After construction ``type_spreads`` and
+    target ``()`` long, table_height ``()``. Poses, centres and object samples are in the
+    network frame (:func:`~ddgc_model.frames.world_T_net`: the world, or with
+    ``cfg.yaw_aligned`` the camera-yaw-aligned frame); only scenes of ``cfg.train_levels`` (all
+    when empty) are read. After construction ``type_spreads`` and
     ``type_dofs`` hold the grasp types found (see :class:`~ddgc_model.config.ModelConfig`).
     """
 
     def __init__(self, path, cfg: ModelConfig, seed: int = 0, scenes: list[int] | None = None,
                  progress=None) -> None:
+        from ddgc_bench.data.manifest import scene_level
         from ddgc_bench.data.reader import open_dataset
         from ddgc_bench.objects import get_object_set
+        from ddgc_model.frames import world_T_net
 
         self.cfg, self.seed, self.epoch = cfg, int(seed), 0
         self.items: list[_Item] = []
@@ -103,9 +108,14 @@ class SceneGraspDataset(torch.utils.data.Dataset):
             samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             all_spread, all_dofs = [], []
             wanted = None if scenes is None else set(scenes)
-            indices = [i for i in ds.indices if wanted is None or i in wanted]
+            indices = [i for i in ds.indices if (wanted is None or i in wanted)
+                       and (not cfg.train_levels or scene_level(ds.config, i) in cfg.train_levels)]
+            if not indices:
+                raise DataError(f"{path}: no scene of clutter level {list(cfg.train_levels)} to learn "
+                                "from; generate them with `ddgc-bench gen --levels ...`")
             for n, i in enumerate(indices):
                 sc = ds.scene(i)
+                net_T_world = np.linalg.inv(world_T_net(sc.world_T_camera, cfg.yaw_aligned))
                 pts = np.full((self.k_max, cfg.object_points, 3), FAR)
                 nrm = np.zeros((self.k_max, cfg.object_points, 3))
                 nrm[..., 2] = 1.0
@@ -114,7 +124,7 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                         rec = objset.get(oid)
                         samples[oid] = object_samples(rec.mesh(), rec.content_key, cfg.object_points)
                     p, q = samples[oid]
-                    T = sc.world_T_object[k]
+                    T = net_T_world @ sc.world_T_object[k]   # object in the network frame
                     pts[k] = p @ T[:3, :3].T + T[:3, 3]
                     nrm[k] = q @ T[:3, :3].T
                 for k in range(sc.level):
@@ -132,9 +142,10 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                         continue
                     all_spread.append(g.spread[good])
                     all_dofs.append(g.dofs[good])
+                    poses = net_T_world[None] @ g.poses[good]
                     self.items.append(_Item(
                         scene=i, target=k, image=scene_image(sc.rgb, sc.masks, k, cfg),
-                        centre=pts[k].mean(0), R=g.poses[good, :3, :3], T=g.poses[good, :3, 3],
+                        centre=pts[k].mean(0), R=poses[:, :3, :3], T=poses[:, :3, 3],
                         spread=g.dofs[good, 0], gtype=np.zeros(int(good.sum()), dtype=np.int64),
                         type_hot=np.zeros(0), obj_points=pts, obj_normals=nrm,  # shared, read-only
                         n_objects=sc.level, table_height=float(sc.table.height)))

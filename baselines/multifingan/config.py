@@ -14,8 +14,11 @@ N_TYPES_FROM_DATA = -1
 
 def multifingan_config(preset: str = "cpu-small", **overrides) -> ModelConfig:
     """Multi-FinGAN's configuration for ``preset``: target-only RGB, grasp types, no plane loss,
-    1 cm contact dead zone. The grasp types are filled in from the training data."""
+    1 cm contact dead zone, and, as the paper trained it, only single-object scenes
+    (``train_levels=(1,)``: clutter level 1; ``train_levels=()`` trains on every level, the
+    clutter-trained variant). The grasp types are filled in from the training data."""
     fields = preset_fields(preset, LossWeights(plane=0.0, contact_dead_zone=0.01))
+    fields.setdefault("train_levels", (1,))
     cfg = ModelConfig(method="multifingan", preset=preset, image_mode="target-rgb",
                       n_types=N_TYPES_FROM_DATA, **fields)
     try:
