@@ -5,8 +5,16 @@ computed once; the critic takes a WGAN-GP step on real vs generated grasps every
 ``n_critic``-th iteration the generator (with encoder and, for Multi-FinGAN, the grasp-type head)
 takes a step on ``w_disc·(−D(fake)) + w_cont·contact + w_coll·collision + w_orient·orientation +
 w_plane·plane (+ w_cls·type BCE)``, the geometric losses evaluated on the hand after the finger
-refinement. Input rotations are the real grasp's rotation perturbed by
-``exp(N(0, seed_rotation_std²))``; the translation seed is the target's centre.
+refinement (with ``plane_sweep_steps`` the plane loss also on the open hand and the closing
+sweep). Input rotations are drawn as at inference (``seed_mode="test"``:
+:func:`~ddgc_model.frames.downward_seeds`) or are the real grasp's rotation perturbed by
+``exp(N(0, seed_rotation_std²))`` (``"gt-noise"``); the translation seed is the target's centre.
+Everything is in the network frame of the dataset (:class:`~ddgc_model.data.SceneGraspDataset`).
+Iterations without a generator step compute the image features without gradients.
+
+With ``val_data`` a held-out dataset is scored by the harness every ``val_every`` epochs
+(:mod:`ddgc_model.validation`); the figures join the epoch's history row and go to
+``<out>.val.csv`` / ``<out>.val.png``.
 
 A checkpoint (model, optimisers, epoch, loss history, RNG state) is written atomically after
 every epoch, so Ctrl-C or a kill loses at most the epoch in progress and the same command
@@ -15,8 +23,6 @@ resumes; the loss history goes to ``<out>.losses.csv`` and ``<out>.losses.png``.
 
 from __future__ import annotations
 
-import csv
-import io
 import logging
 import os
 import time
@@ -31,16 +37,31 @@ from ddgc_bench.errors import DataError, InputError
 from ddgc_model import losses as L
 from ddgc_model.checkpoint import load_checkpoint, save_checkpoint
 from ddgc_model.config import ModelConfig
+from ddgc_model.curves import plot_columns, write_columns_csv
+from ddgc_model.frames import downward_seeds
 from ddgc_model.geometry import PosedHand, axis_angle_to_matrix, pose_matrix
 from ddgc_model.networks import GraspModel, critic_input
 from ddgc_model.refinement import FingerRefinement
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TrainResult", "train_model", "generator_losses", "LOSS_COLUMNS"]
+__all__ = ["TrainResult", "Validation", "train_model", "generator_losses", "training_seeds", "sweep_dofs",
+           "LOSS_COLUMNS"]
 
 LOSS_COLUMNS = ("epoch", "step", "seconds", "D_loss", "wasserstein", "D_gp", "G_adv", "contact",
                 "collision", "orientation", "plane", "classification", "G_total")
+
+
+@dataclass(frozen=True)
+class Validation:
+    """Held-out scoring during training: dataset ``data``, every ``every`` epochs (and after
+    the last), the first ``targets`` targets, ``grasps`` grasps each, run seed ``seed``."""
+
+    data: str
+    every: int = 5
+    targets: int = 20
+    grasps: int = 20
+    seed: int = 0
 
 
 @dataclass
@@ -75,7 +96,8 @@ def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefineme
         "collision": L.collision_loss(pts["surface"], posed.surface_area_mm2, batch["obj_points"],
                                       batch["obj_normals"], batch["obj_valid"]),
         "orientation": L.orientation_loss(pose, batch["centre"], posed.approach),
-        "plane": L.plane_loss(pts["surface"], batch["table_height"]),
+        "plane": _plane_loss(posed, pose, dofs, pts["surface"], batch["table_height"],
+                             cfg.plane_sweep_steps if w.plane else 0),
     }
     total = (w.disc * parts["G_adv"] + w.contact * parts["contact"] + w.collision * parts["collision"]
              + w.orientation * parts["orientation"] + w.plane * parts["plane"])
@@ -86,40 +108,45 @@ def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefineme
     return total, {k: v.item() for k, v in parts.items()}
 
 
-def _seed_rotations(R: torch.Tensor, std: float, gen: torch.Generator) -> torch.Tensor:
-    noise = torch.randn(R.shape[0], 3, generator=gen, dtype=R.dtype) * std
+def sweep_dofs(dofs: torch.Tensor, finger_dof, u: float) -> torch.Tensor:
+    """``dofs (B, 4)`` with the flexions of ``finger_dof`` scaled by ``u`` (0 = open hand,
+    1 = as given); the spread is kept (with its gradient)."""
+    scale = torch.ones(dofs.shape[1], dtype=dofs.dtype, device=dofs.device)
+    scale[list(finger_dof)] = u
+    return dofs * scale
+
+
+def _plane_loss(posed: PosedHand, pose: torch.Tensor, dofs: torch.Tensor, surface: torch.Tensor,
+                table_height: torch.Tensor, sweep_steps: int) -> torch.Tensor:
+    """The plane loss on the refined hand ``surface (B, H, 3)``; with ``sweep_steps`` > 0 the mean
+    of it over the open hand, ``sweep_steps`` flexions evenly between open and refined ``dofs
+    (B, 4)``, and the refined hand (so the whole approach and closing stay above the table)."""
+    if sweep_steps <= 0:
+        return L.plane_loss(surface, table_height)
+    us = np.linspace(0.0, 1.0, int(sweep_steps) + 2)[:-1]
+    parts = [L.plane_loss(posed.points(pose, sweep_dofs(dofs, posed.sets.finger_dof, float(u))),
+                          table_height) for u in us]
+    return torch.stack(parts + [L.plane_loss(surface, table_height)]).mean()
+
+
+def training_seeds(cfg: ModelConfig, R: torch.Tensor, gen: torch.Generator, key: tuple[int, ...]) -> torch.Tensor:
+    """Input rotations ``(B, 3, 3)`` for a batch whose real grasps have rotations ``R (B, 3, 3)``:
+    ``seed_mode="test"``: drawn as at inference (:func:`~ddgc_model.frames.downward_seeds` on the
+    ``train_seed_cone_deg`` cap, from ``SeedSequence(key)``, e.g. (seed, epoch, iteration), so a
+    resumed training draws the same); ``"gt-noise"``: ``R · exp(N(0, seed_rotation_std²))`` from
+    ``gen``."""
+    if cfg.seed_mode == "test":
+        rng = np.random.default_rng(np.random.SeedSequence(key))
+        return torch.as_tensor(downward_seeds(R.shape[0], cfg.train_seed_cone_deg, rng), dtype=R.dtype)
+    noise = torch.randn(R.shape[0], 3, generator=gen, dtype=R.dtype) * cfg.seed_rotation_std
     return R @ axis_angle_to_matrix(noise)
 
 
 def _write_curves(out: Path, history: list[dict]) -> None:
-    from ddgc_bench.io import atomic_write_bytes, atomic_write_text
-
-    buf = io.StringIO()
-    wr = csv.DictWriter(buf, fieldnames=LOSS_COLUMNS, extrasaction="ignore")
-    wr.writeheader()
-    for row in history:
-        wr.writerow({k: row.get(k, "") for k in LOSS_COLUMNS})
-    atomic_write_text(out.with_suffix(".losses.csv"), buf.getvalue())
-    try:
-        import matplotlib
-
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-    except ImportError:  # the CSV is the record; the plot is a convenience
-        return
+    write_columns_csv(out.with_suffix(".losses.csv"), LOSS_COLUMNS, history)
     keys = [k for k in ("wasserstein", "contact", "collision", "orientation", "plane", "classification")
             if any(k in r for r in history)]
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.8))
-    ep = [r["epoch"] for r in history]
-    for ax, k in zip(np.atleast_1d(axes), keys):
-        ax.plot(ep, [r.get(k, np.nan) for r in history])
-        ax.set_title(k)
-        ax.set_xlabel("epoch")
-    fig.tight_layout()
-    png = io.BytesIO()
-    fig.savefig(png, format="png", dpi=90)
-    plt.close(fig)
-    atomic_write_bytes(out.with_suffix(".losses.png"), png.getvalue())
+    plot_columns(out.with_suffix(".losses.png"), history, [(k, k) for k in keys])
 
 
 def _model_state(model: GraspModel) -> dict:
@@ -129,14 +156,16 @@ def _model_state(model: GraspModel) -> dict:
 def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLike, *, epochs: int | None = None,
                 device: str = "cpu", seed: int = 0, max_minutes: float | None = None,
                 resume: bool = True, on_progress: Callable[[str, int, int], None] | None = None,
-                threads: int | None = None, scenes: list[int] | None = None) -> TrainResult:
+                threads: int | None = None, scenes: list[int] | None = None,
+                val: Validation | None = None) -> TrainResult:
     """Train (or resume training) a model of ``cfg`` on dataset ``data`` into checkpoint ``out``.
 
     epochs: total epochs (default ``cfg.epochs``); max_minutes: stop after the first epoch that
     ends past this wall time (the checkpoint is complete); resume: continue from ``out`` when it
     holds a checkpoint of the same method (its config wins, except the number of epochs).
     on_progress(stage, done, total): stage ``"load"`` (scenes) or ``"train"`` (iterations).
-    scenes: train on these dataset indices only (default: all).
+    scenes: train on these dataset indices only (default: all). val: score a held-out dataset
+    by the harness every few epochs (:class:`Validation`).
     The checkpoint is locked for the call (``<out>.lock``; LockError when another process
     trains into it).
     """
@@ -147,13 +176,13 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     with file_lock(out, "train"):  # <out>.lock; LockError when another process trains into out
         return _train_model(cfg, data, out, epochs=epochs, device=device, seed=seed,
                             max_minutes=max_minutes, resume=resume, on_progress=on_progress,
-                            threads=threads, scenes=scenes)
+                            threads=threads, scenes=scenes, val=val)
 
 
 def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLike, *,
                  epochs: int | None, device: str, seed: int, max_minutes: float | None,
                  resume: bool, on_progress: Callable[[str, int, int], None] | None,
-                 threads: int | None, scenes: list[int] | None) -> TrainResult:
+                 threads: int | None, scenes: list[int] | None, val: Validation | None) -> TrainResult:
     from ddgc_model.data import SceneGraspDataset
 
     if threads:
@@ -193,11 +222,19 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
         history = list(state["train"].get("history", []))
         if "rng" in state["train"]:
             gen.set_state(state["train"]["rng"])
-    info = {"data": str(Path(data).resolve()), "seed": seed, "n_items": len(dataset)}
+    info = {"data": str(Path(data).resolve()), "seed": seed, "n_items": len(dataset),
+            **({"val_data": str(Path(val.data).resolve())} if val is not None else {})}
     t_start = time.perf_counter()
     seconds_before = float(history[-1]["seconds"]) if history else 0.0
     n_iter = (len(dataset) + cfg.batch_size - 1) // cfg.batch_size
     last: dict = {}
+
+    def save(done: int, steps: int) -> None:
+        save_checkpoint(out, cfg, _model_state(model),
+                        optim_state={"generator": opt_g.state_dict(), "critic": opt_d.state_dict()},
+                        train_state={"epoch": done, "step": steps, "history": history,
+                                     "rng": gen.get_state()}, info=info)
+
     for epoch in range(epoch0, total_epochs):
         dataset.set_epoch(epoch)
         order = torch.randperm(len(dataset), generator=torch.Generator().manual_seed(seed * 100003 + epoch))
@@ -206,10 +243,14 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
         model.train()
         for it in range(n_iter):
             idx = order[it * cfg.batch_size:(it + 1) * cfg.batch_size].tolist()
+            if len(idx) == 1:  # batch norm needs two samples: repeat the epoch's first item
+                idx.append(int(order[0]))
             batch = torch.utils.data.default_collate([dataset[i] for i in idx])
             batch = {k: v.to(device) for k, v in batch.items()}
-            features, type_logits = model.encode(batch["image"])
-            R0 = _seed_rotations(batch["R"], cfg.seed_rotation_std, gen).to(device)
+            g_step = step % cfg.n_critic == 0
+            with torch.set_grad_enabled(g_step):  # the critic step needs no encoder gradients
+                features, type_logits = model.encode(batch["image"])
+            R0 = training_seeds(cfg, batch["R"], gen, (seed, epoch, it)).to(device)
             types = batch["gtype"] if cfg.n_types else None
             # critic step (generator output detached)
             with torch.no_grad():
@@ -221,7 +262,7 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
             d_loss.backward()
             opt_d.step()
             parts = {"D_loss": d_loss.item(), **d_parts}
-            if step % cfg.n_critic == 0:
+            if g_step:
                 for p in model.critic.parameters():
                     p.requires_grad_(False)
                 g_loss, g_parts = generator_losses(model, posed, refine, batch, features, type_logits, R0)
@@ -241,13 +282,20 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
         elapsed = seconds_before + time.perf_counter() - t_start
         history.append({"epoch": epoch + 1, "step": step, "seconds": round(elapsed, 2),
                         **{k: round(v, 6) for k, v in last.items()}})
-        save_checkpoint(out, cfg, _model_state(model),
-                        optim_state={"generator": opt_g.state_dict(), "critic": opt_d.state_dict()},
-                        train_state={"epoch": epoch + 1, "step": step, "history": history,
-                                     "rng": gen.get_state()}, info=info)
+        save(epoch + 1, step)
+        stop = max_minutes is not None and (time.perf_counter() - t_start) > 60.0 * max_minutes
+        if val is not None and ((epoch + 1) % val.every == 0 or epoch + 1 == total_epochs or stop):
+            from ddgc_model.validation import validate_checkpoint, write_validation
+
+            figures = validate_checkpoint(out, cfg.method, val.data, targets=val.targets,
+                                          grasps=val.grasps, seed=val.seed, threads=threads)
+            history[-1].update({k: (round(v, 6) if isinstance(v, float) else v) for k, v in figures.items()})
+            log.info("epoch %d validation: %s", epoch + 1, figures)
+            save(epoch + 1, step)  # the same weights, the history with the figures
+            write_validation(out, history)
         _write_curves(out, history)
         log.info("epoch %d/%d: %s", epoch + 1, total_epochs, {k: round(v, 4) for k, v in last.items()})
-        if max_minutes is not None and (time.perf_counter() - t_start) > 60.0 * max_minutes:
+        if stop:
             log.info("stopping after %.1f min (--max-minutes %s)", (time.perf_counter() - t_start) / 60, max_minutes)
             break
     done = len(history) and history[-1]["epoch"]

@@ -15,19 +15,7 @@ from ddgc_model.checkpoint import export_checkpoint, load_checkpoint, save_check
 from ddgc_model.trainable import model_config
 from ddgc_model.train import train_model
 
-TINY_GRASPS = {"n_directions": 32, "n_rolls": 2, "standoffs": [0.02], "spreads": [0.0, math.pi / 2]}
-SMALL = dict(image_size=32, batch_size=2, sweep_steps=8, object_points=64, n_critic=1)
-
-
-@pytest.fixture(scope="module")
-def dataset(tmp_path_factory):
-    d = tmp_path_factory.mktemp("train")
-    (d / "two.toml").write_text('name = "two"\n'
-                                'objects = ["pyb-household:cube", "pyb-household:toy_cylinder"]\n')
-    cfg = GenConfig(object_set=str(d / "two.toml"), levels=(1, 2), scenes_per_level=1, image_size=48,
-                    scenes_per_shard=1, grasps=True, grasp_params=TINY_GRASPS)
-    generate_dataset(d / "ds", cfg)
-    return d / "ds"
+from tests.ddgc_model.conftest import SMALL, TINY_GRASPS
 
 
 @pytest.fixture(scope="module")
@@ -35,7 +23,8 @@ def trained(dataset, tmp_path_factory):
     d = tmp_path_factory.mktemp("ckpt")
     out = {}
     for method in ("ddgc", "multifingan"):
-        cfg = model_config(method, "cpu-small", **SMALL)
+        # Multi-FinGAN's clutter-trained variant: the tiny set's one single-object scene has one grasp type
+        cfg = model_config(method, "cpu-small", **SMALL, **({"train_levels": ()} if method == "multifingan" else {}))
         out[method] = (d / f"{method}.pt", train_model(cfg, dataset, d / f"{method}.pt", epochs=2, seed=3))
     return out
 
@@ -158,7 +147,7 @@ def test_dataset_items_hold_only_good_grasps_and_the_quantile_keeps_the_better_h
     from ddgc_bench.data import open_dataset
     from ddgc_model.data import SceneGraspDataset
 
-    cfg = model_config("ddgc", **SMALL).replace(train_cone_deg=180.0)
+    cfg = model_config("ddgc", **SMALL).replace(train_cone_deg=180.0, yaw_aligned=False)  # world frame
     all_items = SceneGraspDataset(dataset, cfg).items
     best = SceneGraspDataset(dataset, cfg.replace(good_quantile=0.5)).items
     assert [(i.scene, i.target) for i in all_items] == [(i.scene, i.target) for i in best]
@@ -205,3 +194,76 @@ def test_a_checkpoint_being_trained_is_locked_and_released_after_an_error(tmp_pa
     with pytest.raises(DataError):  # the lock is free again; the error is the data's, then released
         train_model(cfg, tmp_path / "no-data", out, epochs=1)
     assert not (tmp_path / "x.pt.lock").exists()
+
+
+def test_training_seeds_are_drawn_as_at_inference_or_near_the_real_grasp():
+    from ddgc_model.frames import downward_seeds
+    from ddgc_model.train import training_seeds
+
+    R = torch.eye(3).expand(5, 3, 3)  # real grasps approaching upwards: test seeds ignore them
+    test = model_config("ddgc", **SMALL)
+    a = training_seeds(test, R, torch.Generator().manual_seed(0), (1, 2, 3))
+    ref = downward_seeds(5, test.train_seed_cone_deg, np.random.default_rng(np.random.SeedSequence((1, 2, 3))))
+    torch.testing.assert_close(a, torch.as_tensor(ref, dtype=torch.float32))
+    assert (-a[:, 2, 2] >= math.cos(math.radians(test.train_seed_cone_deg)) - 1e-6).all()
+    old = test.replace(seed_mode="gt-noise", seed_rotation_std=0.01)
+    b = training_seeds(old, R, torch.Generator().manual_seed(0), (1, 2, 3))
+    assert (b[:, 2, 2] > 0.99).all()
+
+
+def test_plane_loss_covers_the_open_hand_and_the_closing_sweep():
+    from ddgc_model import losses as L
+    from ddgc_model.geometry import PosedHand
+    from ddgc_model.train import _plane_loss, sweep_dofs
+
+    posed = PosedHand(dtype=torch.float32)
+    pose = torch.eye(4)[None].clone()
+    pose[0, :3, :3] = torch.tensor([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # approach down
+    pose.requires_grad_(True)
+    hi = posed.dof_upper
+    closed = torch.tensor([[0.0, hi[1], hi[2], hi[3]]])
+    assert torch.equal(sweep_dofs(closed, posed.sets.finger_dof, 0.0)[0, 1:], torch.zeros(3))
+    lows = [posed.points(pose, sweep_dofs(closed, posed.sets.finger_dof, u))[..., 2].amin().item()
+            for u in (0.0, 1 / 3, 2 / 3, 1.0)]
+    # the fingertips swing out and down on the way from open to closed
+    assert min(lows[1:3]) < min(lows[0], lows[3]) - 0.01
+    table = torch.tensor([min(lows[0], lows[3]) - 0.005])  # under both ends, over the sweep's middle
+    surface = posed.points(pose, closed)
+    assert L.plane_loss(surface, table).item() == 0.0
+    assert _plane_loss(posed, pose, closed, surface, table, 0).item() == 0.0
+    swept = _plane_loss(posed, pose, closed, surface, table, 3)
+    assert swept.item() > 0.0
+    (g,) = torch.autograd.grad(swept, pose)
+    assert g[0, 2, 3] < 0  # raising the palm lowers the loss
+
+
+def test_multifingan_default_reads_only_single_object_scenes(dataset):
+    from ddgc_model.data import SceneGraspDataset
+
+    single = SceneGraspDataset(dataset, model_config("multifingan", **SMALL))
+    assert {it.n_objects for it in single.items} == {1}
+    clutter = SceneGraspDataset(dataset, model_config("multifingan", **SMALL, train_levels=()))
+    assert {it.n_objects for it in clutter.items} == {1, 2}
+    with pytest.raises(DataError, match="clutter level"):
+        SceneGraspDataset(dataset, model_config("ddgc", **SMALL, train_levels=(7,)))
+
+
+def test_yaw_aligned_items_are_the_world_items_rotated_by_the_camera_yaw(dataset):
+    from ddgc_bench.data import open_dataset
+    from ddgc_model.data import SceneGraspDataset
+    from ddgc_model.frames import world_T_net
+
+    cfg = model_config("ddgc", **SMALL)
+    world = SceneGraspDataset(dataset, cfg.replace(yaw_aligned=False)).items
+    aligned = SceneGraspDataset(dataset, cfg).items
+    with open_dataset(dataset) as ds:
+        for w, a in zip(world, aligned):
+            W = world_T_net(ds.scene(w.scene, grasps=False).world_T_camera, True)
+            assert not np.allclose(W, np.eye(4))
+            R = W[:3, :3]
+            np.testing.assert_allclose(R @ a.R, w.R, atol=1e-9)
+            np.testing.assert_allclose(a.T @ R.T, w.T, atol=1e-9)
+            np.testing.assert_allclose(R @ a.centre, w.centre, atol=1e-9)
+            np.testing.assert_allclose(a.obj_points[:w.n_objects] @ R.T, w.obj_points[:w.n_objects], atol=1e-9)
+            np.testing.assert_allclose(a.obj_normals @ R.T, w.obj_normals, atol=1e-9)
+            assert a.table_height == w.table_height
