@@ -15,11 +15,13 @@ from ddgc_bench.signals import terminate_as_interrupt
 out = Console(soft_wrap=True, highlight=False)
 
 
-def _check(method: str, data: Path, **_) -> None:
+def _check(method: str, data: Path, val_data: Path | None = None, **_) -> None:
     from ddgc_model.trainable import check_trainable
 
     check_trainable(method)
     dataset_exists(data, "--data", "--set train")
+    if val_data is not None:
+        dataset_exists(val_data, "--val-data", "--set train --seed 1")
 
 
 @click.command("train", cls=Command, precheck=_check)
@@ -39,12 +41,24 @@ def _check(method: str, data: Path, **_) -> None:
 @click.option("--seed", default=0, type=click.IntRange(0), help="Seed of initialisation and sampling.")
 @click.option("--threads", default=None, type=click.IntRange(1), help="Torch CPU threads.  [default: torch's]")
 @click.option("--restart", is_flag=True, help="Ignore an existing checkpoint at --out (overwrite it).")
+@click.option("--val-data", type=click.Path(path_type=Path), default=None,
+              help="Held-out dataset scored by the harness during training (as `ddgc-bench run` "
+                   "scores it); figures to <out>.val.csv and <out>.val.png.")
+@click.option("--val-every", type=click.IntRange(1), default=5, show_default=True,
+              help="Validate every N epochs (and after the last).")
+@click.option("--val-targets", type=click.IntRange(1), default=20, show_default=True,
+              help="Validation targets: the first M of --val-data.")
+@click.option("--val-grasps", type=click.IntRange(1), default=20, show_default=True,
+              help="Grasps per validation target (run seed 0).")
 def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: int | None,
-          max_minutes: float | None, device: str, seed: int, threads: int | None, restart: bool) -> None:
+          max_minutes: float | None, device: str, seed: int, threads: int | None, restart: bool,
+          val_data: Path | None, val_every: int, val_targets: int, val_grasps: int) -> None:
     """Train METHOD on a dataset; writes the checkpoint after every epoch (Ctrl-C keeps the last
-    one, the same command resumes), plus <out>.losses.csv and <out>.losses.png."""
+    one, the same command resumes), plus <out>.losses.csv and <out>.losses.png; with --val-data
+    also validation figures (top-10 ε, collision-free, below the table) every --val-every
+    epochs, in the checkpoint's history and <out>.val.csv / <out>.val.png."""
     from ddgc_model.trainable import model_config
-    from ddgc_model.train import train_model
+    from ddgc_model.train import Validation, train_model
 
     cfg = model_config(method, preset)
     out_path = out_path or Path("checkpoints") / f"{method}-{preset}.pt"
@@ -62,7 +76,9 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
 
         result = train_model(cfg, data, out_path, epochs=epochs, device=device, seed=seed,
                              max_minutes=max_minutes, resume=not restart, on_progress=progress,
-                             threads=threads)
+                             threads=threads,
+                             val=Validation(str(val_data), val_every, val_targets, val_grasps)
+                             if val_data is not None else None)
     last = ", ".join(f"{k} {v:.4g}" for k, v in result.last.items())
     out.print(f"{result.checkpoint}: epochs {result.epochs_before} -> {result.epochs_done}, "
               f"{result.steps} steps, {result.seconds:.1f} s ({result.targets_per_second:.1f} "

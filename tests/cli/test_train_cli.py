@@ -8,7 +8,8 @@ from tests.cli._util import run
 def test_train_help_shows_defaults(capsys):
     code, out, _ = run(["train", "--help"], capsys)
     assert code == 0
-    for text in ("--preset", "cpu-small", "--max-minutes", "--device", "[default:", "ddgc]"):
+    for text in ("--preset", "cpu-small", "--max-minutes", "--device", "[default:", "ddgc]", "--val-data",
+                 "--val-every"):
         assert text in out
 
 
@@ -37,3 +38,28 @@ def test_run_with_a_broken_checkpoint_stops_before_any_work_with_one_line(capsys
     assert code != 0 and len(err.strip().splitlines()) == 1
     assert "not a readable ddgc-bench checkpoint" in err and "ddgc-bench train" in err and str(bad) in err
     assert not (tmp_path / "r" / "run.json").exists()
+
+
+def test_train_with_val_data_writes_a_validation_row_per_epoch(capsys, tmp_path):
+    import csv
+    import math
+
+    from ddgc_bench.data import GenConfig, generate_dataset
+
+    grasps = {"n_directions": 16, "n_rolls": 2, "standoffs": [0.02], "spreads": [0.0, math.pi / 2]}
+    generate_dataset(tmp_path / "ds", GenConfig(object_set="household", levels=(1,), scenes_per_level=1,
+                                                image_size=32, scenes_per_shard=1, grasps=True,
+                                                grasp_params=grasps))
+    code, _, err = run(["train", "--data", str(tmp_path / "ds"), "--out", str(tmp_path / "c.pt"),
+                        "--val-data", str(tmp_path / "nope")], capsys)
+    assert code == 2 and "--val-data" in err and "ddgc-bench gen" in err and len(err.strip().splitlines()) == 1
+    code, out, err = run(["train", "--data", str(tmp_path / "ds"), "--out", str(tmp_path / "c.pt"),
+                          "--epochs", "2", "--threads", "1", "--val-data", str(tmp_path / "ds"),
+                          "--val-every", "1", "--val-targets", "1", "--val-grasps", "3"], capsys)
+    assert code == 0, err
+    rows = list(csv.DictReader((tmp_path / "c.val.csv").open()))
+    assert [r["epoch"] for r in rows] == ["1", "2"]
+    for r in rows:
+        for k in ("val_top10_epsilon", "val_collision_free", "val_below_table"):
+            assert math.isfinite(float(r[k]))
+    assert (tmp_path / "c.val.png").exists()
