@@ -34,7 +34,8 @@ import torch
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG, downward_seeds, to_net, world_T_net
 
-__all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "load_model"]
+__all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "forget_model",
+           "load_model"]
 
 _CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
@@ -73,6 +74,14 @@ def load_model(path: str | os.PathLike, method: str, device: str = "cpu"):
         model.eval().to(device)
         _loaded[key] = (model, cfg, sha)
     return _loaded[key]
+
+
+def forget_model(path: str | os.PathLike) -> None:
+    """Drop the cached models of checkpoint ``path`` (every content it had), e.g. after each
+    validation of a checkpoint being trained, whose every epoch is a new content."""
+    key = str(Path(path).resolve())
+    for k in [k for k in _loaded if k[0] == key]:
+        del _loaded[k]
 
 
 @dataclass

@@ -33,6 +33,7 @@ def validate_checkpoint(checkpoint: str | os.PathLike, method: str, data: str | 
     :data:`VAL_COLUMNS` (NaN figures where no target could be scored)."""
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.runner import run as R
+    from ddgc_model.method import forget_model
 
     options = {"checkpoint": str(checkpoint), **({"threads": int(threads)} if threads else {})}
     config = R.RunConfig(method=method, data=str(data), method_options=options, n_grasps=int(grasps),
@@ -43,6 +44,7 @@ def validate_checkpoint(checkpoint: str | os.PathLike, method: str, data: str | 
     with open_dataset(data) as ds:
         records = [R.evaluate_target(config, ds, ds.scene(i, grasps=False), k)
                    for i, k in R.plan_targets(ds, int(targets))]
+    forget_model(checkpoint)  # the next validation sees new weights; keep one model in memory
     agg = R.aggregate(records)
     for r in records:
         if not r["ok"]:

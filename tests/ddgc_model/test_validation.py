@@ -27,3 +27,6 @@ def test_two_epochs_validated_every_epoch_write_two_finite_rows(dataset, tmp_pat
     hist = load_checkpoint(out)["train"]["history"]
     assert [h["val_top10_epsilon"] for h in hist] == [float(r["val_top10_epsilon"]) for r in rows]
     assert "val_data" in load_checkpoint(out)["info"]
+    from ddgc_model.method import _loaded
+
+    assert not [k for k in _loaded if k[0] == str(out.resolve())]  # no model kept per validation
