@@ -53,7 +53,8 @@ def validate_checkpoint(checkpoint: str | os.PathLike, method: str, data: str | 
     return {"val_top10_epsilon": agg.get("top_k_epsilon", nan),
             "val_collision_free": agg.get("fraction_collision_free", nan),
             "val_below_table": agg.get("fraction_below_table", nan),
-            "val_interpenetration_cm3": agg.get("top_k_interpenetration_cm3", nan),
+            "val_interpenetration_cm3": (nan if agg.get("top_k_interpenetration_cm3") is None
+                                         else agg["top_k_interpenetration_cm3"]),
             "val_targets": agg["ok"], "val_failures": agg["failures"],
             "val_seconds": round(time.perf_counter() - t0, 2)}
 

@@ -117,7 +117,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
                                            f"{agg['failures']} failed")
     for key, label in figure_labels(top_k, n_grasps, config.n_timing).items():
         if key in agg:
-            table.add_row(label, f"{agg[key]:.4g}")
+            table.add_row(label, "—" if agg[key] is None else f"{agg[key]:.4g}")
     out.print(table)
     for f in summary.failures[:10]:
         out.print(f"failed: scene {f['scene']} target {f['target']} ({f['object_id']}): {f['failure']}",

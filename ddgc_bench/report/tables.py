@@ -190,8 +190,9 @@ def summarise(records: list[dict], rng_key: tuple, seed: int, n_boot: int) -> di
                  "failures": len(records) - len(ok),
                  "scenes": len({(r.get("_dataset"), r["scene"]) for r in records}),
                  "grasps": int(sum(r.get("n_grasps", len(r.get("epsilon", []))) for r in ok))}
-    for key in MEAN_KEYS:
-        out[key] = bootstrap_mean([r[key] for r in ok], cell_rng(seed, *rng_key, key), n_boot)
+    for key in MEAN_KEYS:  # a None (no usable grasp: no interpenetration) is left out of its mean
+        out[key] = bootstrap_mean([r[key] for r in ok if r.get(key) is not None],
+                                  cell_rng(seed, *rng_key, key), n_boot)
     for key in COMPAT_KEYS:
         out[key] = bootstrap_mean([r[key] for r in ok if key in r], cell_rng(seed, *rng_key, key), n_boot)
     n = [r.get("n_grasps", len(r.get("epsilon", []))) for r in ok]

@@ -24,7 +24,10 @@ Given the N grasps a method returned for one target, in this order:
    ``rank_by="paper-code"`` (``run --quality paper-code``) grasps are ranked by that score,
    descending as the paper's code does, for the top k of steps 6 and the stored top grasps;
 6. **interpenetration** of the top k = the exact volume (cm³) of the hand inside the target, the
-   other objects and below the table, averaged over the k;
+   other objects and below the table, averaged over the *usable* grasps among the k (score > 0):
+   where fewer than k grasps are usable, the colliding ones that fill the top k are not averaged
+   in; a target with no usable grasp has no value (None; left out of the mean over targets).
+   The mean over all k, usable or not, is kept as ``top_k_interpenetration_all_cm3``;
 7. **below table** = the hand's lowest vertex is more than ``below_table_tolerance`` under the
    table top; the fraction is over all N grasps.
 
@@ -68,13 +71,14 @@ class TargetScores:
     dofs: np.ndarray            # (N, 4) final DOFs
     top_k: int
     top_k_epsilon: float
-    top_k_interpenetration_cm3: float
+    top_k_interpenetration_cm3: float | None   # over the usable grasps of the top k (step 6)
     reasons: Counter = field(default_factory=Counter)
     failures: dict = field(default_factory=dict)   # grasp index -> why the harness could not score it
     paper_code: np.ndarray | None = None        # (N,) the paper code's value (NaN: not computed)
     paper_code_parts: np.ndarray | None = None  # (N,) int, its touching hand parts
     top_k_paper_code: float = 0.0               # mean paper-code score of its k best
     rank_by: str = "epsilon"                    # "epsilon" | "paper-code": what ``rank`` orders by
+    top_k_interpenetration_all_cm3: float = 0.0  # over all of the top k, usable or not
 
     def summary(self) -> dict:
         """JSON-able aggregates and per-grasp lists, as stored in run results."""
@@ -83,7 +87,9 @@ class TargetScores:
             "n_grasps": n,
             "top_k": self.top_k,
             "top_k_epsilon": float(self.top_k_epsilon),
-            "top_k_interpenetration_cm3": float(self.top_k_interpenetration_cm3),
+            "top_k_interpenetration_cm3": (None if self.top_k_interpenetration_cm3 is None
+                                           else float(self.top_k_interpenetration_cm3)),
+            "top_k_interpenetration_all_cm3": float(self.top_k_interpenetration_all_cm3),
             "fraction_collision_free": float(self.collision_free.mean()) if n else 0.0,
             "fraction_below_table": float(self.below_table.mean()) if n else 0.0,
             "fraction_force_closure": float((self.epsilon > 0).mean()) if n else 0.0,
@@ -176,7 +182,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     if n == 0:
         empty = np.zeros(0)
         return TargetScores(empty, empty.astype(bool), empty.astype(bool), empty,
-                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, 0.0,
+                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, None,
                             paper_code=empty, paper_code_parts=np.zeros(0, int), rank_by=rank_by)
     failures: dict[int, str] = {}
     everyone = np.arange(n)
@@ -235,10 +241,12 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
             for _, (v,) in _guarded("interpenetration", penetration, np.array([i]), failures):
                 volumes[i] = float(v[0])
     top_volumes = [volumes[int(i)] for i in top if int(i) in volumes]
+    usable_volumes = [volumes[int(i)] for i in top if int(i) in volumes and key[int(i)] > 0]
     return TargetScores(eps, collision_free, below, score, rank, dofs[:, 0].copy(), dofs,
-                        top_k, _top_mean(score, top_k), float(np.mean(top_volumes)) if top_volumes else 0.0,
+                        top_k, _top_mean(score, top_k),
+                        float(np.mean(usable_volumes)) if usable_volumes else None,
                         Counter(why.tolist()), failures, pc_value, pc_parts, _top_mean(pc_score, top_k),
-                        rank_by)
+                        rank_by, float(np.mean(top_volumes)) if top_volumes else 0.0)
 
 
 def _top_mean(score: np.ndarray, k: int) -> float:

@@ -446,11 +446,15 @@ def aggregate(records: list[dict]) -> dict:
     def mean(key):
         return float(np.mean([r[key] for r in ok]))
 
+    # a target without a usable grasp has no top-k interpenetration (runner.evaluate, step 6)
+    pen = [r["top_k_interpenetration_cm3"] for r in ok if r.get("top_k_interpenetration_cm3") is not None]
+
     with_pc = [r["top_k_paper_code"] for r in ok if "top_k_paper_code" in r]
     return {"targets": len(records), "ok": len(ok), "failures": len(records) - len(ok),
             "top_k_epsilon": mean("top_k_epsilon"),
             **({"top_k_paper_code": float(np.mean(with_pc))} if with_pc else {}),
-            "top_k_interpenetration_cm3": mean("top_k_interpenetration_cm3"),
+            "top_k_interpenetration_cm3": float(np.mean(pen)) if pen else None,
+            "interpenetration_targets": len(pen),
             "time_n_timing_s": mean("time_n_timing_s"), "time_n_grasps_s": mean("time_n_grasps_s"),
             "fraction_collision_free": mean("fraction_collision_free"),
             "fraction_below_table": mean("fraction_below_table")}

@@ -110,10 +110,16 @@ def test_cells_match_a_direct_computation(runs, built):
         assert c["status"] == "ok" and c["targets"] == len(ok) and c["failures"] == len(records) - len(ok)
         assert c["scenes"] == 2 and c["grasps"] == 12 * len(ok) and c["n_grasps"] == [12]
         for key in ("top_k_epsilon", "top_k_interpenetration_cm3", "time_n_timing_s", "time_n_grasps_s"):
-            want = np.mean([r[key] for r in ok])
-            assert c[key]["mean"] == pytest.approx(want, rel=1e-12) and c[key]["n"] == len(ok)
+            # a target without a usable grasp has no interpenetration (None) and is left out
+            vals = [r[key] for r in ok if r[key] is not None]
+            want = np.mean(vals) if vals else None
+            assert c[key]["n"] == len(vals)
+            if not vals:
+                assert c[key]["mean"] is None
+                continue
+            assert c[key]["mean"] == pytest.approx(want, rel=1e-12)
             lo, hi = c[key]["ci"]
-            assert min(r[key] for r in ok) - 1e-12 <= lo <= want <= hi <= max(r[key] for r in ok) + 1e-12
+            assert min(vals) - 1e-12 <= lo <= want <= hi <= max(vals) + 1e-12
         free = sum(sum(r["collision_free"]) for r in ok) / sum(len(r["collision_free"]) for r in ok)
         assert c["fraction_collision_free"]["mean"] == pytest.approx(free)
         below = np.average([r["fraction_below_table"] for r in ok], weights=[r["n_grasps"] for r in ok])

@@ -48,7 +48,9 @@ def test_records_cover_every_target_and_match_a_direct_computation(finished):
         best = np.sort(score)[::-1][:4]
         assert r["top_k_epsilon"] == pytest.approx(best.mean())
         assert r["fraction_collision_free"] == pytest.approx(free.mean())
-        assert r["time_n_grasps_s"] >= 0 and r["top_k_interpenetration_cm3"] >= 0
+        assert r["time_n_grasps_s"] >= 0 and r["top_k_interpenetration_all_cm3"] >= 0
+        pen = r["top_k_interpenetration_cm3"]  # over the usable grasps of the top k only
+        assert (pen is None) == (best.max() <= 0) and (pen is None or pen >= 0)
         assert np.all((eps == -1) | (eps > 0))
         assert all(0 <= s <= np.pi / 2 + 1e-9 for s in r["spread"])
     agg = aggregate(records)
