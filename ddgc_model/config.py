@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG
-from ddgc_model.losses import LossWeights
+from ddgc_model.losses import COLLISION_MODES, LossWeights
 
 __all__ = ["ModelConfig", "PRESETS", "ddgc_config", "preset_fields", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
 
@@ -38,7 +38,11 @@ class ModelConfig:
     in the camera-yaw-aligned frame (:mod:`ddgc_model.frames`) instead of the world frame;
     plane_sweep_steps: the plane loss also acts on the open hand and on this many intermediate
     flexions between open and refined (0: on the refined hand only); train_levels: learn only
-    from scenes of these clutter levels (empty: all).
+    from scenes of these clutter levels (empty: all); collision_mode: the collision loss
+    (:data:`~ddgc_model.losses.COLLISION_MODES`): ``"samples"`` (tangent plane of the nearest of
+    ``object_points`` surface samples; blind to a hand point whose nearest sample is on a face it
+    is in front of) or ``"sdf"`` (each object's signed-distance grid of ``sdf_resolution``³ exact
+    node values, :func:`~ddgc_model.data.object_sdf`).
     """
 
     method: str = "ddgc"
@@ -65,6 +69,8 @@ class ModelConfig:
     yaw_aligned: bool = False         # scene in the camera-yaw-aligned frame
     plane_sweep_steps: int = 0        # plane loss on the open hand + this many closing steps
     train_levels: tuple[int, ...] = ()  # learn only from scenes of these clutter levels
+    collision_mode: str = "samples"   # collision loss: "samples" | "sdf"
+    sdf_resolution: int = 32          # nodes per axis of the objects' SDF grids (collision_mode "sdf")
     weights: LossWeights = field(default_factory=LossWeights)
     lr: float = 5e-4
     betas: tuple[float, float] = (0.5, 0.999)
@@ -97,6 +103,8 @@ class ModelConfig:
     def __post_init__(self) -> None:
         if self.seed_mode not in SEED_MODES:
             raise unknown_name_error("seed_mode", self.seed_mode, SEED_MODES)
+        if self.collision_mode not in COLLISION_MODES:
+            raise unknown_name_error("collision_mode", self.collision_mode, COLLISION_MODES)
 
 
 #: Presets: ``cpu-small`` trains in minutes on two CPU cores: a small ResNet at 128², batch 32,
@@ -104,7 +112,9 @@ class ModelConfig:
 #: 1e-4 with betas (0.5, 0.999), five critic steps per generator step; issue #16 measured the
 #: earlier 100 / 100 / 5e-4 / 1 : 1 recipe leaving the critic's Wasserstein estimate negative in
 #: most epochs), training seeds drawn as at inference (``seed_mode="test"``), the scene in the
-#: camera-yaw-aligned frame, the plane loss on the open hand and the closing sweep too, and only
+#: camera-yaw-aligned frame, the plane loss on the open hand and the closing sweep too, the
+#: signed-distance collision loss (the sample-based one let the generator hide the hand inside
+#: objects: sdfloss branch, ddgc_model/checkpoints/README.md), and only
 #: grasps that approach within 60° of straight down (trained on every direction it scored below
 #: its initialisation). ``paper`` is the published setup (ResNet-50 at 256², batch 100, Adam
 #: 1e-4, 800 epochs at constant lr here where the paper decays over the last 400, critic
@@ -113,7 +123,7 @@ class ModelConfig:
 PRESETS: dict[str, dict] = {
     "cpu-small": dict(encoder="cpu-small", image_size=128, batch_size=32, lr=1e-4, epochs=400,
                       n_critic=5, train_cone_deg=60.0, seed_mode="test", yaw_aligned=True,
-                      plane_sweep_steps=3),
+                      plane_sweep_steps=3, collision_mode="sdf"),
     "paper": dict(encoder="resnet50", image_size=256, batch_size=100, lr=1e-4, epochs=800,
                   n_critic=5),
 }

@@ -3,6 +3,13 @@
 Scene objects are given as surface samples with outward normals in the world frame,
 ``obj_points (B, K, P, 3)``, ``obj_normals (B, K, P, 3)``, ``obj_valid (B, K) bool``; the target is
 object ``target (B,)``. Every loss returns a scalar (batch mean) before its weight.
+
+The collision loss has two forms (``ModelConfig.collision_mode``): ``"samples"`` decides inside /
+outside with the tangent plane of the nearest surface sample (:func:`collision_loss`, the
+first checkpoints'), ``"sdf"`` reads each object's signed-distance grid
+(:func:`sdf_collision_loss`): ``obj_sdf (B, K, R, R, R) float`` node values (object frame, axes
+x, y, z, negative inside), ``obj_sdf_lo`` / ``obj_sdf_hi (B, K, 3) float`` the first and last
+node, ``obj_pose (B, K, 4, 4) float`` each object in the frame of the hand points.
 """
 
 from __future__ import annotations
@@ -15,6 +22,10 @@ __all__ = [
     "LossWeights",
     "contact_loss",
     "collision_loss",
+    "sdf_collision_loss",
+    "sdf_query",
+    "scene_collision_loss",
+    "COLLISION_MODES",
     "orientation_loss",
     "plane_loss",
     "critic_loss",
@@ -75,6 +86,66 @@ def collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_points: t
         hit = hit | inside
     per = total.sum(-1) / hit.sum(-1).clamp_min(1)
     return per if per_sample else per.mean()
+
+
+def sdf_query(points: torch.Tensor, obj_sdf: torch.Tensor, obj_sdf_lo: torch.Tensor,
+              obj_sdf_hi: torch.Tensor, obj_pose: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Signed distance of ``points (B, H, 3)`` to each of K objects, trilinear in their grids
+    (module notes): ``(B, K, H) float`` (on the box border's value outside the box) and
+    ``(B, K, H) bool`` whether the point lies in the object's grid box. ``grid_sample`` with
+    ``align_corners=True``: normalised −1 / +1 are the first / last node, as the grid was built."""
+    B, K = obj_sdf.shape[:2]
+    H = points.shape[1]
+    R, t = obj_pose[..., :3, :3], obj_pose[..., :3, 3]
+    local = torch.einsum("bhi,bkij->bkhj", points, R) - torch.einsum("bki,bkij->bkj", t, R)[:, :, None]
+    lo, hi = obj_sdf_lo[:, :, None], obj_sdf_hi[:, :, None]
+    u = 2.0 * (local - lo) / (hi - lo) - 1.0                                 # (B, K, H, 3) in [-1, 1]
+    # grid_sample's last coordinate indexes the first volume axis (D = x here): pass (z, y, x)
+    grid = u.flip(-1).reshape(B * K, 1, 1, H, 3)
+    vol = obj_sdf.reshape(B * K, 1, *obj_sdf.shape[2:]).to(points.dtype)
+    sdf = torch.nn.functional.grid_sample(vol, grid, mode="bilinear", padding_mode="border",
+                                          align_corners=True).reshape(B, K, H)
+    return sdf, (u.abs() <= 1.0).all(-1)
+
+
+def sdf_collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_sdf: torch.Tensor,
+                       obj_sdf_lo: torch.Tensor, obj_sdf_hi: torch.Tensor, obj_pose: torch.Tensor,
+                       obj_valid: torch.Tensor, per_sample: bool = False) -> torch.Tensor:
+    """Interpenetration as :func:`collision_loss` scores it (per sample, the mean over the
+    penetrating hand points of ``area (mm²) × depth² (m²)``, summed over objects; batch mean),
+    with depth = ``relu(−sdf)`` read from each object's signed-distance grid, so a point deep
+    inside or through an object counts however far its nearest surface sample is.
+
+    hand_pts ``(B, H, 3)``; area_mm2 ``(H,)``; obj_sdf ``(B, K, R, R, R)`` node values over the
+    object-frame box from obj_sdf_lo to obj_sdf_hi ``(B, K, 3)`` (nodes on the box corners, the
+    :class:`~ddgc_bench.objects.sdf.SdfGrid` layout); obj_pose ``(B, K, 4, 4)`` object in the hand
+    points' frame; obj_valid ``(B, K) bool`` (padding objects count nothing). Trilinear between
+    nodes (``grid_sample``, ``align_corners=True``: −1 / +1 are the first / last node); outside
+    the box no penalty. Differentiable in the hand points.
+    """
+    sdf, inbox = sdf_query(hand_pts, obj_sdf, obj_sdf_lo, obj_sdf_hi, obj_pose)
+    inbox = inbox & obj_valid[:, :, None]
+    depth = torch.where(inbox, torch.relu(-sdf), torch.zeros_like(sdf))
+    total = (area_mm2 * depth**2).sum(1)                                     # (B, H)
+    hit = (depth > 0).any(1)
+    per = total.sum(-1) / hit.sum(-1).clamp_min(1)
+    return per if per_sample else per.mean()
+
+
+#: the forms of the collision loss (``ModelConfig.collision_mode``)
+COLLISION_MODES = ("samples", "sdf")
+
+
+def scene_collision_loss(mode: str, hand_pts: torch.Tensor, area_mm2: torch.Tensor, scene: dict,
+                         per_sample: bool = False) -> torch.Tensor:
+    """The collision loss of ``mode`` (:data:`COLLISION_MODES`) of hand points ``(B, H, 3)`` with
+    the objects of ``scene``, a dict with obj_valid and, for ``"samples"``, obj_points /
+    obj_normals, for ``"sdf"``, obj_sdf / obj_sdf_lo / obj_sdf_hi / obj_pose (module notes)."""
+    if mode == "sdf":
+        return sdf_collision_loss(hand_pts, area_mm2, scene["obj_sdf"], scene["obj_sdf_lo"],
+                                  scene["obj_sdf_hi"], scene["obj_pose"], scene["obj_valid"], per_sample)
+    return collision_loss(hand_pts, area_mm2, scene["obj_points"], scene["obj_normals"],
+                          scene["obj_valid"], per_sample)
 
 
 def orientation_loss(world_T_hand: torch.Tensor, centre: torch.Tensor, approach: torch.Tensor) -> torch.Tensor:
