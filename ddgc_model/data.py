@@ -21,7 +21,7 @@ from ddgc_model.config import ModelConfig
 
 log = logging.getLogger(__name__)
 
-__all__ = ["SceneGraspDataset", "scene_image", "object_samples", "GRASP_TYPE_TOLERANCE"]
+__all__ = ["SceneGraspDataset", "scene_image", "object_samples", "object_sdf", "pad_sdf", "GRASP_TYPE_TOLERANCE"]
 
 GRASP_TYPE_TOLERANCE = 1e-3  # rad: sampled spreads closer than this are one grasp type
 FAR = 1.0e3                  # m: padding for absent objects' samples (never near the hand)
@@ -49,6 +49,24 @@ def object_samples(mesh, content_key: str | None, n: int) -> tuple[np.ndarray, n
     return surface_samples(mesh, n, seed=0, content_key=content_key)
 
 
+def object_sdf(mesh, content_key: str | None, resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The signed-distance grid of ``mesh`` for the ``"sdf"`` collision loss, object frame:
+    node values ``(R, R, R) float32`` (axes x, y, z, metres, negative inside; exact distances,
+    sign by ray parity: :func:`~ddgc_bench.objects.sdf.compute_sdf_grid`, content-keyed disk
+    cache), the first and last node ``(3,) float64``. The grid spans the mesh bounds padded by
+    15 % of the largest extent (at least 5 mm); outside it the loss sees no penetration."""
+    from ddgc_bench.objects.cache import sdf_grid
+
+    g = sdf_grid(mesh, resolution=int(resolution), content_key=content_key)
+    lo, hi = g.bounds
+    return np.asarray(g.values, dtype=np.float32), lo, hi
+
+
+def pad_sdf(resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A grid for an absent (padding) object: all outside ``(R, R, R)``, box ``[-1, 1]³``."""
+    return np.ones((resolution,) * 3, dtype=np.float32), -np.ones(3), np.ones(3)
+
+
 @dataclass
 class _Item:
     scene: int
@@ -64,6 +82,8 @@ class _Item:
     obj_normals: np.ndarray     # (K, P, 3)
     n_objects: int              # rows of obj_points that are real objects (the rest is padding)
     table_height: float
+    sdf_index: np.ndarray | None = None  # (K,) rows of the dataset's sdf bank (collision_mode "sdf")
+    obj_pose: np.ndarray | None = None   # (K, 4, 4) objects in the network frame
 
 
 def _grasp_types(spreads: np.ndarray) -> np.ndarray:
@@ -81,7 +101,10 @@ class SceneGraspDataset(torch.utils.data.Dataset):
     ``ds[i]`` -> dict of tensors: image ``(C, S, S)``, centre ``(3,)``, R ``(3, 3)``, spread
     ``()``, T ``(3,)`` (the drawn real grasp), gtype ``()`` long, type_hot
     ``(n_types,)``, obj_points / obj_normals ``(K_max, P, 3)``, obj_valid ``(K_max,)`` bool,
-    target ``()`` long, table_height ``()``. Poses, centres and object samples are in the
+    target ``()`` long, table_height ``()``; with ``cfg.collision_mode == "sdf"`` also obj_sdf
+    ``(K_max, R, R, R)``, obj_sdf_lo / obj_sdf_hi ``(K_max, 3)`` (:func:`object_sdf`, object
+    frame) and obj_pose ``(K_max, 4, 4)`` (each object in the network frame; padding objects
+    get :func:`pad_sdf` far away). Poses, centres and object samples are in the
     network frame (:func:`~ddgc_model.frames.world_T_net`: the world, or with
     ``cfg.yaw_aligned`` the camera-yaw-aligned frame); only scenes of ``cfg.train_levels`` (all
     when empty) are read. After construction ``type_spreads`` and
@@ -107,6 +130,9 @@ class SceneGraspDataset(torch.utils.data.Dataset):
             objset = get_object_set(ds.config.object_set)
             self.k_max = max(ds.config.levels)
             samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+            use_sdf = cfg.collision_mode == "sdf"
+            sdf_rows: dict[str, int] = {}
+            bank = [pad_sdf(cfg.sdf_resolution)]  # row 0: padding
             all_spread, all_dofs = [], []
             wanted = None if scenes is None else set(scenes)
             indices = [i for i in ds.indices if (wanted is None or i in wanted)
@@ -120,14 +146,22 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                 pts = np.full((self.k_max, cfg.object_points, 3), FAR)
                 nrm = np.zeros((self.k_max, cfg.object_points, 3))
                 nrm[..., 2] = 1.0
+                sdf_index = np.zeros(self.k_max, dtype=np.int64)
+                obj_pose = np.tile(np.eye(4), (self.k_max, 1, 1))
+                obj_pose[:, :3, 3] = FAR
                 for k, oid in enumerate(sc.object_ids):
                     if oid not in samples:
                         rec = objset.get(oid)
                         samples[oid] = object_samples(rec.mesh(), rec.content_key, cfg.object_points)
+                        if use_sdf:
+                            sdf_rows[oid] = len(bank)
+                            bank.append(object_sdf(rec.mesh(), rec.content_key, cfg.sdf_resolution))
                     p, q = samples[oid]
                     T = net_T_world @ sc.world_T_object[k]   # object in the network frame
                     pts[k] = p @ T[:3, :3].T + T[:3, 3]
                     nrm[k] = q @ T[:3, :3].T
+                    obj_pose[k] = T
+                    sdf_index[k] = sdf_rows.get(oid, 0)
                 for k in range(sc.level):
                     g = sc.grasps.get(k)
                     if g is None or len(g) == 0:
@@ -149,12 +183,17 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                         centre=pts[k].mean(0), R=poses[:, :3, :3], T=poses[:, :3, 3],
                         spread=g.dofs[good, 0], gtype=np.zeros(int(good.sum()), dtype=np.int64),
                         type_hot=np.zeros(0), obj_points=pts, obj_normals=nrm,  # shared, read-only
-                        n_objects=sc.level, table_height=float(sc.table.height)))
+                        n_objects=sc.level, table_height=float(sc.table.height),
+                        sdf_index=sdf_index if use_sdf else None, obj_pose=obj_pose if use_sdf else None))
                 if progress is not None:
                     progress(n + 1, len(indices))
         if not self.items:
             raise DataError(f"{path}: no scene object has a collision-free grasp to learn from; "
                             "generate more scenes with `ddgc-bench gen`")
+        #: (G, R, R, R) node values and (G, 3) boxes of the objects' SDF grids (row 0: padding)
+        self.sdf_values = torch.as_tensor(np.stack([b[0] for b in bank])) if use_sdf else None
+        self.sdf_lo = torch.as_tensor(np.stack([b[1] for b in bank]), dtype=torch.float32) if use_sdf else None
+        self.sdf_hi = torch.as_tensor(np.stack([b[2] for b in bank]), dtype=torch.float32) if use_sdf else None
         spreads = np.concatenate(all_spread)
         dofs = np.concatenate(all_dofs)
         self.type_spreads = _grasp_types(spreads)
@@ -183,8 +222,13 @@ class SceneGraspDataset(torch.utils.data.Dataset):
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32)  # noqa: E731
         valid = np.zeros(self.k_max, dtype=bool)
         valid[: it.n_objects] = True
-        return {"image": it.image, "centre": f32(it.centre), "R": f32(it.R[j]), "T": f32(it.T[j]),
+        out = {"image": it.image, "centre": f32(it.centre), "R": f32(it.R[j]), "T": f32(it.T[j]),
                 "spread": f32(it.spread[j]), "gtype": torch.as_tensor(int(it.gtype[j])),
                 "type_hot": f32(it.type_hot), "obj_points": f32(it.obj_points),
                 "obj_normals": f32(it.obj_normals), "obj_valid": torch.as_tensor(valid),
                 "target": torch.as_tensor(it.target), "table_height": f32(it.table_height)}
+        if it.sdf_index is not None:
+            rows = torch.as_tensor(it.sdf_index)
+            out.update(obj_sdf=self.sdf_values[rows], obj_sdf_lo=self.sdf_lo[rows],
+                       obj_sdf_hi=self.sdf_hi[rows], obj_pose=f32(it.obj_pose))
+        return out

@@ -324,13 +324,32 @@ class DDGCMethod(GraspMethod):
         obj_p = f32(np.stack(pts_world))[None].expand(m, -1, -1, -1)
         obj_n = f32(np.stack(nrm_world))[None].expand(m, -1, -1, -1)
         valid = torch.ones(m, len(pts_world), dtype=torch.bool, device=self.device)
+        objects = {"obj_points": obj_p, "obj_normals": obj_n, "obj_valid": valid}
+        if cfg.collision_mode == "sdf":
+            objects.update({k: v[None].expand(m, *v.shape) for k, v in self._scene_sdf(cfg, scene).items()})
         pts = posed.all_points(pose, dofs)
         w = cfg.weights
         contact = pts["contact" if cfg.contact_palm else "finger_contact"]
-        penalty = (w.collision * L.collision_loss(pts["surface"], posed.surface_area_mm2, obj_p, obj_n, valid, True)
+        penalty = (w.collision * L.scene_collision_loss(cfg.collision_mode, pts["surface"], posed.surface_area_mm2,
+                                                        objects, True)
                    + w.plane * L.plane_loss(pts["surface"], f32(np.full(m, scene.table_height)), True)
                    + w.contact * L.contact_loss(contact, obj_p[:, scene.target], w.contact_dead_zone, True))
         return torch.argsort(penalty, stable=True)[:n_out]
+
+    def _scene_sdf(self, cfg, scene) -> dict[str, torch.Tensor]:
+        """The scene's SDF grids for the ``"sdf"`` collision loss, world frame (one scene's,
+        kept while it is being sampled): obj_sdf ``(K, R, R, R)``, obj_sdf_lo / obj_sdf_hi
+        ``(K, 3)``, obj_pose ``(K, 4, 4)``."""
+        from ddgc_model.data import object_sdf
+
+        if "sdf" not in self._state or self._state["sdf"][0] is not scene:
+            grids = [object_sdf(mesh, None, cfg.sdf_resolution) for mesh in scene.meshes]
+            f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
+            self._state["sdf"] = (scene, {"obj_sdf": f32(np.stack([g[0] for g in grids])),
+                                          "obj_sdf_lo": f32(np.stack([g[1] for g in grids])),
+                                          "obj_sdf_hi": f32(np.stack([g[2] for g in grids])),
+                                          "obj_pose": f32(np.stack(scene.world_T_object))})
+        return self._state["sdf"][1]
 
     def config_dict(self) -> dict:
         path = self.checkpoint or str(default_checkpoint(self.name))
