@@ -37,7 +37,8 @@ class ModelConfig:
     downward_seeds` on a cap of ``train_seed_cone_deg``); yaw_aligned: the network sees the scene
     in the camera-yaw-aligned frame (:mod:`ddgc_model.frames`) instead of the world frame;
     plane_sweep_steps: the plane loss also acts on the open hand and on this many intermediate
-    flexions between open and refined (0: on the refined hand only); train_levels: learn only
+    flexions between open and refined (0: on the refined hand only); refine_table: the training
+    refinement stops each finger at the table top as inference does; train_levels: learn only
     from scenes of these clutter levels (empty: all); collision_mode: the collision loss
     (:data:`~ddgc_model.losses.COLLISION_MODES`): ``"samples"`` (tangent plane of the nearest of
     ``object_points`` surface samples; blind to a hand point whose nearest sample is on a face it
@@ -68,6 +69,7 @@ class ModelConfig:
     train_seed_cone_deg: float = TABLE_AWARE_CONE_DEG  # seed cap of seed_mode "test"
     yaw_aligned: bool = False         # scene in the camera-yaw-aligned frame
     plane_sweep_steps: int = 0        # plane loss on the open hand + this many closing steps
+    refine_table: bool = False        # the training refinement stops fingers at the table too
     train_levels: tuple[int, ...] = ()  # learn only from scenes of these clutter levels
     collision_mode: str = "samples"   # collision loss: "samples" | "sdf"
     sdf_resolution: int = 32          # nodes per axis of the objects' SDF grids (collision_mode "sdf")

@@ -33,6 +33,7 @@ import torch
 
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG, downward_seeds, to_net, world_T_net
+from ddgc_model.refinement import TABLE_CONTACT
 
 __all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "forget_model",
            "load_model"]
@@ -245,7 +246,7 @@ class DDGCMethod(GraspMethod):
         return out, move
 
     def _refine_aware(self, refine, pose: torch.Tensor, spread: torch.Tensor, pts_world, scene,
-                      contact: float = 1e-3) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+                      contact: float = TABLE_CONTACT) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """Table-aware refinement: ``pose (B, 4, 4)``, ``spread (B,)`` -> ``dofs (B, 4)``,
         ``touched (B, 3) bool`` and ``blocked (B,) bool``.
 

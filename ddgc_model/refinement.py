@@ -17,7 +17,11 @@ import torch
 
 from ddgc_model.geometry import PosedHand
 
-__all__ = ["FingerRefinement"]
+__all__ = ["FingerRefinement", "TABLE_CONTACT"]
+
+#: m: a finger stops this close to the table top (the touch distance would stop the fingertips
+#: of a hand over a small object short of it); inference and, with ``refine_table``, training
+TABLE_CONTACT = 1e-3
 
 
 class FingerRefinement:

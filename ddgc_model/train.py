@@ -41,11 +41,11 @@ from ddgc_model.curves import plot_columns, write_columns_csv
 from ddgc_model.frames import downward_seeds
 from ddgc_model.geometry import PosedHand, axis_angle_to_matrix, pose_matrix
 from ddgc_model.networks import GraspModel, critic_input
-from ddgc_model.refinement import FingerRefinement
+from ddgc_model.refinement import TABLE_CONTACT, FingerRefinement
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TrainResult", "Validation", "train_model", "generator_losses", "training_seeds", "sweep_dofs",
+__all__ = ["TrainResult", "Validation", "train_model", "generator_losses", "training_refinement", "training_seeds", "sweep_dofs",
            "LOSS_COLUMNS"]
 
 LOSS_COLUMNS = ("epoch", "step", "seconds", "D_loss", "wasserstein", "D_gp", "G_adv", "contact",
@@ -77,6 +77,16 @@ class TrainResult:
     last: dict
 
 
+def training_refinement(refine: FingerRefinement, cfg: ModelConfig, pose: torch.Tensor, spread: torch.Tensor,
+                        scene_pts: torch.Tensor, table_height: torch.Tensor) -> torch.Tensor:
+    """The refined DOFs ``(B, 4)`` the training losses see for hands ``pose (B, 4, 4)``, ``spread
+    (B,)`` over ``scene_pts (B, M, 3)``: with ``cfg.refine_table`` each finger also stops at the
+    table top ``table_height (B,)`` as at inference (``method._refine_aware``), so the losses see
+    the hand the harness will close, not fingers that reach the object through the table."""
+    table = table_height - cfg.touch_distance + TABLE_CONTACT if cfg.refine_table else None
+    return refine(pose, spread, scene_pts, table)[0]
+
+
 def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefinement, batch: dict,
                      features: torch.Tensor, type_logits, R0: torch.Tensor) -> tuple[torch.Tensor, dict]:
     """The generator step's total loss for one batch and its parts (unweighted, floats)."""
@@ -86,7 +96,7 @@ def generator_losses(model: GraspModel, posed: PosedHand, refine: FingerRefineme
     pose = pose_matrix(R, T)
     B, K, P, _ = batch["obj_points"].shape
     scene_pts = batch["obj_points"].reshape(B, K * P, 3)
-    dofs, _ = refine(pose, spread, scene_pts)
+    dofs = training_refinement(refine, cfg, pose, spread, scene_pts, batch["table_height"])
     pts = posed.all_points(pose, dofs)
     tgt = L.target_points(batch["obj_points"], batch["target"])
     parts = {

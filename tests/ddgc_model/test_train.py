@@ -267,3 +267,27 @@ def test_yaw_aligned_items_are_the_world_items_rotated_by_the_camera_yaw(dataset
             np.testing.assert_allclose(a.obj_points[:w.n_objects] @ R.T, w.obj_points[:w.n_objects], atol=1e-9)
             np.testing.assert_allclose(a.obj_normals @ R.T, w.obj_normals, atol=1e-9)
             assert a.table_height == w.table_height
+
+
+def test_training_refinement_stops_fingers_at_the_table_with_refine_table():
+    from ddgc_model.geometry import PosedHand
+    from ddgc_model.refinement import FingerRefinement
+    from ddgc_model.train import training_refinement
+
+    posed = PosedHand(dtype=torch.float32)
+    refine = FingerRefinement(posed, touch_distance=0.01, n_steps=24)
+    pose = torch.eye(4)[None].clone()
+    pose[0, :3, :3] = torch.tensor([[1.0, 0.0, 0.0], [0.0, -1.0, 0.0], [0.0, 0.0, -1.0]])  # approach down
+    pose[0, 2, 3] = 0.08  # fully closed fingertips reach below z = 0
+    # an "object" under the table top z = 0 that the fingertips reach half-way through closing
+    closed = torch.tensor([[0.0, *(0.5 * posed.dof_upper[1:]).tolist()]])
+    target = posed.points(pose, closed, "surface")
+    target = target[:, target[0, :, 2] < -0.005]
+    table = torch.zeros(1)
+    spread = torch.zeros(1)
+    cfg = model_config("ddgc", **SMALL)
+    through = training_refinement(refine, cfg.replace(refine_table=False), pose, spread, target, table)
+    stopped = training_refinement(refine, cfg.replace(refine_table=True), pose, spread, target, table)
+    assert (stopped[0, 1:] < through[0, 1:]).all()  # stopped short of the object under the table
+    assert posed.points(pose, stopped, "surface")[..., 2].min() > -1e-3
+    assert posed.points(pose, through, "surface")[..., 2].min() < -0.005
