@@ -104,7 +104,6 @@ class DDGCMethod(GraspMethod):
     """
 
     name: ClassVar[str] = "ddgc"
-    needs_meshes: ClassVar[bool] = True
     conformance_options: ClassVar[dict] = {}
     checkpoint: str | None = None
     device: str = "cpu"

@@ -180,7 +180,6 @@ class GraspItMethod:
 
     #: small enough for the conformance check's tiny scene
     conformance_options: ClassVar[dict] = {"steps": 31000, "chains": 2, "block": 4, "child_steps": 3}
-    needs_meshes: ClassVar[bool] = True
 
     def config_dict(self) -> dict:
         return asdict(self.config)

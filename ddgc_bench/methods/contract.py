@@ -80,8 +80,6 @@ class GraspMethod:
     """
 
     name: ClassVar[str] = "base"
-    #: whether the method reads the object meshes and poses (the harness loads them only then)
-    needs_meshes: ClassVar[bool] = False
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         """Return ``n`` grasps for ``scene.target``; draw all randomness from ``rng``."""

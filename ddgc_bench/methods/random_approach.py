@@ -20,7 +20,6 @@ class RandomApproach(GraspMethod):
     ``standoff`` beyond the target's bounding sphere; fingers left open for the harness."""
 
     name = "random"
-    needs_meshes = True
     standoff: float = 0.02
     min_elevation_deg: float = 15.0
 

@@ -48,14 +48,6 @@ def to_manifold(mesh: trimesh.Trimesh, name: str = "mesh") -> manifold3d.Manifol
     return solid
 
 
-def from_manifold(solid: manifold3d.Manifold) -> trimesh.Trimesh:
-    """Convert a manifold3d solid back to a trimesh (empty mesh for an empty solid)."""
-    m = solid.to_mesh64()
-    v = np.asarray(m.vert_properties, dtype=np.float64)[:, :3]
-    f = np.asarray(m.tri_verts, dtype=np.int64).reshape(-1, 3)
-    return trimesh.Trimesh(v, f, process=False)
-
-
 def _volume(solid: manifold3d.Manifold) -> float:
     return 0.0 if solid.is_empty() else max(float(solid.volume()), 0.0)
 

@@ -1,9 +1,8 @@
 """The paper's published figures, as constants, for the report to show beside our own.
 
 Source: J. Lundell, F. Verdoja, V. Kyrki, "DDGC: Generative Deep Dexterous Grasping in Clutter",
-IEEE Robotics and Automation Letters, 2021 (the LaTeX source is ../shared/paper/ddgc-paper.tex:
-Table I ``tb:sim_exp_summary``, Table II ``tb:real_exp_summary``, Fig. 4 ``fig:behaviour_over_clutter``
-and the text of Section IV-A). The paper states neither the object set of Fig. 4 nor the friction
+IEEE Robotics and Automation Letters, 2021 (Table I, Table II, Fig. 4 and the text of Section
+IV-A). The paper states neither the object set of Fig. 4 nor the friction
 or cone model of its ε, so these figures are a reference, not a like-for-like comparison.
 """
 
@@ -97,7 +96,7 @@ PAPER_GRASPIT_STEPS = 75000
 
 def as_dict() -> dict:
     """All the constants above, JSON-able (integer keys as strings)."""
-    return {"citation": CITATION, "source": "../shared/paper/ddgc-paper.tex",
+    return {"citation": CITATION,
             "methods": PAPER_METHODS, "sets": list(PAPER_SETS), "table1_rows": TABLE1_ROWS,
             "table1": TABLE1, "table2_rows": TABLE2_ROWS, "table2": TABLE2,
             "fig4a": {m: {str(k): v for k, v in d.items()} for m, d in FIG4A.items()},
