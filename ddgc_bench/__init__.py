@@ -13,7 +13,7 @@ Conventions (stated once, kept everywhere):
 * Every random draw comes from a ``numpy.random.Generator`` passed in.
 """
 
-__version__ = "0.1.0"
+from ddgc_bench.version import __version__
 
 
 #: the small public API, ``name -> (module, attribute)``, loaded lazily so that

@@ -9,7 +9,7 @@ import sys
 
 import click
 
-from ddgc_bench import __version__
+from ddgc_bench.version import __version__
 from ddgc_bench.cli.command import Group
 from ddgc_bench.cli.console import err_console
 from ddgc_bench.errors import DdgcBenchError

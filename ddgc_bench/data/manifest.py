@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from ddgc_bench import __version__
+from ddgc_bench.version import __version__
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_text
 

@@ -31,9 +31,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-import ddgc_bench
 from ddgc_bench.errors import DdgcBenchError, InputError, MeshError, unknown_name_error
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text
+from ddgc_bench.version import __version__
 
 from . import cache
 from .decimate import check_max_faces
@@ -217,7 +217,7 @@ def _import_one(source: str, c: _Candidate, folder: Path, digest: str, max_faces
         "scale_applied": mesh.metadata.get("scale"), "com_offset": mesh.metadata.get("com_offset"),
         "sanitize": mesh.metadata.get("sanitize", []), "n_vertices": len(mesh.vertices),
         "n_faces": len(mesh.faces), "extents_m": [float(x) for x in mesh.extents],
-        "source_digest": digest, "package_version": ddgc_bench.__version__,
+        "source_digest": digest, "package_version": __version__,
         "max_faces": max_faces,
     }
     if c.texture is not None:

@@ -8,7 +8,7 @@ import shlex
 from pathlib import Path
 from typing import Callable
 
-from ddgc_bench import __version__
+from ddgc_bench.version import __version__
 from ddgc_bench.errors import InputError
 from ddgc_bench.io import atomic_write_text, check_writable
 from ddgc_bench.report import paper

@@ -29,7 +29,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddgc_bench import __version__
+from ddgc_bench.version import __version__
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_text, check_writable
 
