@@ -39,7 +39,7 @@ def main() -> None:
 
     from ddgc_bench.data import GenConfig, generate_dataset
     from ddgc_bench.data.build import WORKER_PRELOAD
-    from ddgc_bench.runner.executors import make_executor
+    from ddgc_bench.jobs.executors import make_executor
 
     config = GenConfig(object_set=args.set, levels=parse_levels(args.levels),
                        scenes_per_level=args.scenes_per_level, image_size=args.image_size,

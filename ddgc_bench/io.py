@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import errno
 import os
 import tempfile
@@ -69,3 +70,20 @@ def check_writable(directory: Path) -> None:
             raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), str(directory)) from None
         raise InputError(f"output folder {directory} is not writable ({exc.strerror or exc}); "
                          "choose another --out") from None
+
+
+_CHUNK = 1 << 20
+
+
+def sha256_bytes(data: bytes) -> str:
+    """Hex sha256 of ``data``."""
+    return hashlib.sha256(data).hexdigest()
+
+
+def sha256_file(path: str | os.PathLike) -> str:
+    """Hex sha256 of the file at ``path``, read in 1 MiB blocks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(_CHUNK), b""):
+            h.update(block)
+    return h.hexdigest()

@@ -90,7 +90,7 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
     """
     from ddgc_bench.data import GenConfig, generate_dataset
     from ddgc_bench.data.build import WORKER_PRELOAD
-    from ddgc_bench.runner.executors import make_executor
+    from ddgc_bench.jobs.executors import make_executor
 
     out_dir = out_dir or default_out(set_name)
     config = GenConfig(object_set=set_name, levels=parse_levels(levels),

@@ -92,7 +92,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     package versions and git commit. Running the same command again resumes.
     """
     from ddgc_bench.methods import load_method_class
-    from ddgc_bench.runner.executors import make_executor
+    from ddgc_bench.jobs.executors import make_executor
     from ddgc_bench.runner.run import RunConfig, aggregate, load_records, run_benchmark
 
     load_method_class(method)

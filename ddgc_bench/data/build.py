@@ -20,15 +20,14 @@ from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import check_writable
+from ddgc_bench.jobs.executors import SerialExecutor
+from ddgc_bench.jobs.ledger import commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
-from ddgc_bench.signals import interrupts_deferred
 
 from . import schema
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
                        scene_level, scene_seed, set_digest)
-from .reader import open_shard_file
-from .shards import (ShardJob, make_shard, merge_stats, read_shard_stats, sha256_bytes,
-                     sha256_file, write_shard)
+from .shards import ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats, write_shard
 from .verify import shard_disagreements, shard_identity
 
 log = logging.getLogger(__name__)
@@ -130,10 +129,9 @@ def _remove_temp_files(directory: Path) -> None:
 def _shard_problem(path: Path, entry: dict, identity: dict) -> str | None:
     """Why the recorded shard file ``path`` cannot be kept (None: it can): missing, another
     sha256 than recorded, or another index, range or configuration than the manifest."""
-    if not path.is_file():
-        return "missing"
-    if sha256_file(path) != entry["sha256"]:
-        return "corrupt (sha256 differs from the manifest)"
+    problem = unit_problem(path, entry["sha256"], "the manifest")
+    if problem is not None:
+        return problem
     try:
         f, attrs = open_shard_file(path)
     except DataError as exc:
@@ -258,7 +256,7 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
                      on_advance: Callable[[int], None] | None = None) -> BuildSummary:
     """Make the dataset ``config`` describes in folder ``out``, or finish an interrupted one.
 
-    executor: from :func:`ddgc_bench.runner.executors.make_executor` (default: this process).
+    executor: from :func:`ddgc_bench.jobs.executors.make_executor` (default: this process).
     overwrite: delete an existing dataset in ``out`` first (only the files ``gen`` writes).
     scene_fn: the scene generator ``(object_set, level, seed, index=...) -> Scene`` (default
     :func:`ddgc_bench.scenes.generate.generate_scene`; another must be a module-level function).
@@ -277,7 +275,6 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
     (unreadable manifest), OSError ENOSPC (disk full).
     """
     from ddgc_bench.objects import get_object_set
-    from ddgc_bench.runner.executors import SerialExecutor
 
     from .grasping import canonical_job, grasps_available
 
@@ -319,11 +316,8 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
             on_start("scenes", manifest.n_scenes, done)
         for job, result in ex.run(make_shard, jobs) if jobs else ():
             entry = manifest.shards[job.index]
-            with interrupts_deferred():
-                write_shard(directory / entry["file"], result.data)
-                entry.update(sha256=sha256_bytes(result.data), bytes=len(result.data),
-                             stats=result.stats, finished=now_iso())
-                manifest.save(directory)
+            commit_unit(directory / entry["file"], result.data, entry, lambda: manifest.save(directory),
+                        write_shard, bytes=len(result.data), stats=result.stats, finished=now_iso())
             summary.made.append(job.index)
             summary.scenes_made += result.n_scenes
             if on_advance is not None:

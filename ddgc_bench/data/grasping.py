@@ -16,6 +16,8 @@ import numpy as np
 
 from ddgc_bench.scenes.scene import Scene
 
+from .manifest import worker_object_set
+
 log = logging.getLogger(__name__)
 
 _CANONICAL: dict[tuple, Any] = {}  # per process: (object id, params) -> canonical GraspSet
@@ -56,11 +58,10 @@ def canonical_for(rec, params: dict | None = None) -> Any:
 def canonical_job(job: tuple[str, str, int, dict]) -> tuple[int, int, float]:
     """Executor job ``(set name, set digest, object index, grasp params)``: make (and cache)
     that object's canonical grasps; returns ``(object index, number of grasps, seconds)``."""
-    from .shards import _object_set
 
     t0 = time.perf_counter()
     name, digest, i, params = job
-    rec = _object_set(name, digest)[i]
+    rec = worker_object_set(name, digest)[i]
     n = len(canonical_for(rec, params))
     return i, n, time.perf_counter() - t0
 

@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
-from ddgc_bench.version import __version__
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_text
+from ddgc_bench.version import __version__
 
 from .schema import MANIFEST_FILE, MANIFEST_SCHEMA_NAME, SCHEMA_VERSION, shard_name
 
@@ -142,6 +142,25 @@ def now_iso() -> str:
 def set_digest(set_manifest: list[dict]) -> str:
     """sha256 of an object-set manifest (ids and real/stand-in), to detect a changed set."""
     return hashlib.sha256(json.dumps(set_manifest, sort_keys=True).encode()).hexdigest()
+
+
+_WORKER_SETS: dict[str, Any] = {}
+
+
+def worker_object_set(name: str, digest: str | None = None):
+    """The object set ``name``, loaded once per process (the one cache of gen's and run's
+    workers); with ``digest`` checked against the parent's manifest (:func:`set_digest`), so a
+    worker with other meshes fails with one line instead of making other data."""
+    from ddgc_bench.objects import get_object_set
+
+    if name not in _WORKER_SETS:
+        _WORKER_SETS[name] = get_object_set(name)
+    objset = _WORKER_SETS[name]
+    if digest is not None and set_digest(objset.manifest()) != digest:
+        raise DataError(f"object set '{name}' differs in this worker from the one in the "
+                        "manifest (other imported meshes or another ddgc-bench version); make the "
+                        "workers' object libraries match")
+    return objset
 
 
 def identity_of(config_json: dict[str, Any], set_name: str, set_manifest: list[dict]) -> dict[str, Any]:

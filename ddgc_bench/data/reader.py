@@ -23,6 +23,7 @@ from ddgc_bench.scenes.scene import Scene
 
 from . import schema
 from .manifest import GenConfig, load_manifest, scene_level
+from .shards import open_shard_file
 
 log = logging.getLogger(__name__)
 
@@ -41,24 +42,6 @@ class ShardInfo:
     @property
     def finished(self) -> bool:
         return bool(self.sha256)
-
-
-def open_shard_file(path: Path) -> tuple[h5py.File, dict[str, Any]]:
-    """Open a shard read-only and check its schema; DataError naming ``path`` otherwise."""
-    try:
-        f = h5py.File(path, "r")
-    except FileNotFoundError:
-        raise DataError(f"{path}: shard file missing; run the same `ddgc-bench gen` command "
-                        "again to make it") from None
-    except OSError as exc:
-        raise DataError(f"{path}: not a readable HDF5 file ({exc}); it is corrupt or foreign, "
-                        "regenerate it with `ddgc-bench gen`") from None
-    try:
-        attrs = schema.check_file_attrs(f, str(path))
-    except Exception:
-        f.close()
-        raise
-    return f, attrs
 
 
 def _grasp_factory():

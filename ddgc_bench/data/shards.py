@@ -10,7 +10,6 @@ disk leaves no file behind.
 from __future__ import annotations
 
 import errno
-import hashlib
 import io
 import json
 import logging
@@ -23,9 +22,11 @@ from typing import Any
 
 import h5py
 
+from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_path
 
 from . import schema
+from .manifest import worker_object_set
 
 log = logging.getLogger(__name__)
 
@@ -74,25 +75,6 @@ class ShardResult:
     seconds: float = 0.0
 
 
-_SETS: dict[str, Any] = {}
-
-
-def _object_set(name: str, digest: str):
-    """The object set, loaded once per process, checked against the parent's manifest."""
-    from ddgc_bench.data.manifest import set_digest
-    from ddgc_bench.errors import DataError
-    from ddgc_bench.objects import get_object_set
-
-    if name not in _SETS:
-        _SETS[name] = get_object_set(name)
-    objset = _SETS[name]
-    if set_digest(objset.manifest()) != digest:
-        raise DataError(f"object set '{name}' differs in this worker from the one in the "
-                        "manifest (other imported meshes or another ddgc-bench version); make the "
-                        "workers' object libraries match")
-    return objset
-
-
 def merge_stats(total: dict, stats: dict) -> dict:
     """Add the numeric counters of ``stats`` into ``total`` (``max_*`` keys keep the maximum)."""
     for key, value in stats.items():
@@ -114,7 +96,7 @@ def _default_scene_fn() -> Callable:
 def make_shard(job: ShardJob) -> ShardResult:
     """Make the scenes of ``job`` and return the shard file image (pure function of ``job``)."""
     t0 = time.perf_counter()
-    objset = _object_set(job.set_name, job.set_digest)
+    objset = worker_object_set(job.set_name, job.set_digest)
     scene_fn = job.scene_fn or _default_scene_fn()
     kwargs = {} if job.scene_config is None else {"config": job.scene_config}
     grasp_fn = _grasp_fn() if job.grasps else None
@@ -136,6 +118,24 @@ def make_shard(job: ShardJob) -> ShardResult:
                        time.perf_counter() - t0)
 
 
+def open_shard_file(path: Path) -> tuple[h5py.File, dict[str, Any]]:
+    """Open a shard read-only and check its schema; DataError naming ``path`` otherwise."""
+    try:
+        f = h5py.File(path, "r")
+    except FileNotFoundError:
+        raise DataError(f"{path}: shard file missing; run the same `ddgc-bench gen` command "
+                        "again to make it") from None
+    except OSError as exc:
+        raise DataError(f"{path}: not a readable HDF5 file ({exc}); it is corrupt or foreign, "
+                        "regenerate it with `ddgc-bench gen`") from None
+    try:
+        attrs = schema.check_file_attrs(f, str(path))
+    except Exception:
+        f.close()
+        raise
+    return f, attrs
+
+
 def read_shard_stats(path: Path) -> dict:
     """A shard's manifest fields ``stats`` (its scenes' counters merged as :func:`make_shard`
     merges them) and ``finished`` (the file's ``created``), read back from the file."""
@@ -154,18 +154,6 @@ def _grasp_fn() -> Callable:
     from ddgc_bench.data.grasping import add_scene_grasps
 
     return add_scene_grasps
-
-
-def sha256_bytes(data: bytes) -> str:
-    return hashlib.sha256(data).hexdigest()
-
-
-def sha256_file(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as fh:
-        for block in iter(lambda: fh.read(_CHUNK), b""):
-            h.update(block)
-    return h.hexdigest()
 
 
 def write_shard(path: Path, data: bytes) -> None:

@@ -12,11 +12,11 @@ from typing import Any
 import h5py
 
 from ddgc_bench.errors import DataError, DdgcBenchError
+from ddgc_bench.io import sha256_file
 
 from . import schema
 from .manifest import Manifest, describe_mismatch, identity_of, load_manifest
-from .reader import open_shard_file
-from .shards import sha256_file
+from .shards import open_shard_file
 
 
 @dataclass

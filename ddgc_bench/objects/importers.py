@@ -32,10 +32,9 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import DdgcBenchError, InputError, MeshError, unknown_name_error
-from ddgc_bench.io import atomic_write_bytes, atomic_write_text
+from ddgc_bench.io import atomic_write_bytes, atomic_write_text, sha256_file
 from ddgc_bench.version import __version__
 
-from . import cache
 from .decimate import check_max_faces
 from .sanitize import SANITIZE_VERSION, load_and_sanitize
 from .sources import MESH_FILE, PROVENANCE_FILE, library_root
@@ -167,9 +166,9 @@ _DISCOVER = {"egad": _discover_egad, "kit": _discover_kit, "ycb": _discover_ycb}
 
 
 def _source_digest(c: _Candidate, max_faces: int | None) -> str:
-    parts = {"mesh": cache.file_digest(c.mesh_file), "units": c.units,
+    parts = {"mesh": sha256_file(c.mesh_file), "units": c.units,
              "sanitize": SANITIZE_VERSION, "schema": PROVENANCE_SCHEMA,
-             "texture": cache.file_digest(c.texture) if c.texture else None}
+             "texture": sha256_file(c.texture) if c.texture else None}
     if max_faces is not None:  # only then, so earlier imports stay up to date
         parts["max_faces"] = int(max_faces)
     return hashlib.sha256(json.dumps(parts, sort_keys=True).encode()).hexdigest()

@@ -34,6 +34,7 @@ from pathlib import Path
 import trimesh
 
 from ddgc_bench.errors import DdgcBenchError, InputError, did_you_mean, unknown_name_error
+from ddgc_bench.io import sha256_file
 
 from . import cache
 from .names import SET_DESCRIPTIONS, check_set_name, is_set_file
@@ -198,7 +199,7 @@ _MESH_KEYS = ("glob", "units", "scale")
 
 def _file_record(path: Path, rel: str, units: str | None, scale) -> ObjectRecord:
     def load() -> trimesh.Trimesh:
-        key = hashlib.sha256(json.dumps({"file": cache.file_digest(path), "units": units,
+        key = hashlib.sha256(json.dumps({"file": sha256_file(path), "units": units,
                                          "scale": scale, "sanitize": SANITIZE_VERSION},
                                         sort_keys=True).encode()).hexdigest()
         return cache.cached_mesh(key, lambda: load_and_sanitize(path, scale=scale, units=units))

@@ -27,6 +27,7 @@ from pathlib import Path
 import trimesh
 
 from ddgc_bench.errors import DataError, InputError, unknown_name_error
+from ddgc_bench.io import sha256_file
 from ddgc_bench.paths import home_dir
 
 from . import cache
@@ -97,7 +98,7 @@ def pybullet_data_dir() -> Path:
 
 
 def _file_source_key(path: Path, **params) -> str:
-    text = json.dumps({"file": cache.file_digest(path), "sanitize": SANITIZE_VERSION,
+    text = json.dumps({"file": sha256_file(path), "sanitize": SANITIZE_VERSION,
                        **params}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
 
@@ -174,7 +175,7 @@ def household_record(name: str) -> ObjectRecord:
 def _egad_gen_digest() -> str:
     from . import egad_gen
 
-    return cache.file_digest(egad_gen.__file__)
+    return sha256_file(egad_gen.__file__)
 
 
 def egad_gen_record(split: str, name: str, seed: int) -> ObjectRecord:

@@ -1,1 +1,1 @@
-"""Running jobs: executors (local processes | Dask), later the benchmark run loop."""
+"""The benchmark run: the harness that scores a method's grasps per target, and the resumable run loop."""

@@ -16,7 +16,6 @@ record; a grasp the harness cannot score is that grasp's (see :func:`score_grasp
 
 from __future__ import annotations
 
-import hashlib
 import json
 import logging
 import os
@@ -29,9 +28,11 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddgc_bench.version import __version__
+from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
-from ddgc_bench.io import atomic_write_text, check_writable
+from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
+from ddgc_bench.jobs.ledger import commit_unit, read_unit, unit_problem
+from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
 
@@ -175,15 +176,6 @@ def _geometry(object_set, object_id: str):
     return geo[object_id]
 
 
-def _object_set(name: str):
-    from ddgc_bench.objects import get_object_set
-
-    sets = _worker_cache.setdefault("sets", {})
-    if name not in sets:
-        sets[name] = get_object_set(name)
-    return sets[name]
-
-
 def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
     """Run the method on one target and score it; failures are returned as records, not raised."""
     from ddgc_bench.methods.conformance import scene_input_from
@@ -196,7 +188,7 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
                               "object_real": bool(scene.object_real[target]), "quality": config.quality}
     method = _method(config)  # outside the try: a configuration error stops the run, uncached
     try:
-        objset = _object_set(dataset.config.object_set)
+        objset = worker_object_set(dataset.config.object_set)
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
         ss = target_seed(config.seed, scene.index, target)
@@ -260,10 +252,6 @@ def _shard_file(i: int) -> str:
     return f"targets-{i:05d}.json"
 
 
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(path.read_bytes()).hexdigest()
-
-
 def _load_run(out: Path) -> dict | None:
     path = out / RUN_FILE
     if not path.exists():
@@ -320,7 +308,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
     from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.runner.executors import SerialExecutor
+    from ddgc_bench.jobs.executors import SerialExecutor
 
     out = Path(out)
     t_start = time.perf_counter()
@@ -342,10 +330,11 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
         for s in shards:
             f = out / s["file"]
-            if s["index"] in done and f.is_file() and _sha256(f) == done[s["index"]]:
+            problem = unit_problem(f, done.get(s["index"]), RUN_FILE)
+            if problem is None:
                 s["sha256"] = done[s["index"]]
             elif s["index"] in done:
-                log.warning("%s is missing or corrupt; it will be recomputed", f)
+                log.warning("%s is %s; it will be recomputed", f, problem)
     else:
         check_writable(out)
         doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
@@ -366,10 +355,8 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     now = 0
     with executor:
         for job, records in executor.run(run_shard, todo):
-            path = out / _shard_file(job.index)
-            atomic_write_text(path, json.dumps({"shard": job.index, "records": records}, sort_keys=True))
-            shards[job.index]["sha256"] = _sha256(path)
-            write_doc()
+            data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
+            commit_unit(out / _shard_file(job.index), data, shards[job.index], write_doc, atomic_write_bytes)
             now += 1
             if on_shard:
                 on_shard(len(job.targets))
@@ -430,10 +417,8 @@ def load_records(out: str | os.PathLike) -> list[dict]:
     for s in doc["shards"]:
         if not s.get("sha256"):
             continue
-        path = out / s["file"]
-        if not path.is_file() or _sha256(path) != s["sha256"]:
-            raise DataError(f"{path}: missing or corrupt; rerun the same `ddgc-bench run` to redo it")
-        records.extend(json.loads(path.read_text())["records"])
+        data = read_unit(out / s["file"], s["sha256"], "rerun the same `ddgc-bench run` to redo it")
+        records.extend(json.loads(data)["records"])
     return records
 
 

@@ -78,9 +78,9 @@ def test_checkpoint_rewritten_at_the_same_path_is_another_configuration(dataset,
     shutil.copyfile(default_checkpoint("ddgc"), ckpt)
     assert run(_argv(dataset, ckpt, out), capsys)[0] == 0
     sha = json.loads((out / "run.json").read_text())["config"]["method_inputs"]["checkpoint"]
-    from ddgc_bench.runner.run import _sha256
+    from ddgc_bench.io import sha256_file
 
-    assert sha == _sha256(ckpt)
+    assert sha == sha256_file(ckpt)
     code, stdout, _ = run(_argv(dataset, ckpt, out), capsys)  # unchanged: resumes
     assert code == 0 and "0 shards run now, 1 kept from before" in stdout
     p = load_checkpoint(ckpt, "ddgc")  # a valid ddgc checkpoint with other bytes

@@ -19,8 +19,9 @@ from ddgc_bench.data import (GenConfig, generate_dataset, open_dataset, scene_se
                              verify_dataset)
 from ddgc_bench.data import shards as shards_mod
 from ddgc_bench.errors import DataError, InputError
+from ddgc_bench.io import sha256_file
+from ddgc_bench.jobs.executors import ProcessExecutor, SerialExecutor, make_executor
 from ddgc_bench.objects import get_object_set
-from ddgc_bench.runner.executors import ProcessExecutor, SerialExecutor, make_executor
 from tests.data._fake import fake_scene
 from tests.data._util import dataset_content, manifest_shards, write_manifest
 
@@ -207,7 +208,7 @@ def test_incomplete_dataset_reads_what_is_finished(reference, tmp_path):
         with pytest.raises(DataError, match="shard-00001.h5: scene 2 is in a shard that is not made"):
             ds.scene(2)
     (path / "shard-00004.h5").write_bytes((path / "shard-00000.h5").read_bytes())  # wrong shard
-    m["shards"][4]["sha256"] = shards_mod.sha256_file(path / "shard-00004.h5")
+    m["shards"][4]["sha256"] = sha256_file(path / "shard-00004.h5")
     write_manifest(path, m)
     with open_dataset(path) as ds, pytest.raises(DataError, match="shard-00004.h5: holds scenes 0..2"):
         ds.scene(8)
@@ -306,7 +307,7 @@ def test_shard_recording_another_config_is_named_and_remade_even_in_a_legacy_man
     make(other, GenConfig(**{**CFG.__dict__, "seed": 6}))
     shutil.copy(other / "shard-00002.h5", path / "shard-00002.h5")
     _edit_manifest(path, lambda m: (m.pop("digest"), m["shards"][2].update(
-        sha256=shards_mod.sha256_file(path / "shard-00002.h5"))))
+        sha256=sha256_file(path / "shard-00002.h5"))))
     report = verify_dataset(path)
     assert report.problems == [
         f"{path / 'shard-00002.h5'}: made with another configuration than the manifest records "

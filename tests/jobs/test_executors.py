@@ -8,8 +8,8 @@ import os
 import pytest
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.runner.executors import (DaskExecutor, ProcessExecutor, SerialExecutor,
-                                         default_workers, make_executor)
+from ddgc_bench.jobs.executors import (DaskExecutor, ProcessExecutor, SerialExecutor,
+                                      default_workers, make_executor)
 
 
 def square_and_pid(x: int) -> tuple[int, int]:

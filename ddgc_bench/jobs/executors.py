@@ -64,11 +64,14 @@ class SerialExecutor:
 
 
 class ProcessExecutor:
-    """Runs jobs in ``workers`` local processes (``concurrent.futures.ProcessPoolExecutor``).
+    """Runs jobs in ``workers`` local processes, each fed one job at a time over its own pipe.
 
     Processes are started with ``forkserver`` where available (else ``spawn``), never plain
-    ``fork``, so each worker owns its own PyBullet and library state. ``preload``: modules the
-    fork server imports once so every worker starts warm.
+    ``fork``, so each worker owns its own PyBullet and library state; they start on demand (never
+    more than there are jobs) and serve every later :meth:`run` of this executor. ``preload``:
+    modules the fork server imports once so every worker starts warm. A worker that dies (kill
+    -9, out of memory) ends the run with one DdgcBenchError; results yielded before stay the
+    caller's. On exit after an error or Ctrl-C the workers are terminated, their jobs discarded.
     """
 
     def __init__(self, workers: int, preload: Sequence[str] = ()) -> None:
@@ -78,74 +81,113 @@ class ProcessExecutor:
         self._ctx = multiprocessing.get_context(self._method)
         if self._method == "forkserver" and preload:
             self._ctx.set_forkserver_preload(list(preload))
-        self._pool = None
+        self._workers: list[tuple[Any, Any]] = []   # (process, parent end of its pipe)
         self.description = f"{self.workers} local worker processes"
 
     def __enter__(self) -> ProcessExecutor:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        if self._pool is None:
-            return
         if exc_type is None:
-            self._pool.shutdown(wait=True)
+            self._close()
         else:
             self._terminate()
-        self._pool = None
+
+    def _start(self, n: int) -> None:
+        while len(self._workers) < n:
+            parent, child = self._ctx.Pipe(duplex=True)
+            proc = self._ctx.Process(target=_worker_main, args=(child,), daemon=True)
+            proc.start()
+            child.close()
+            self._workers.append((proc, parent))
+
+    def _close(self) -> None:
+        """Ask every worker to stop, wait a little, then end what is left."""
+        for _, conn in self._workers:
+            with contextlib.suppress(OSError):
+                conn.send(None)
+        for proc, _ in self._workers:
+            proc.join(timeout=10)
+        self._terminate()
 
     def _terminate(self) -> None:
-        """Stop now: cancel queued jobs and end the running ones (their output is discarded)."""
-        pool = self._pool
-        # ProcessPoolExecutor has no public way to stop running jobs before Python 3.14; take
-        # the processes, the result pipe and the manager thread before shutdown() forgets them
-        procs = list((getattr(pool, "_processes", None) or {}).values())
-        result_queue = getattr(pool, "_result_queue", None)
-        manager = getattr(pool, "_executor_manager_thread", None)
-        pool.shutdown(wait=False, cancel_futures=True)
-        for proc in procs:
-            with contextlib.suppress(Exception):
-                proc.terminate()
-        for proc in procs:
+        """Stop now: end every worker (a job in progress is discarded)."""
+        for proc, _ in self._workers:
+            if proc.is_alive():
+                with contextlib.suppress(Exception):
+                    proc.terminate()
+        for proc, conn in self._workers:
             with contextlib.suppress(Exception):
                 proc.join(timeout=5)
-        # A worker ended in the middle of sending its result leaves the pool's manager thread
-        # waiting for the rest of the message, and interpreter exit waits for that thread
-        # forever. This process holds the last write end of that pipe: closing it gives the
-        # thread end-of-file, it declares the pool broken and winds down. Waiting for it here
-        # also keeps it from closing its wake-up pipe while interpreter exit writes to it.
-        writer = getattr(result_queue, "_writer", None)
-        if writer is not None:
-            with contextlib.suppress(Exception):
-                writer.close()
-        if manager is not None:
-            manager.join(timeout=5)
-            if manager.is_alive():
-                log.warning("the worker pool's manager thread did not stop within 5 s")
+            conn.close()
+        self._workers = []
 
     def run(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[J, R]]:
-        from concurrent.futures import as_completed
-        from concurrent.futures.process import BrokenProcessPool
+        from multiprocessing.connection import wait
 
-        from concurrent.futures import ProcessPoolExecutor
-
-        jobs = list(jobs)
-        if not jobs:
+        pending = list(jobs)[::-1]
+        if not pending:
             return
-        # Worker processes start inside submit(). A Ctrl-C that lands while one starts would
-        # leave it unrecorded, outside _terminate's reach, and failing noisily once this
-        # process exits; so interrupts wait until every job is handed over.
+        # a Ctrl-C while a worker starts would leave it outside _terminate's list
         with interrupts_deferred():
-            if self._pool is None:  # processes start on demand, never more than there are jobs
-                self._pool = ProcessPoolExecutor(max_workers=self.workers, mp_context=self._ctx,
-                                                 initializer=_worker_init)
-            futures = {self._pool.submit(fn, job): job for job in jobs}
+            self._start(min(self.workers, len(pending)))
+        busy: dict[Any, tuple[Any, J]] = {}                       # pipe -> (process, job)
+
+        def hand_out(proc, conn) -> None:
+            if pending:
+                job = pending.pop()
+                conn.send((fn, job))
+                busy[conn] = (proc, job)
+
+        for proc, conn in self._workers:
+            hand_out(proc, conn)
+        while busy:
+            ready = wait([*busy, *(p.sentinel for p, _ in busy.values())])
+            for conn in [c for c in busy if c in ready or c.poll()]:
+                proc, job = busy.pop(conn)
+                try:
+                    kind, value, trace = conn.recv()
+                except (EOFError, OSError):
+                    raise _worker_died(proc) from None
+                if kind == "error":
+                    log.debug("job %r failed in worker %s:\n%s", job, proc.pid, trace)
+                    raise value
+                hand_out(proc, conn)
+                yield job, value
+            dead = [p for p, _ in busy.values() if not p.is_alive()]
+            if dead:
+                raise _worker_died(dead[0])
+
+
+def _worker_died(proc) -> DdgcBenchError:
+    return DdgcBenchError(f"a worker process died (pid {proc.pid}, exit code {proc.exitcode}); "
+                          "finished work is kept, run the same command again to resume (fewer "
+                          "--workers if memory is short)")
+
+
+def _worker_main(conn) -> None:
+    """A worker process: run ``(fn, job)`` messages until ``None`` or the pipe closes; reply
+    ``("ok", result, "")`` or ``("error", exception, traceback text)``."""
+    import traceback
+
+    _worker_init()
+    while True:
         try:
-            for fut in as_completed(futures):
-                yield futures[fut], fut.result()
-        except BrokenProcessPool as exc:
-            raise DdgcBenchError(f"a worker process died ({exc}); finished work is kept, run the "
-                                 "same command again to resume (fewer --workers if memory is "
-                                 "short)") from None
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return
+        if msg is None:
+            return
+        fn, job = msg
+        try:
+            reply = ("ok", fn(job), "")
+        except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
+            reply = ("error", exc, traceback.format_exc())
+        try:
+            conn.send(reply)
+        except Exception as exc:  # an unpicklable result or exception
+            conn.send(("error", DdgcBenchError(f"a job's {reply[0]} could not be sent back from "
+                                               f"its worker: {exc}"), reply[2]))
 
 
 class DaskExecutor:

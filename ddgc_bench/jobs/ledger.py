@@ -1,0 +1,59 @@
+"""The resumable, checksummed ledger of a job folder (``gen``'s dataset, ``run``'s results).
+
+A job folder holds one file per finished unit of work (a dataset shard, a run's target shard)
+and one document (``manifest.json``, ``run.json``) that lists every unit as an entry with at
+least ``"file"`` and ``"sha256"`` (None until the unit is finished). A unit counts as done only
+when its file is present with the recorded sha256, so after Ctrl-C, kill -9 or a full disk a
+rerun keeps every finished unit and redoes the rest. The document's own format (its other
+fields, provenance) is the job's; this module keeps the part both jobs share: the order of
+writing (unit file atomically, then its checksum into the document, then the document
+atomically, with Ctrl-C deferred in between) and the check of a recorded unit.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ddgc_bench.errors import DataError
+from ddgc_bench.io import atomic_write_bytes, sha256_bytes, sha256_file
+from ddgc_bench.signals import interrupts_deferred
+
+__all__ = ["unit_problem", "commit_unit", "read_unit"]
+
+
+def unit_problem(path: Path, sha256: str | None, record: str = "the record") -> str | None:
+    """Why the unit file ``path`` recorded with ``sha256`` cannot be kept, or None: "missing",
+    "corrupt (sha256 differs from <record>)"; "not finished" when nothing is recorded."""
+    if not sha256:
+        return "not finished"
+    if not Path(path).is_file():
+        return "missing"
+    if sha256_file(path) != sha256:
+        return f"corrupt (sha256 differs from {record})"
+    return None
+
+
+def commit_unit(path: Path, data: bytes, entry: dict[str, Any], save: Callable[[], None],
+                write: Callable[[Path, bytes], None] = atomic_write_bytes, **fields: Any) -> None:
+    """Record a finished unit: write ``data`` to ``path`` (atomically, with ``write``), set
+    ``entry["sha256"]`` and ``fields``, then ``save()`` the document; a Ctrl-C waits until all
+    three are done, so the document never names a file that is not there."""
+    with interrupts_deferred():
+        write(Path(path), data)
+        entry.update(sha256=sha256_bytes(data), **fields)
+        save()
+
+
+def read_unit(path: Path, sha256: str | None, remedy: str) -> bytes:
+    """The bytes of a finished unit, checked against its recorded ``sha256``; DataError naming
+    the file and ``remedy`` (the command that redoes it) when it is missing or corrupt."""
+    path = Path(path)
+    try:
+        data = path.read_bytes()
+    except FileNotFoundError:
+        data = None
+    if data is None or sha256_bytes(data) != sha256:
+        raise DataError(f"{path}: missing or corrupt; {remedy}")
+    return data
