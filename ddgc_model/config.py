@@ -2,7 +2,7 @@
 
 ``ModelConfig.method`` is ``"ddgc"`` (RGB + target mask of the whole scene, plane loss) or
 ``"multifingan"`` (RGB with everything but the target blanked out, a grasp-type stage, no plane
-loss); both train and run through the same code in :mod:`ddgc_model`.
+loss; :mod:`ddgc_model.multifingan`); both train and run through the same code in :mod:`ddgc_model`.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG
 from ddgc_model.losses import COLLISION_MODES, LossWeights
 
-__all__ = ["ModelConfig", "PRESETS", "ddgc_config", "preset_fields", "CHECKPOINT_FORMAT", "CHECKPOINT_VERSION"]
+__all__ = ["ModelConfig", "PRESETS", "ddgc_config", "preset_fields", "with_overrides", "CHECKPOINT_FORMAT",
+           "CHECKPOINT_VERSION"]
 
 CHECKPOINT_FORMAT = "ddgc-bench/grasp-generator-checkpoint"
 CHECKPOINT_VERSION = 1
@@ -142,10 +143,15 @@ def preset_fields(preset: str, base: LossWeights | None = None) -> dict:
     return fields
 
 
-def ddgc_config(preset: str = "cpu-small", **overrides) -> ModelConfig:
-    """DDGC's configuration for ``preset`` (did-you-mean on unknown names)."""
-    cfg = ModelConfig(method="ddgc", preset=preset, **preset_fields(preset))
+def with_overrides(cfg: ModelConfig, overrides: dict) -> ModelConfig:
+    """``cfg`` with the fields in ``overrides`` changed (InputError naming an unknown field)."""
     try:
         return cfg.replace(**overrides)
     except TypeError as exc:
         raise InputError(f"model options: {exc}") from None
+
+
+def ddgc_config(preset: str = "cpu-small", **overrides) -> ModelConfig:
+    """DDGC's configuration for ``preset`` (did-you-mean on unknown names); Multi-FinGAN's is
+    :func:`ddgc_model.multifingan.multifingan_config`."""
+    return with_overrides(ModelConfig(method="ddgc", preset=preset, **preset_fields(preset)), overrides)

@@ -42,12 +42,9 @@ _CKPT_DIR = Path(__file__).resolve().parent / "checkpoints"
 
 
 def default_checkpoint(method: str = "ddgc") -> Path:
-    """The small checkpoint shipped with the package for ``method``."""
-    if method == "ddgc":
-        return _CKPT_DIR / "ddgc-cpu-small.pt"
-    from baselines.multifingan import default_checkpoint as mf
-
-    return mf()
+    """The small checkpoint shipped with the package for ``method`` (``ddgc`` or
+    ``multifingan``): ``ddgc_model/checkpoints/<method>-cpu-small.pt``."""
+    return _CKPT_DIR / f"{method}-cpu-small.pt"
 
 
 _loaded: dict[tuple, tuple] = {}
@@ -104,6 +101,7 @@ class DDGCMethod(GraspMethod):
     """
 
     name: ClassVar[str] = "ddgc"
+    train_config: ClassVar[str] = "ddgc_model.config:ddgc_config"
     conformance_options: ClassVar[dict] = {}
     checkpoint: str | None = None
     device: str = "cpu"

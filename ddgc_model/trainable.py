@@ -14,7 +14,7 @@ __all__ = ["TRAINABLE", "check_trainable", "model_config"]
 
 TRAINABLE: dict[str, str] = {
     "ddgc": "ddgc_model.config:ddgc_config",
-    "multifingan": "baselines.multifingan.config:multifingan_config",
+    "multifingan": "ddgc_model.multifingan:multifingan_config",
 }
 
 

@@ -24,7 +24,7 @@ ENTRY_POINT_GROUP = "ddgc_bench.methods"
 BUILTIN: dict[str, str] = {
     "ddgc": "ddgc_model.method:DDGCMethod",
     "graspit": "baselines.graspit.method:GraspItMethod",
-    "multifingan": "baselines.multifingan.method:MultiFinGANMethod",
+    "multifingan": "ddgc_model.multifingan:MultiFinGANMethod",
     "random": "ddgc_bench.methods.random_approach:RandomApproach",
 }
 

@@ -131,9 +131,9 @@ def test_grid_agrees_with_exact_mesh_distance_within_its_resolution(shape):
 
 
 def test_scene_collision_loss_dispatches_and_configs_choose_the_form():
-    from baselines.multifingan.config import multifingan_config
     from ddgc_bench.errors import InputError
     from ddgc_model.config import ModelConfig, ddgc_config
+    from ddgc_model.multifingan import multifingan_config
 
     assert ModelConfig().collision_mode == "samples"       # old checkpoints: as trained
     assert ModelConfig.from_json('{"method": "ddgc"}').collision_mode == "samples"

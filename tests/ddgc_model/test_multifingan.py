@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 import torch
 
-from baselines.multifingan.config import multifingan_config
 from ddgc_bench.errors import InputError
 from ddgc_model.config import ddgc_config
 from ddgc_model.data import scene_image
+from ddgc_model.multifingan import multifingan_config
 from ddgc_model.networks import GraspModel
 
 
