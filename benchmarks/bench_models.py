@@ -59,8 +59,8 @@ def sample_times(method_name: str, data: Path, n_targets: int, checkpoint: str |
 
 
 def train_throughput(method: str, preset: str, data: Path, epochs: int, scenes: int | None) -> dict:
+    from ddgc_bench.methods.registry import model_config
     from ddgc_model.train import train_model
-    from ddgc_model.trainable import model_config
 
     cfg = model_config(method, preset)
     subset = list(range(scenes)) if scenes else None

@@ -16,16 +16,18 @@ out = Console(soft_wrap=True, highlight=False)
 
 
 def _check(method: str, data: Path, val_data: Path | None = None, **_) -> None:
-    from ddgc_model.trainable import check_trainable
+    """The names and paths, before the method's module (torch...) is imported."""
+    from ddgc_bench.methods.registry import check_trainable_name
 
-    check_trainable(method)
+    check_trainable_name(method)
     dataset_exists(data, "--data", "--set train")
     if val_data is not None:
         dataset_exists(val_data, "--val-data", "--set train --seed 1")
 
 
 @click.command("train", cls=Command, precheck=_check)
-@click.option("--method", default="ddgc", metavar="NAME", help="Trainable method: ddgc or multifingan.")
+@click.option("--method", default="ddgc", metavar="NAME",
+              help="Trainable method: ddgc or multifingan (or a plug-in whose class declares train_config).")
 @click.option("--data", type=click.Path(path_type=Path), required=True,
               help="Training dataset folder made by `ddgc-bench gen` (with grasps).")
 @click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -57,10 +59,10 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
     one, the same command resumes), plus <out>.losses.csv and <out>.losses.png; with --val-data
     also validation figures (top-10 ε, collision-free, below the table) every --val-every
     epochs, in the checkpoint's history and <out>.val.csv / <out>.val.png."""
-    from ddgc_model.trainable import model_config
+    from ddgc_bench.methods.registry import model_config
     from ddgc_model.train import Validation, train_model
 
-    cfg = model_config(method, preset)
+    cfg = model_config(method, preset)  # through the method registry; not trainable -> one line
     out_path = out_path or Path("checkpoints") / f"{method}-{preset}.pt"
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with terminate_as_interrupt(), \

@@ -76,10 +76,16 @@ class GraspMethod:
     """Base class of grasp methods (subclassing is optional: the contract is duck-typed).
 
     A method class has a ``name``, is built from keyword options (``Method(**options)``; every
-    option has a default so ``Method()`` works), and implements :meth:`sample`.
+    option has a default so ``Method()`` works), and implements :meth:`sample`. A trainable
+    method also names its model configuration function in ``train_config``.
     """
 
     name: ClassVar[str] = "base"
+    #: a trainable method's model configuration function as a lazy ``"module:function"``:
+    #: ``function(preset, **overrides)`` returns the :class:`~ddgc_model.config.ModelConfig`
+    #: that ``ddgc-bench train --method NAME`` trains (read through
+    #: :func:`ddgc_bench.methods.registry.model_config`); None: the method is not trainable
+    train_config: ClassVar[str | None] = None
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         """Return ``n`` grasps for ``scene.target``; draw all randomness from ``rng``."""

@@ -1,10 +1,17 @@
-"""Named grasp methods: built-ins plus third-party plug-ins found through an entry-point group.
+"""Named grasp methods, every one declared the same way: an entry point of the group
+``ddgc_bench.methods`` whose value is a lazy ``"module:Class"`` target.
 
-A method is registered as ``name -> "module:Class"`` and imported only when used, so listing
-methods stays cheap. A third-party package adds its own in its ``pyproject.toml``::
+ddgc-bench's own methods (ddgc, multifingan, graspit, random) are its entry points in its
+``pyproject.toml``; a third-party package adds its own in its ``pyproject.toml``::
 
     [project.entry-points."ddgc_bench.methods"]
     my-planner = "my_package.planner:MyPlanner"
+
+The names are read from the installed distributions' metadata and a method's module is imported
+only when the method is used, so listing and checking names stays cheap. A name that ddgc-bench
+declares stays its own; :func:`register` adds or replaces a method at run time (tests,
+programmatic use). A method is trainable when its class names its model configuration function
+in ``train_config`` (:func:`model_config`); ``ddgc-bench train`` reads it through this registry.
 """
 
 from __future__ import annotations
@@ -14,19 +21,14 @@ import logging
 from importlib import metadata
 from typing import Any
 
-from ddgc_bench.errors import InputError, unknown_name_error
+from ddgc_bench.errors import DdgcBenchError, InputError, did_you_mean, unknown_name_error
 
 log = logging.getLogger(__name__)
 
 ENTRY_POINT_GROUP = "ddgc_bench.methods"
 
-#: Built-in methods, ``name -> "module:Class"``.
-BUILTIN: dict[str, str] = {
-    "ddgc": "ddgc_model.method:DDGCMethod",
-    "graspit": "baselines.graspit.method:GraspItMethod",
-    "multifingan": "ddgc_model.multifingan:MultiFinGANMethod",
-    "random": "ddgc_bench.methods.random_approach:RandomApproach",
-}
+#: the distribution whose entry points declare the built-in methods
+DISTRIBUTION = "ddgc-bench"
 
 _extra: dict[str, str] = {}
 
@@ -43,16 +45,35 @@ def unregister(name: str) -> None:
     _extra.pop(name, None)
 
 
-def available_methods() -> dict[str, str]:
-    """All methods ``{name: "module:Class"}``: built-ins, entry points, then :func:`register`."""
-    out = dict(BUILTIN)
+def _declared() -> dict[str, str]:
+    """``{name: "module:Class"}`` of the group's entry points: ddgc-bench's own, then the other
+    distributions' (a name taken already keeps its first target)."""
+    try:
+        own = metadata.distribution(DISTRIBUTION).entry_points.select(group=ENTRY_POINT_GROUP)
+    except metadata.PackageNotFoundError:
+        raise DdgcBenchError(f"{DISTRIBUTION} is not installed, so the methods it declares (entry points "
+                             f"'{ENTRY_POINT_GROUP}' in its pyproject.toml) cannot be read; run "
+                             "`pip install -e .` in the repository") from None
+    if not own:
+        raise DdgcBenchError(f"the installed {DISTRIBUTION} metadata declares no methods (entry points "
+                             f"'{ENTRY_POINT_GROUP}'; installed from an older pyproject.toml); run "
+                             "`pip install -e .` in the repository again")
+    out = {ep.name: ep.value for ep in own}
     try:
         eps = metadata.entry_points(group=ENTRY_POINT_GROUP)
-    except Exception as exc:  # a broken installed distribution must not hide the built-ins
+    except Exception as exc:  # a broken installed distribution must not hide ddgc-bench's own
         log.warning("could not read entry points %s: %s", ENTRY_POINT_GROUP, exc)
         eps = ()
     for ep in eps:
         out.setdefault(ep.name, ep.value)
+    return out
+
+
+def available_methods() -> dict[str, str]:
+    """All methods ``{name: "module:Class"}``: the entry points (ddgc-bench's own first), then
+    :func:`register`'s. A DdgcBenchError saying to ``pip install -e .`` where ddgc-bench's
+    metadata is missing (a source tree that was never installed) or declares no methods."""
+    out = _declared()
     out.update(_extra)
     return out
 
@@ -66,16 +87,18 @@ def method_target(name: str) -> str:
     return methods[name]
 
 
-def load_method_class(name: str) -> type:
-    """Import and return the class behind method ``name``."""
-    target = method_target(name)
+def _load(target: str, what: str) -> Any:
+    """The object behind ``"module:attribute"`` (imported now); InputError naming ``what``."""
     module_name, _, attr = target.partition(":")
     try:
-        module = importlib.import_module(module_name)
-        cls = getattr(module, attr)
+        return getattr(importlib.import_module(module_name), attr)
     except (ImportError, AttributeError) as exc:
-        raise InputError(f"method '{name}' ({target}) cannot be loaded: {exc}") from None
-    return cls
+        raise InputError(f"{what} ({target}) cannot be loaded: {exc}") from None
+
+
+def load_method_class(name: str) -> type:
+    """Import and return the class behind method ``name``."""
+    return _load(method_target(name), f"method '{name}'")
 
 
 def get_method(name: str, **options: Any):
@@ -85,3 +108,28 @@ def get_method(name: str, **options: Any):
         return cls(**options)
     except TypeError as exc:
         raise InputError(f"method '{name}': bad options {sorted(options)}: {exc}") from None
+
+
+def check_trainable_name(name: str) -> None:
+    """The name check of ``ddgc-bench train --method`` (nothing imported): InputError with a
+    did-you-mean when no method is registered as ``name``. Whether it trains, its class says
+    (:func:`model_config`)."""
+    methods = available_methods()
+    if name not in methods:
+        raise InputError(f"unknown trainable method '{name}'{did_you_mean(name, methods)}; registered "
+                         f"methods: {', '.join(sorted(methods))} (trainable: those whose class declares "
+                         "train_config)")
+
+
+def model_config(name: str, preset: str = "cpu-small", **overrides: Any) -> Any:
+    """The model configuration that ``ddgc-bench train --method name`` trains at ``preset``:
+    the function named by the method class's ``train_config`` (``"module:function"``, imported
+    now) called as ``function(preset, **overrides)``. InputError for an unknown name
+    (did-you-mean) or a method that is not trainable."""
+    check_trainable_name(name)
+    cls = load_method_class(name)
+    target = getattr(cls, "train_config", None)
+    if not target:
+        raise InputError(f"method '{name}' is not trainable: its class {cls.__module__}.{cls.__qualname__} "
+                         "declares no train_config (the 'module:function' of its model configuration)")
+    return _load(target, f"method '{name}' train_config")(preset, **overrides)

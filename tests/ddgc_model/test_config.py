@@ -8,8 +8,8 @@ import json
 import pytest
 
 from ddgc_bench.errors import InputError
+from ddgc_bench.methods.registry import model_config
 from ddgc_model.config import ModelConfig
-from ddgc_model.trainable import model_config
 
 
 def test_cpu_small_uses_the_paper_weights_critic_steps_and_optimiser():

@@ -12,12 +12,12 @@ import pytest
 import torch
 
 from ddgc_bench.methods.conformance import tiny_scene_input
+from ddgc_bench.methods.registry import model_config
 from ddgc_bench.rendering import orbit_camera
 from ddgc_model.checkpoint import save_checkpoint
 from ddgc_model.frames import camera_yaw, downward_seeds, to_net, world_T_net, yaw_matrix
 from ddgc_model.method import DDGCMethod
 from ddgc_model.networks import GraspModel
-from ddgc_model.trainable import model_config
 from tests.ddgc_model.conftest import SMALL
 
 

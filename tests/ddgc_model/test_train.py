@@ -11,8 +11,8 @@ import torch
 from ddgc_bench.data import GenConfig, generate_dataset
 from ddgc_bench.errors import DataError
 from ddgc_bench.methods.conformance import check_method, tiny_scene_input
+from ddgc_bench.methods.registry import model_config
 from ddgc_model.checkpoint import export_checkpoint, load_checkpoint, save_checkpoint
-from ddgc_model.trainable import model_config
 from ddgc_model.train import train_model
 
 from tests.ddgc_model.conftest import SMALL, TINY_GRASPS

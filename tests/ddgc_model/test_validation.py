@@ -5,8 +5,8 @@ from __future__ import annotations
 import csv
 import math
 
+from ddgc_bench.methods.registry import model_config
 from ddgc_model.checkpoint import load_checkpoint
-from ddgc_model.trainable import model_config
 from ddgc_model.train import Validation, train_model
 from tests.ddgc_model.conftest import SMALL
 

@@ -49,6 +49,61 @@ def test_third_party_registration_and_broken_plugin_is_reported():
         unregister("broken")
 
 
+def test_builtins_are_declared_as_entry_points_like_any_plugin():
+    from importlib import metadata
+
+    from ddgc_bench.methods import ENTRY_POINT_GROUP
+
+    own = metadata.distribution("ddgc-bench").entry_points.select(group=ENTRY_POINT_GROUP)
+    assert {ep.name for ep in own} == {"ddgc", "multifingan", "graspit", "random"}
+    assert all(available_methods()[ep.name] == ep.value for ep in own)
+
+
+def test_a_plugin_entry_point_is_read_and_a_builtin_name_stays_builtin(monkeypatch):
+    from importlib import metadata
+
+    from ddgc_bench.methods import ENTRY_POINT_GROUP, registry
+
+    theirs = metadata.EntryPoints([metadata.EntryPoint("ddgc", "elsewhere:Thing", ENTRY_POINT_GROUP),
+                                   metadata.EntryPoint("mine", "their_pkg.planner:Planner", ENTRY_POINT_GROUP)])
+    monkeypatch.setattr(registry.metadata, "entry_points", lambda **_: theirs)
+    methods = available_methods()
+    assert methods["mine"] == "their_pkg.planner:Planner"
+    assert methods["ddgc"] == "ddgc_model.method:DDGCMethod"
+
+
+def test_missing_or_stale_metadata_is_one_line_saying_to_install(monkeypatch):
+    from importlib import metadata
+
+    from ddgc_bench.errors import DdgcBenchError
+    from ddgc_bench.methods import registry
+
+    def absent(name):
+        raise metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(registry.metadata, "distribution", absent)
+    with pytest.raises(DdgcBenchError, match=r"not installed.*`pip install -e \.`"):
+        available_methods()
+
+    class Stale:
+        entry_points = metadata.EntryPoints(())
+
+    monkeypatch.setattr(registry.metadata, "distribution", lambda name: Stale())
+    with pytest.raises(DdgcBenchError, match=r"declares no methods.*`pip install -e \.`"):
+        get_method("random")
+
+
+def test_trainability_is_read_from_the_method_class():
+    from ddgc_bench.methods import model_config
+
+    assert model_config("multifingan", train_levels=()).method == "multifingan"
+    assert model_config("ddgc", "paper").encoder == "resnet50"
+    with pytest.raises(InputError, match="method 'random' is not trainable.*train_config"):
+        model_config("random")
+    with pytest.raises(InputError, match="unknown trainable method 'ddcg' \\(did you mean 'ddgc'"):
+        model_config("ddcg")
+
+
 def test_bad_options_are_an_input_error():
     with pytest.raises(InputError, match="bad options"):
         get_method("random", no_such_option=1)
