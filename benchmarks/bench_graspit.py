@@ -12,7 +12,7 @@ table in its most likely stable pose; the same figures per object and run seed (
 their means and the median time.
 
 Diagnostics per case: ``top10_eps_planned_closed`` scores the planned postures as final grasps
-(``closed=True``: contacts at the planned DOFs, no autograsp); ``sweep_free`` is the fraction of
+(``closing="none"``: contacts at the planned DOFs, no autograsp); ``sweep_free`` is the fraction of
 returned grasps whose fingers sweep collision-free from flexion 0 to the planned flexion (for
 those, the harness's autograsp from 0 passes through the planned posture, so starting it from
 the plan, as GraspIt! does, would give the same grasp).
@@ -84,7 +84,7 @@ def run_one(method, records, W, target, rng, label, scene=None):
     secs = time.perf_counter() - t
     geo = [object_geometry(m, getattr(r, "content_key", None)) for m, r in zip(meshes, records)]
     sc = score_grasps(si, out, geo, top_k=10)
-    planned = score_grasps(si, MethodOutput(out.world_T_hand, out.dofs, closed=True), geo, top_k=10)
+    planned = score_grasps(si, MethodOutput(out.world_T_hand, out.dofs, closing="none"), geo, top_k=10)
     info = out.info
     row = {"case": label, "seconds_10_grasps": round(secs, 2), "n_returned": len(out.dofs),
            "steps_per_second": round(info.get("steps_per_second", 0.0)),

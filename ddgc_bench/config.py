@@ -3,6 +3,20 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import Enum
+
+
+class Closing(str, Enum):
+    """How the fingers are brought onto the object: by the evaluator
+    (:func:`ddgc_bench.metrics.evaluate_grasps`) and, as ``MethodOutput.closing``, by the harness
+    for a method's grasps."""
+
+    OPEN = "open"            # autograsp from fully open fingers (with the given spread)
+    FROM_DOFS = "from_dofs"  # autograsp from the given flexions (GraspIt! from a planned posture)
+    NONE = "none"            # the given DOFs are final: contacts only
+
+    def __str__(self) -> str:
+        return self.value
 
 
 @dataclass(frozen=True)

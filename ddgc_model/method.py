@@ -17,7 +17,7 @@ from open to the refined value) hits the table or another object, or whose finge
 another object stops before the target are rejected before ranking (python-fcl on the link
 meshes, as the harness), and ``reject_oversample × N`` candidates are drawn so that N survive
 (where fewer do, the least-bad rejected fill up to N). The harness closes the returned grasps
-from the open hand (``close_from_dofs=False``), so it reproduces the closing itself.
+from the open hand (``closing="open"``), so it reproduces the closing itself.
 """
 
 from __future__ import annotations
@@ -31,6 +31,7 @@ from typing import ClassVar
 import numpy as np
 import torch
 
+from ddgc_bench.config import Closing
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG, downward_seeds, to_net, world_T_net
 from ddgc_model.refinement import TABLE_CONTACT
@@ -203,7 +204,7 @@ class DDGCMethod(GraspMethod):
         if aware:  # the harness closes from the open hand with the spread; flexions are advice only
             info["refined_flexion_mean"] = float(out_dofs[:, 1:].mean()) if len(out_dofs) else 0.0
             out_dofs[:, 1:] = 0.0
-        return MethodOutput(out_T, out_dofs, closed=False, close_from_dofs=not aware,
+        return MethodOutput(out_T, out_dofs, closing=Closing.OPEN if aware else Closing.FROM_DOFS,
                             info={"checkpoint_sha256": self._state["sha"],
                                   "fingers_touched": float(touched.float().mean()), **info})
 

@@ -17,6 +17,7 @@ from typing import ClassVar
 
 import numpy as np
 
+from ddgc_bench.config import Closing
 from ddgc_bench.errors import InputError
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
@@ -196,8 +197,8 @@ class GraspItMethod:
                 "children": int(out["info"]["stats"].get("children", 0)),
                 "plan_seconds": float(out["info"]["stats"]["plan_seconds"]),
                 "children_seconds": float(out["info"]["stats"].get("children_seconds", 0.0))}
-        return MethodOutput(out["world_T_hand"], out["dofs"], closed=False, info=info,
-                            close_from_dofs=True)  # GraspIt! auto-grasps from the planned posture
+        # the harness auto-grasps from the planned posture, as GraspIt! does
+        return MethodOutput(out["world_T_hand"], out["dofs"], closing=Closing.FROM_DOFS, info=info)
 
     def plan_grasps(self, scene_input, target_index: int, n_grasps: int, rng: np.random.Generator | None = None) -> dict:
         """Grasps for object ``target_index`` of ``scene_input`` (a dict or object with

@@ -16,6 +16,7 @@ from typing import Any, ClassVar
 
 import numpy as np
 
+from ddgc_bench.config import Closing
 from ddgc_bench.errors import DdgcBenchError
 
 
@@ -54,18 +55,18 @@ class SceneInput:
 class MethodOutput:
     """The grasps a method returns for a request of N (at most N).
 
-    world_T_hand ``(m, 4, 4) float64``; dofs ``(m, 4) float64`` (m ≤ N); closed: True when the fingers are
-    already closed onto the object (the harness then does not autograsp), False when the method
-    leaves clearance (the harness closes the fingers with ``dofs``' spread); close_from_dofs: the
-    harness closes from ``dofs``' flexions (GraspIt! auto-grasps from the planned posture) instead
-    of from fully open; info: anything method-specific (JSON-able), recorded with the results.
+    world_T_hand ``(m, 4, 4) float64``; dofs ``(m, 4) float64`` (m ≤ N); closing: how the harness
+    brings the fingers onto the object (:class:`~ddgc_bench.config.Closing`, or its value as a
+    string): ``"open"`` (default: the method leaves clearance, the harness closes from fully open
+    with ``dofs``' spread), ``"from_dofs"`` (from ``dofs``' flexions, as GraspIt! auto-grasps from
+    the planned posture) or ``"none"`` (the fingers are already closed: the DOFs are final, no
+    autograsp); info: anything method-specific (JSON-able), recorded with the results.
     """
 
     world_T_hand: np.ndarray
     dofs: np.ndarray
-    closed: bool = False
+    closing: Closing = Closing.OPEN
     info: dict[str, Any] = field(default_factory=dict)
-    close_from_dofs: bool = False
 
 
 class MethodError(DdgcBenchError):
@@ -149,5 +150,9 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
     if n and not is_rigid(T).all():
         raise MethodError(f"method '{method}': world_T_hand holds {int((~is_rigid(T)).sum())} "
                           "non-rigid transforms")
-    return MethodOutput(T, limit_dofs(d, method), bool(out.closed), dict(out.info),
-                        bool(out.close_from_dofs))
+    try:
+        closing = Closing(out.closing)
+    except ValueError:
+        raise MethodError(f"method '{method}': closing {out.closing!r} is not one of "
+                          f"{', '.join(c.value for c in Closing)}") from None
+    return MethodOutput(T, limit_dofs(d, method), closing, dict(out.info))

@@ -40,7 +40,7 @@ class RandomApproach(GraspMethod):
         T[:, :3, 3] = centre + out_dir * (radius + self.standoff)
         dofs = np.zeros((n, 4))
         dofs[:, 0] = spread
-        return MethodOutput(T, dofs, closed=False, info={"radius": radius})
+        return MethodOutput(T, dofs, info={"radius": radius})
 
     def config_dict(self) -> dict:
         return asdict(self)

@@ -27,12 +27,11 @@ collision-free label and no interpenetration (the harness adds those where it ne
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from enum import Enum
 from typing import Sequence
 
 import numpy as np
 
-from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
+from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, Closing, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import dofs_to_joints
@@ -45,17 +44,6 @@ __all__ = ["Closing", "GraspEvaluation", "ObjectGeometry", "START_COLLISION", "c
 
 #: The reason of a hand that already penetrates the target at its given pose.
 START_COLLISION = "start_collision"
-
-
-class Closing(str, Enum):
-    """How :func:`evaluate_grasps` brings the fingers onto the object."""
-
-    OPEN = "open"            # autograsp from fully open fingers
-    FROM_DOFS = "from_dofs"  # autograsp from the given flexions
-    NONE = "none"            # the given DOFs are final: contacts only
-
-    def __str__(self) -> str:
-        return self.value
 
 
 @dataclass

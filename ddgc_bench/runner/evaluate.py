@@ -113,14 +113,6 @@ def _hand_vertices(link_poses: np.ndarray) -> np.ndarray:
     return pose_link_points(link_poses, [meshes[link.mesh].vertices for link in BARRETT.links])
 
 
-def closing_of(out: MethodOutput) -> Closing:
-    """How the harness closes a method's grasps: not at all (``out.closed``: the DOFs are final),
-    from the returned flexions (``out.close_from_dofs``, GraspIt!) or from fully open."""
-    if out.closed:
-        return Closing.NONE
-    return Closing.FROM_DOFS if out.close_from_dofs else Closing.OPEN
-
-
 #: reason of a grasp the harness could not score (its closing, collision check or
 #: interpenetration raised for that grasp alone); the grasp scores 0 and its message is recorded
 HARNESS_ERROR = "harness_error"
@@ -187,7 +179,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     failures: dict[int, str] = {}
     everyone = np.arange(n)
 
-    closing = closing_of(out)
+    closing = Closing(out.closing)
 
     def close(i):
         ev = evaluate_grasps(obj_T_hand[i], dofs_in[i], target, obstacles, closing=closing,

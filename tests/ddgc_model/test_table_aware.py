@@ -79,7 +79,7 @@ def test_returned_hands_are_open_above_the_table_and_n_long(name, posed, scene):
 
     method = load_method_class(name)()
     out = method.sample(scene, 6, np.random.default_rng(0))
-    assert len(out.world_T_hand) == 6 and not out.close_from_dofs and not out.closed
+    assert len(out.world_T_hand) == 6 and out.closing == "open"
     assert (out.dofs[:, 1:] == 0).all()  # the harness closes from the open hand
     lo, hi = posed.dof_lower.numpy(), posed.dof_upper.numpy()
     assert ((out.dofs >= lo) & (out.dofs <= hi)).all()
@@ -88,4 +88,4 @@ def test_returned_hands_are_open_above_the_table_and_n_long(name, posed, scene):
     low = posed.points(T, torch.as_tensor(out.dofs[:free], dtype=torch.float32), "surface")[..., 2]
     assert (low.amin(1) >= scene.table_height - 1e-3).all()
     legacy = load_method_class(name)(table_aware=False).sample(scene, 6, np.random.default_rng(0))
-    assert legacy.close_from_dofs and len(legacy.world_T_hand) == 6
+    assert legacy.closing == "from_dofs" and len(legacy.world_T_hand) == 6

@@ -133,7 +133,7 @@ def test_methods_conform_and_sample_from_checkpoints(trained, tmp_path):
         out = m.sample(scene, 7, np.random.default_rng(0))
         assert out.world_T_hand.shape == (7, 4, 4) and out.dofs.shape == (7, 4)
         # table-aware inference (#16): the harness closes from the open hand
-        assert not out.close_from_dofs and not out.closed and (out.dofs[:, 1:] == 0).all()
+        assert out.closing == "open" and (out.dofs[:, 1:] == 0).all()
         # seeds approach from above: the palm's +z points down within the cone
         assert (out.world_T_hand[:, 2, 2] < 0).all()
         assert out.info["checkpoint_sha256"]

@@ -203,13 +203,13 @@ def test_flexion_a_float32_step_past_its_limit_scores_as_at_the_limit(dataset):
     at_limit[0, 1] = upper
     past = at_limit.copy()
     past[0, 1] = upper + 2.3e-7  # what a float32 refinement returns
-    a = score_grasps(inp, MethodOutput(out.world_T_hand, past, close_from_dofs=True), geometry, top_k=2)
-    b = score_grasps(inp, MethodOutput(out.world_T_hand, at_limit, close_from_dofs=True), geometry, top_k=2)
+    a = score_grasps(inp, MethodOutput(out.world_T_hand, past, closing="from_dofs"), geometry, top_k=2)
+    b = score_grasps(inp, MethodOutput(out.world_T_hand, at_limit, closing="from_dofs"), geometry, top_k=2)
     assert a.summary() == b.summary() and not a.failures
     assert check_output(MethodOutput(out.world_T_hand, past + [0, 5e-6, 0, 0]), 3, "m").dofs[0, 1] == upper
     past[0, 1] = upper + 1e-3  # far outside: the method's error
     with pytest.raises(MethodError, match="outside the BH8-280 limits"):
-        score_grasps(inp, MethodOutput(out.world_T_hand, past, close_from_dofs=True), geometry)
+        score_grasps(inp, MethodOutput(out.world_T_hand, past, closing="from_dofs"), geometry)
     with pytest.raises(MethodError, match="outside the BH8-280 limits"):
         check_output(MethodOutput(out.world_T_hand, past), 3, "m")
 
