@@ -1,5 +1,5 @@
 """The networks: grasp generator MLP, WGAN critic, and the model that holds them with the image
-encoder (fact sheet §1.2, §1.4, §5).
+encoder (``docs/reference/ddgc-and-multifingan.md`` §1.2, §1.4, §5).
 
 Deviations from the original code, each for a stated reason:
 * rotations enter the generator and the critic as the continuous 6-D code (two matrix columns)
@@ -8,7 +8,7 @@ Deviations from the original code, each for a stated reason:
 * the translation residual is expressed in the seed's frame, ``T = centre + R0 · Δt``: "stand off
   along the approach" is then one constant, where in the world frame it is a non-linear function
   of the seed (the approach axis is not among the 6-D code's two columns);
-* the critic sees the constrained spread (radians) for real and fake alike (§7.8);
+* the critic sees the constrained spread (radians) for real and fake alike (§7 item 8);
 * the heads start at zero, so an untrained generator returns its seeds unchanged (spread: 90°
   for DDGC, the grasp type's spread for Multi-FinGAN), except that the palm starts
   ``init_standoff`` (10 cm) back from the object centre along the seed's approach: started at the

@@ -4,8 +4,9 @@ A discrete sweep, as in DDGC: the three flexion DOFs go through ``n_steps`` valu
 their limit together (the coupling sets each distal joint); for every finger the first value at
 which one of its grasping-side points comes within ``touch_distance`` of a scene object's
 surface samples is found, then a second sweep of ``fine_steps`` values over the coarse step
-before it gives the flexion (12 × 8 steps resolve 1.6°, for the cost of 20). Differences from the original code (fact sheet §7.6): a finger already
-within reach when open keeps flexion 0 (a solution, not a failure), and every scene object stops
+before it gives the flexion (12 × 8 steps resolve 1.6°, for the cost of 20). Differences from
+the original code (``docs/reference/ddgc-and-multifingan.md`` §7 item 6): a finger already within
+reach when open keeps flexion 0 (a solution, not a failure), and every scene object stops
 a finger, not only the target. A finger that touches nothing stays open; the harness's
 autograsp then closes it. The chosen flexions carry no gradient (they are an argmin); spread and
 pose do, through the FK evaluated afterwards by the caller.

@@ -1,4 +1,4 @@
-"""Training of DDGC and Multi-FinGAN (fact sheet §3–§4), resumable.
+"""Training of DDGC and Multi-FinGAN (``docs/reference/ddgc-and-multifingan.md`` §3–§4), resumable.
 
 Each iteration takes one batch of (scene, target, real grasp) items: the encoder features are
 computed once; the critic takes a WGAN-GP step on real vs generated grasps every iteration; every

@@ -1,6 +1,6 @@
 """GraspIt!'s simulated-annealing eigengrasp planner (``SimAnnPlanner``), re-implemented in numpy.
 
-Fact sheet: ``shared/reference/graspit-planner.md``. Modules: :mod:`.eigengrasps` (the two Barrett
+Reference: ``docs/reference/graspit-planner.md``. Modules: :mod:`.eigengrasps` (the two Barrett
 eigengrasps), :mod:`.state` (the 8-D axis-angle search state), :mod:`.schedule` (annealing
 parameter sets, VFSR temperatures, Ingber neighbours, acceptance), :mod:`.energy` (collision
 legality and the contact / potential-quality energies, batched), :mod:`.planner` (many chains at

@@ -1,4 +1,5 @@
-"""The two BH8-280 eigengrasps (``barrett_eigen.xml``, fact sheet §1) and the amplitude ↔ DOF map.
+"""The two BH8-280 eigengrasps (``barrett_eigen.xml``; ``docs/reference/graspit-planner.md`` §1)
+and the amplitude ↔ DOF map.
 
 EG0 = (1, 0, 0, 0) (spread), EG1 = (0, 1, 1, 1)/√3 (all flexions), origin (1.13, 0.79, 0.79, 0.79)
 rad, norm factors 1. ``dof = clamp(origin + Eᵀ a)``; ``a = (E Eᵀ)⁻¹ E (dof − origin)``.

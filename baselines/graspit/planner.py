@@ -1,4 +1,5 @@
-"""GraspIt!'s ``SimAnnPlanner`` for many independent chains at once (fact sheet §4, §7).
+"""GraspIt!'s ``SimAnnPlanner`` for many independent chains at once
+(``docs/reference/graspit-planner.md`` §4, §7).
 
 Each chain is one GraspIt! run: it starts at the reset state (hand open, 0.35 m above the object
 in its frame) with energy 1e8 and step counter K0, and stops when the counter reaches

@@ -1,5 +1,5 @@
 """Annealing parameter sets, Ingber's VFSR schedule, neighbour generation and acceptance
-(fact sheet §3–§6, GraspIt!'s ``simAnnParams.cpp`` / ``simAnn.cpp``).
+(``docs/reference/graspit-planner.md`` §3–§6, GraspIt!'s ``simAnnParams.cpp`` / ``simAnn.cpp``).
 
 * temperatures: ``T_y(k) = T0·exp(−YC·k^(1/YDIMS))`` (neighbours), ``T_h(k) = T0·exp(−HC·k^(1/HDIMS))``
   (acceptance), k = the step counter, which starts at K0 and grows by one per legal evaluation;
@@ -81,7 +81,7 @@ def ingber_cdf(y, T: float) -> np.ndarray:
 
 
 def prob_abs_y_above(c, T) -> np.ndarray:
-    """``P(|y| > c) = 1 − ln(1 + c/T)/ln(1 + 1/T)`` (sheet §6)."""
+    """``P(|y| > c) = 1 − ln(1 + c/T)/ln(1 + 1/T)`` (``docs/reference/graspit-planner.md`` §6)."""
     T = np.asarray(T, dtype=np.float64)
     return 1.0 - np.log1p(np.asarray(c) / T) / np.log1p(1.0 / T)
 
@@ -123,8 +123,8 @@ def ingber_w(y, T) -> np.ndarray:
 def biased_neighbours(states, targets, T, confidence, rng: np.random.Generator,
                       space: StateSpace = AXIS_ANGLE) -> np.ndarray:
     """Neighbours of ``states (..., 8)`` drawn toward ``targets (..., 8)`` (GraspIt!'s guided
-    mode, fact sheet §5): per variable the desired change, capped at ±jump and divided by it,
-    goes through the inverse Ingber map at temperature ``T`` (broadcast to ``states[..., 0]``) to
+    mode, ``docs/reference/graspit-planner.md`` §5): per variable the desired change, capped at
+    ±jump and divided by it, goes through the inverse Ingber map at temperature ``T`` (broadcast to ``states[..., 0]``) to
     give a mean; a Gaussian of variance ``1 − confidence`` (``(8,)`` or scalar) around it,
     truncated to [−1, 1] (redrawn, then clipped), goes back through the map: ``v' = v + y·jump``.
     Out-of-range values wrap (circular) or are clipped to the range. Returns ``(..., 8)``."""

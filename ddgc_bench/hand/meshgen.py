@@ -1,6 +1,6 @@
 """Barrett BH8-280 link meshes, built by code from convex primitives.
 
-Four link meshes, each in its GraspIt! link body frame (fact sheet ``barrett-bh8-280.md`` §8), in
+Four link meshes, each in its GraspIt! link body frame (``docs/reference/barrett-bh8-280.md`` §8), in
 metres: ``palm`` (hand base), ``knuckle`` (``link1``, turns with the spread DOF), ``proximal``
 (``link2``) and ``distal`` (``link3``). Every part is a convex hull of a few chosen points (boxes,
 cylinders, rounded boxes = hulls of small spheres); parts are combined with exact manifold3d

@@ -1,4 +1,5 @@
-"""The 16 GraspIt! virtual contacts of the BH8-280 (``virtual/all_16_contacts.xml``, fact sheet §9).
+"""The 16 GraspIt! virtual contacts of the BH8-280 (``virtual/all_16_contacts.xml``;
+``docs/reference/barrett-bh8-280.md`` §9).
 
 Each contact sits on one link: location and inward-facing normal in the link frame (metres), the
 soft-finger torsion limit ``tau_max`` and the ellipsoid radius ``r`` of its 20-edge friction model,

@@ -31,8 +31,8 @@ surface samples of our generated link meshes (:func:`~ddgc_bench.hand.surface.co
 by geometry: our meshes have too few vertices there, 4 on a proximal face), each with the normal
 of the face it lies on (the same as the paper's on the flat pads, smoother at their edges).
 The FK is GraspIt!'s model, not the
-paper's layer (the fact sheet leaves their full equivalence unverified). A finger already within
-4 mm when open stays open (the paper's code treats such a vertex as "no solution" and takes the
+paper's layer (``docs/reference/ddgc-and-multifingan.md`` §2 leaves their full equivalence
+unverified). A finger already within 4 mm when open stays open (the paper's code treats such a vertex as "no solution" and takes the
 next vertex's first touch, §7 item 6). The min-norm point is found exactly by enumerating the
 simplices of the normals (:func:`min_norm_hull`) instead of the paper's cvxopt QP with a 1e-10
 regulariser. The target samples are drawn with a fixed seed (``sample_seed``) instead of anew.

@@ -4,7 +4,7 @@ The public entry points are :func:`epsilon_quality` (one contact set) and :func:
 (many). They need only contact points, contact normals, the object's centre of mass and its max
 radius, so anyone can check our numbers against their own.
 
-Definitions (``shared/reference/grasp-quality.md`` Part A; GraspIt! ``contact.cpp``, ``gws.cpp``,
+Definitions (``docs/reference/grasp-quality.md`` Part A; GraspIt! ``contact.cpp``, ``gws.cpp``,
 ``qualEpsilon.cpp``, ``qualVolume.cpp``):
 
 * **Normals point into the object**: a contact normal is the direction of the normal force the

@@ -3,9 +3,9 @@
 =============  ====  ==========================================================================
 set            size  contents (real, else stand-in)
 =============  ====  ==========================================================================
-train           138  18 YCB training objects (sheet §8.4; stand-ins: the 16 pybullet_data
-                     household meshes + pyb-random 000-099 top-ups) + 120 EGAD training objects
-                     (stand-ins: egad-gen training seeds)
+train           138  18 YCB training objects (stand-ins: the 16 pybullet_data household meshes +
+                     pyb-random 000-099 top-ups) + 120 EGAD training objects (stand-ins:
+                     egad-gen training seeds); docs/reference/ddgc-and-multifingan.md §8.4
 egad-val         49  EGAD evaluation set A0..G6 (stand-ins: egad-gen, the stratified 7×7 grid)
 kit             152  KIT objects, sorted by name (stand-ins: pyb-random 100-399)
 egad-val+kit    201  egad-val then kit
@@ -46,8 +46,8 @@ from .sources import (HOUSEHOLD, N_RANDOM_URDFS, egad_train_records, egad_val_re
 
 log = logging.getLogger(__name__)
 
-#: The 18 YCB training objects (reference sheet §8.4) and the household stand-in of each
-#: (``None``: a pyb-random top-up).
+#: The 18 YCB training objects (``docs/reference/ddgc-and-multifingan.md`` §8.4) and the
+#: household stand-in of each (``None``: a pyb-random top-up).
 YCB_TRAIN: dict[str, str | None] = {
     "002_master_chef_can": "toy_cylinder",
     "003_cracker_box": "toy_prism",

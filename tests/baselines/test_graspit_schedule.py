@@ -1,4 +1,4 @@
-"""Eigengrasps, state transforms and the annealing schedule against the fact sheet's numbers."""
+"""Eigengrasps, state transforms and the annealing schedule against docs/reference/graspit-planner.md's numbers."""
 
 import math
 
@@ -19,7 +19,7 @@ def test_eigengrasp_map_and_clamping():
     np.testing.assert_allclose(d[1], 0.0)  # reset state: fully open
     np.testing.assert_allclose(d[2], [math.pi, 2.4435, 2.4435, 2.4435], atol=1e-4)  # clamped
     np.testing.assert_allclose(d[3], [2.13, 1.79, 1.79, 1.79])
-    # saturation thresholds of the sheet: spread at a0 = -1.13 / 2.01, flexion at a1 = -1.368 / 2.864
+    # saturation thresholds of docs/reference/graspit-planner.md: spread at a0 = -1.13 / 2.01, flexion at a1 = -1.368 / 2.864
     assert amplitudes_to_dofs([[-1.13, -1.3683]])[0] == pytest.approx([0, 0, 0, 0], abs=1e-3)
     assert amplitudes_to_dofs([[2.0116, 2.8640]])[0] == pytest.approx([math.pi, 2.4435, 2.4435, 2.4435], abs=1e-3)
     a = np.array([[0.3, -0.7], [1.5, 2.0]])
@@ -41,7 +41,7 @@ def test_state_pose_round_trip(rng):
     assert sp.jump[:3] == pytest.approx([0.15] * 3) and sp.circular.tolist() == [0, 0, 0, 0, 1, 0, 0, 0]
 
 
-# sheet §6: step, T, P(|y| > 0.1), P(|y| > 0.5), accept(dE = +1), accept(dE = +5)
+# docs/reference/graspit-planner.md §6: step, T, P(|y| > 0.1), P(|y| > 0.5), accept(dE = +1), accept(dE = +5)
 TABLE = [(30000, 9.36e-6, 0.20, 0.060, 0.90, 0.59), (40000, 3.69e-6, 0.18, 0.055, 0.76, 0.26),
          (50000, 1.76e-6, 0.17, 0.052, 0.57, 0.06), (60000, 9.40e-7, 0.17, 0.050, 0.35, 0.005),
          (69999, 5.49e-7, 0.16, 0.048, 0.16, None)]
@@ -51,7 +51,7 @@ TABLE = [(30000, 9.36e-6, 0.20, 0.060, 0.90, 0.59), (40000, 3.69e-6, 0.18, 0.055
 def test_derived_temperature_table(k, T, p01, p05, a1, a5):
     Ty, Th = ANNEAL_DEFAULT.neighbour_temperature(k), ANNEAL_DEFAULT.accept_temperature(k)
     assert float(Ty) == float(Th)
-    # printed to 3 digits; the sheet's 1.76e-6 at k = 50000 is 1.7545e-6 (rounded up): 0.3 %
+    # printed to 3 digits; docs/reference/graspit-planner.md's 1.76e-6 at k = 50000 is 1.7545e-6 (rounded up): 0.3 %
     assert float(Ty) == pytest.approx(T, rel=3.5e-3)
     assert float(Ty) / ANNEAL_DEFAULT.err_adj == pytest.approx(T * 1e6, rel=3.5e-3)
     assert round(float(prob_abs_y_above(0.1, Ty)), 2) == p01

@@ -1,4 +1,4 @@
-"""numpy FK against the fact sheet's reference positions and GraspIt!'s own link poses."""
+"""numpy FK against docs/reference/barrett-bh8-280.md's reference positions and GraspIt!'s own link poses."""
 
 from __future__ import annotations
 
@@ -23,7 +23,7 @@ from ddgc_bench.hand.model import BARRETT, dofs_to_joints
 
 MM = 1e-3
 EG_ORIGIN = [1.13, 0.79, 0.79, 0.79]
-# fact sheet §7: link origins in the palm frame (mm); columns c0 link1, c0 link2, c0 link3, c1 link3, c2 link3
+# docs/reference/barrett-bh8-280.md §7: link origins in the palm frame (mm); columns c0 link1, c0 link2, c0 link3, c1 link3, c2 link3
 SHEET_7 = {
     (0.0, 0.0, 0.0, 0.0): [(25, 50, -3.32), (24.2, 120.0, -3.32), (24.4, 120.0, -3.32), (-25.6, 120.0, -3.32), (0.6, -120.0, -3.05)],
     (math.pi / 2, 0.0, 0.0, 0.0): [(75, 0, -3.32), (145.0, 0.8, -3.32), (145.0, 0.6, -3.32), (-145.0, -0.6, -3.32), (0.6, -120.0, -3.05)],
@@ -46,7 +46,7 @@ def test_sheet_section7_link_origins(dofs):
 def test_sheet_section3_offset_dropped_and_intended_offset():
     T = forward_kinematics(np.array([[0, 0, 0, 0], EG_ORIGIN], dtype=float))
     np.testing.assert_allclose(T[:, 3, :3, 3], np.array([(24.4, 120.0, -3.32), (114.5, 42.9, 46.4)]) * MM, atol=TOL_SHEET)
-    # the recorded real-hand offset reproduces the sheet's "offset -2.46° applied" column
+    # the recorded real-hand offset reproduces docs/reference/barrett-bh8-280.md's "offset -2.46° applied" column
     real = dataclasses.replace(
         BARRETT, joints=tuple(dataclasses.replace(j, offset=j.intended_offset) for j in BARRETT.joints)
     )

@@ -18,8 +18,8 @@ from ddgc_bench.hand.meshgen import LINK_NAMES
 
 MM = 1.0e-3
 
-#: Published vertex bounding boxes (fact sheet barrett-bh8-280.md §8), mm, link frames.
-#: Palm z min: the sheet says -78.7, but GraspIt!'s palm geometry (meshes.json, the triangles
+#: Published vertex bounding boxes (docs/reference/barrett-bh8-280.md §8), mm, link frames.
+#: Palm z min: docs/reference/barrett-bh8-280.md says -78.7, but GraspIt!'s palm geometry (meshes.json, the triangles
 #: GraspIt! collides with) bottoms out at -72.75; we match the latter.
 PUBLISHED_BBOX_MM = {
     "palm": ((-44.5, 44.5), (-65.1, 44.4), (-72.75, 11.7)),
@@ -38,7 +38,7 @@ DISTANCE_LIMITS_MM = {
     "proximal": (0.25, 1.0),  # reached 0.17 / 0.72
     "distal": (0.3, 1.1),  # reached 0.20 / 0.86
 }
-#: Virtual contacts of GraspIt!'s BH8-280 (fact sheet §9): link → (locations mm, normal).
+#: Virtual contacts of GraspIt!'s BH8-280 (docs/reference/barrett-bh8-280.md §9): link → (locations mm, normal).
 VIRTUAL_CONTACTS = {
     "proximal": ([(-15.86, 12.34, 0.0), (-43.14, 13.78, 0.0)], (0.0459, 0.9989, 0.0)),
     "distal": ([(20.61, 10.73, -1.36), (45.74, 9.73, -1.36)], (0.000087, 1.0, 0.0)),

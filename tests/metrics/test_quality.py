@@ -242,7 +242,7 @@ def test_soft20_not_below_point8(rng):
 
 
 def test_qhull_options_graspit_merge_variant_agrees():
-    """GraspIt! sources use 'Qx C-0.0001' (merging) where the sheet lists QJ; both agree."""
+    """GraspIt! sources use 'Qx C-0.0001' (merging) where docs/reference/grasp-quality.md lists QJ; both agree."""
     for mu in (1.0, 0.4):
         a = epsilon_quality(SPHERE6, -SPHERE6, np.zeros(3), 1.0, mu=mu)
         b = epsilon_quality(SPHERE6, -SPHERE6, np.zeros(3), 1.0, mu=mu,
