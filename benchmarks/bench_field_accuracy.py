@@ -58,7 +58,7 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
     from ddgc_bench.metrics.fields import RefinedGridField
-    from ddgc_bench.objects.sdf import compute_sdf_grid
+    from ddgc_bench.geometry.sdf import compute_sdf_grid
 
     for i, (name, mesh) in enumerate(fixtures(args.graspit).items()):
         field = RefinedGridField.from_grid_and_mesh(compute_sdf_grid(mesh, resolution=args.resolution), mesh)

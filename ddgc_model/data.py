@@ -52,7 +52,7 @@ def object_samples(mesh, content_key: str | None, n: int) -> tuple[np.ndarray, n
 def object_sdf(mesh, content_key: str | None, resolution: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The signed-distance grid of ``mesh`` for the ``"sdf"`` collision loss, object frame:
     node values ``(R, R, R) float32`` (axes x, y, z, metres, negative inside; exact distances,
-    sign by ray parity: :func:`~ddgc_bench.objects.sdf.compute_sdf_grid`, content-keyed disk
+    sign by ray parity: :func:`~ddgc_bench.geometry.sdf.compute_sdf_grid`, content-keyed disk
     cache), the first and last node ``(3,) float64``. The grid spans the mesh bounds padded by
     15 % of the largest extent (at least 5 mm); outside it the loss sees no penetration."""
     from ddgc_bench.objects.cache import sdf_grid

@@ -118,7 +118,7 @@ def sdf_collision_loss(hand_pts: torch.Tensor, area_mm2: torch.Tensor, obj_sdf: 
 
     hand_pts ``(B, H, 3)``; area_mm2 ``(H,)``; obj_sdf ``(B, K, R, R, R)`` node values over the
     object-frame box from obj_sdf_lo to obj_sdf_hi ``(B, K, 3)`` (nodes on the box corners, the
-    :class:`~ddgc_bench.objects.sdf.SdfGrid` layout); obj_pose ``(B, K, 4, 4)`` object in the hand
+    :class:`~ddgc_bench.geometry.sdf.SdfGrid` layout); obj_pose ``(B, K, 4, 4)`` object in the hand
     points' frame; obj_valid ``(B, K) bool`` (padding objects count nothing). Trilinear between
     nodes (``grid_sample``, ``align_corners=True``: −1 / +1 are the first / last node); outside
     the box no penalty. Differentiable in the hand points.

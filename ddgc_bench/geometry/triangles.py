@@ -6,7 +6,7 @@ import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["closest_point_on_triangles", "face_table", "triangle_distances"]
+__all__ = ["closest_point_on_triangles", "point_triangle_distance", "face_table", "triangle_distances"]
 
 
 def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
@@ -42,6 +42,12 @@ def closest_point_on_triangles(points: np.ndarray, triangles: np.ndarray) -> np.
         out[m] = q[m]
         decided |= m
     return out
+
+
+def point_triangle_distance(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
+    """Exact Euclidean distance from ``points (n, 3)`` to ``triangles (n, 3, 3)`` pairwise -> ``(n,)``
+    (to :func:`closest_point_on_triangles`)."""
+    return np.linalg.norm(points - closest_point_on_triangles(points, triangles), axis=1)
 
 
 #: Rows of a :func:`face_table`.

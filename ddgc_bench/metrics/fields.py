@@ -6,7 +6,7 @@ inside) and ``normals(points) -> (n, 3)`` (outward unit normals, from the gradie
 uses to skip steps safely. Implementations:
 
 * :class:`GridDistanceField`: trilinear interpolation of a precomputed SDF grid (fast; wraps the
-  objects' :class:`~ddgc_bench.objects.sdf.SdfGrid`). Exact on the flat parts of an object whose
+  objects' :class:`~ddgc_bench.geometry.sdf.SdfGrid`). Exact on the flat parts of an object whose
   grid cell corners all see the same face; elsewhere (edges, corners, thin parts) the interpolant
   rounds the surface off by up to about a third of a grid spacing.
 * :class:`RefinedGridField`: the grid of exact node values with certified (Lipschitz) bounds
@@ -110,7 +110,7 @@ class GridDistanceField:
 
     origin ``(3,)``: position of node (0, 0, 0); spacing ``(3,)``; values ``(nx, ny, nz)``.
     Outside the grid box the value is the value at the nearest box point plus the distance to
-    it (as :class:`~ddgc_bench.objects.sdf.SdfGrid`), so it keeps growing with distance.
+    it (as :class:`~ddgc_bench.geometry.sdf.SdfGrid`), so it keeps growing with distance.
     """
 
     #: The true signed distance is 1-Lipschitz and the interpolant follows it up to its
@@ -137,13 +137,13 @@ class GridDistanceField:
 
     @classmethod
     def from_sdf_grid(cls, grid) -> "GridDistanceField":
-        """Wrap an :class:`~ddgc_bench.objects.sdf.SdfGrid` (or anything with origin/spacing/values)."""
+        """Wrap an :class:`~ddgc_bench.geometry.sdf.SdfGrid` (or anything with origin/spacing/values)."""
         return cls(grid.origin, grid.spacing, grid.values)
 
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 96) -> "GridDistanceField":
         """Build the grid from a watertight mesh (``resolution`` nodes per axis, not cached)."""
-        from ddgc_bench.objects.sdf import compute_sdf_grid
+        from ddgc_bench.geometry.sdf import compute_sdf_grid
 
         return cls.from_sdf_grid(compute_sdf_grid(mesh, resolution=resolution))
 
@@ -226,7 +226,7 @@ class RefinedGridField(GridDistanceField):
     """A grid field with certified bounds, exact near the surface.
 
     The grid's node values must be exact signed distances of ``mesh``
-    (:func:`~ddgc_bench.objects.sdf.compute_sdf_grid` computes them so). The true signed distance
+    (:func:`~ddgc_bench.geometry.sdf.compute_sdf_grid` computes them so). The true signed distance
     d is 1-Lipschitz, so at a point q of a grid cell every corner k bounds it:
     ``d(node_k) − |q − node_k| <= d(q) <= d(node_k) + |q − node_k|``; the largest of the eight
     lower and the smallest of the eight upper bounds are :meth:`bounds`. Outside the grid box,
@@ -257,7 +257,7 @@ class RefinedGridField(GridDistanceField):
 
     @classmethod
     def from_grid_and_mesh(cls, grid, mesh: trimesh.Trimesh, **kw) -> "RefinedGridField":
-        """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
+        """From an :class:`~ddgc_bench.geometry.sdf.SdfGrid` and the mesh it was computed from."""
         return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
 
     def bounds(self, points):

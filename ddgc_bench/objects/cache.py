@@ -22,10 +22,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from ddgc_bench.geometry.sdf import DEFAULT_RESOLUTION, SDF_METHOD, SdfGrid, compute_sdf_grid
 from ddgc_bench.io import atomic_path, atomic_write_text
 from ddgc_bench.paths import cache_dir
-
-from .sdf import DEFAULT_RESOLUTION, SDF_METHOD, SdfGrid, compute_sdf_grid
 
 log = logging.getLogger(__name__)
 

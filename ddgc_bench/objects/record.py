@@ -10,8 +10,9 @@ from typing import Any
 import numpy as np
 import trimesh
 
+from ddgc_bench.geometry.sdf import DEFAULT_RESOLUTION, SdfGrid
+
 from . import cache
-from .sdf import DEFAULT_RESOLUTION, SdfGrid
 
 
 @dataclass(frozen=True)

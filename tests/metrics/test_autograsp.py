@@ -10,7 +10,7 @@ from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_poin
 from ddgc_bench.metrics.autograsp import DISTAL_LINKS, PROXIMAL_LINKS, autograsp
 from ddgc_bench.metrics.fields import MeshDistanceField, PlaneField, RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_points
-from ddgc_bench.objects.sdf import compute_sdf_grid
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 from tests.metrics._poses import palm_down as _down
 
 THR = DEFAULT_TOLERANCES.contact_distance

@@ -8,7 +8,7 @@ import trimesh
 
 from ddgc_bench.geometry.winding import exact_signed_distance
 from ddgc_bench.metrics.fields import RefinedGridField, UnionField, field_lower_bound
-from ddgc_bench.objects.sdf import compute_sdf_grid
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 from tests.metrics.field_fixtures import fixtures, sample_points
 
 TOL = 5e-5  # the goal: within 0.05 mm where |d| < 10 mm

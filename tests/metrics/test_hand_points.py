@@ -6,7 +6,7 @@ import trimesh
 
 from ddgc_bench.metrics.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_points
-from ddgc_bench.objects.sdf import compute_sdf_grid
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 
 
 @pytest.fixture(scope="module")

@@ -9,7 +9,7 @@ from ddgc_bench.jit import AVAILABLE
 from ddgc_bench.metrics.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
                                        UnionField)
 from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields
-from ddgc_bench.objects.sdf import compute_sdf_grid
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 
 pytestmark = pytest.mark.skipif(not AVAILABLE, reason="numba is not installed")
 

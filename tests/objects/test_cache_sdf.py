@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 from ddgc_bench.objects import cache
 from ddgc_bench.objects.record import ObjectRecord
-from ddgc_bench.objects.sdf import compute_sdf_grid, point_triangle_distance
 from ddgc_bench.objects.sources import household_record
 from tests.objects._fixtures import box
 
@@ -113,14 +113,6 @@ def test_sdf_of_nonconvex_object_matches_surface():
     probe = np.random.default_rng(1).uniform(mesh.bounds[0], mesh.bounds[1], (300, 3))
     truth = mesh.contains(probe)
     assert np.mean((grid.query(probe) < 0) == truth) > 0.97
-
-
-def test_point_triangle_distance_regions():
-    tri = np.array([[0.0, 0, 0], [1, 0, 0], [0, 1, 0]])
-    pts = np.array([[0.2, 0.2, 0.5], [-1, -1, 0], [2, 0, 0], [0.5, -1, 0], [1, 1, 0]])
-    expect = [0.5, np.sqrt(2), 1.0, 1.0, np.sqrt(2) / 2]
-    got = point_triangle_distance(pts, np.broadcast_to(tri, (len(pts), 3, 3)))
-    np.testing.assert_allclose(got, expect, atol=1e-12)
 
 
 def test_surface_samples_on_surface_with_unit_normals():

@@ -8,7 +8,7 @@ Built without trimesh's slow per-point queries:
   hierarchy of the faces (:class:`~ddgc_bench.geometry.bvh.TriangleBVH`; no face can be missed).
 
 The node values are exact (to float64 rounding), which
-:class:`~ddgc_bench.metrics.fields.RefinedGridField` relies on: the true signed distance is
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` relies on: the true signed distance is
 1-Lipschitz, so the node values bound it everywhere in the grid.
 
 Negative inside, positive outside, metres.
@@ -141,49 +141,6 @@ def _parity_inside(triangles: np.ndarray, axes: list[np.ndarray], ray_axis: int)
     above = np.cumsum(inside[:, :, ::-1], axis=2)[:, :, ::-1][:, :, 1:]
     odd = (above % 2).astype(bool)
     return np.moveaxis(odd, [0, 1, 2], [u_ax, v_ax, ray_axis])
-
-
-def point_triangle_distance(points: np.ndarray, triangles: np.ndarray) -> np.ndarray:
-    """Exact Euclidean distance from ``points (n, 3)`` to ``triangles (n, 3, 3)`` pairwise → ``(n,)``."""
-    a, b, c = triangles[:, 0], triangles[:, 1], triangles[:, 2]
-    ab, ac, ap = b - a, c - a, points - a
-    d1 = np.einsum("ij,ij->i", ab, ap)
-    d2 = np.einsum("ij,ij->i", ac, ap)
-    bp = points - b
-    d3 = np.einsum("ij,ij->i", ab, bp)
-    d4 = np.einsum("ij,ij->i", ac, bp)
-    cp = points - c
-    d5 = np.einsum("ij,ij->i", ab, cp)
-    d6 = np.einsum("ij,ij->i", ac, cp)
-    va = d3 * d6 - d5 * d4
-    vb = d5 * d2 - d1 * d6
-    vc = d1 * d4 - d3 * d2
-    with np.errstate(divide="ignore", invalid="ignore"):
-        denom = va + vb + vc
-        v = np.where(denom != 0, vb / denom, 0.0)
-        w = np.where(denom != 0, vc / denom, 0.0)
-        closest = a + ab * v[:, None] + ac * w[:, None]  # interior of the face
-        # edge regions
-        t_ab = np.clip(np.where(d1 - d3 != 0, d1 / (d1 - d3), 0.0), 0, 1)
-        t_ac = np.clip(np.where(d2 - d6 != 0, d2 / (d2 - d6), 0.0), 0, 1)
-        t_bc = np.clip(np.where((d4 - d3) + (d5 - d6) != 0,
-                                (d4 - d3) / ((d4 - d3) + (d5 - d6)), 0.0), 0, 1)
-    regions = [
-        ((d1 <= 0) & (d2 <= 0), a),
-        ((d3 >= 0) & (d4 <= d3), b),
-        ((d6 >= 0) & (d5 <= d6), c),
-        ((vc <= 0) & (d1 >= 0) & (d3 <= 0), a + ab * t_ab[:, None]),
-        ((vb <= 0) & (d2 >= 0) & (d6 <= 0), a + ac * t_ac[:, None]),
-        ((va <= 0) & ((d4 - d3) >= 0) & ((d5 - d6) >= 0), b + (c - b) * t_bc[:, None]),
-    ]
-    done = np.zeros(len(points), dtype=bool)
-    result = np.empty_like(points)
-    for mask, q in regions:
-        m = mask & ~done
-        result[m] = q[m]
-        done |= m
-    result[~done] = closest[~done]
-    return np.linalg.norm(points - result, axis=1)
 
 
 def unsigned_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
