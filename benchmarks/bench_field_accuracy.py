@@ -26,7 +26,7 @@ import trimesh
 # measure this checkout, not whichever ddgc_bench an editable install points at
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from tests.metrics.field_fixtures import fixtures, sample_points  # noqa: E402  (the tests' meshes)
+from tests.geometry.field_fixtures import fixtures, sample_points  # noqa: E402  (the tests' meshes)
 
 log = logging.getLogger("bench_field_accuracy")
 
@@ -35,7 +35,7 @@ def measure(field, mesh: trimesh.Trimesh, points: np.ndarray, exact: np.ndarray 
             within: float = 0.01) -> dict:
     """Figures of ``field`` at ``points (n, 3)`` against the exact signed distance ``(n,)``."""
     from ddgc_bench.geometry.winding import exact_signed_distance
-    from ddgc_bench.metrics.fields import field_lower_bound
+    from ddgc_bench.geometry.fields import field_lower_bound
 
     ex = exact_signed_distance(mesh, points) if exact is None else exact
     sd = field.signed_distance(points)
@@ -57,7 +57,7 @@ def main(argv=None) -> int:
         __file__))), "..", "shared", "reference-data", "graspit-meshes"))
     args = ap.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(message)s")
-    from ddgc_bench.metrics.fields import RefinedGridField
+    from ddgc_bench.geometry.fields import RefinedGridField
     from ddgc_bench.geometry.sdf import compute_sdf_grid
 
     for i, (name, mesh) in enumerate(fixtures(args.graspit).items()):

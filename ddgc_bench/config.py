@@ -50,7 +50,7 @@ class Tolerances:
         Young's modulus (the larger of the two bodies; BH8-280 links 1500, SI as GraspIt! uses
         it), layer thickness (m) and nominal normal force (N) (GraspIt!: 1500, 3 mm, 5 N).
     field_exact_within: an object's distance field
-        (:class:`~ddgc_bench.metrics.fields.RefinedGridField`) is exact (nearest-face distance)
+        (:class:`~ddgc_bench.geometry.fields.RefinedGridField`) is exact (nearest-face distance)
         wherever its certified bound does not rule out a distance below this; farther away its
         value is the grid's, kept within the certified bounds.
     """

@@ -8,7 +8,7 @@ one trilinear evaluator that takes a grid index per query point; the table is a 
 that are not grids (or a ``TransformedField`` / ``UnionField`` of grids and ``PlaneField``) are
 evaluated through the generic ``DistanceField`` protocol, which is correct but slower.
 The search uses the plain trilinear grid values (a
-:class:`~ddgc_bench.metrics.fields.RefinedGridField` is used without its exact near-surface
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` is used without its exact near-surface
 refinement): rounding of convex edges by up to about a third of a grid cell is accepted in the
 search; the harness scores the final grasps with the exact fields.
 
@@ -53,7 +53,7 @@ from ddgc_bench.hand.kinematics import forward_kinematics
 from ddgc_bench.hand.model import BARRETT
 from ddgc_bench.hand.virtual_contacts import MU as VC_MU
 from ddgc_bench.hand.virtual_contacts import virtual_contacts
-from ddgc_bench.metrics.fields import (GridDistanceField,
+from ddgc_bench.geometry.fields import (GridDistanceField,
     PlaneField,
     TransformedField,
     UnionField,

@@ -93,7 +93,7 @@ class StrictAutoGraspEnergy:
 
     def __init__(self, legal: Callable[[np.ndarray], np.ndarray], object_T_reference, target, obstacles,
                  config: ChildConfig = ChildConfig()):
-        from ddgc_bench.metrics.fields import UnionField
+        from ddgc_bench.geometry.fields import UnionField
 
         self.legal = legal
         self.object_T_reference = np.asarray(object_T_reference, dtype=np.float64)

@@ -20,7 +20,7 @@ import numpy as np
 from ddgc_bench.config import Closing
 from ddgc_bench.errors import InputError
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
-from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
+from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField, UnionField
 
 from .planner import PlannerConfig, merge_best, plan
 from .schedule import ANNEAL_STRICT

@@ -43,11 +43,11 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.fields import RefinedGridField
 from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.evaluator import ObjectGeometry, evaluate_grasps
-from ddgc_bench.metrics.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_asset_hash
 from ddgc_bench.paths import cache_dir
 

@@ -12,7 +12,7 @@ following the fact sheet ``barrett-bh8-280.md`` §10:
   closing at 1/3; a distal link in contact stops the whole finger;
 * a finger stops at its DOF limit (140°, about 245 steps) and the loop after
   ``Tolerances.autograsp_max_cycles`` (500) cycles;
-* the table (:class:`~ddgc_bench.metrics.fields.PlaneField`) and other scene objects given as
+* the table (:class:`~ddgc_bench.geometry.fields.PlaneField`) and other scene objects given as
   ``obstacles`` stop a link exactly like the target does; only target contacts are reported.
 
 Differences from GraspIt!, on purpose: each finger bisects its own step (GraspIt! interpolates
@@ -40,10 +40,10 @@ import numpy as np
 
 from ddgc_bench.config import DEFAULT_TOLERANCES, Tolerances
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.fields import DistanceField, UnionField
 from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.metrics.fields import DistanceField, UnionField
 from ddgc_bench.metrics.contacts import Contacts, make_contacts, select_contacts
 from ddgc_bench.metrics.hand_points import HandPoints, hand_points
 

@@ -1,6 +1,6 @@
 """Contacts between the posed hand and an object, through a signed-distance field of the object.
 
-The distance fields themselves live in :mod:`ddgc_bench.metrics.fields`.
+The distance fields themselves live in :mod:`ddgc_bench.geometry.fields`.
 
 The contact threshold
 ---------------------
@@ -54,7 +54,7 @@ import numpy as np
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.metrics.fields import DistanceField
+from ddgc_bench.geometry.fields import DistanceField
 
 __all__ = ["Contacts", "find_contacts", "merge_contacts", "make_contacts", "graspit_contacts",
            "select_contacts", "contact_torsion", "CONTACT_MODELS"]

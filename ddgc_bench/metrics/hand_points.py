@@ -7,17 +7,17 @@ farther than ``spacing`` from a lattice point and every mesh vertex is one. Dete
 
 The points of a link are ordered by recursive median splits into a balanced binary tree with
 equal-size leaves; every node stores a bounding sphere (centre, radius). :meth:`PointTree.query`
-walks the tree for many link poses at once against a :class:`~ddgc_bench.metrics.fields.DistanceField`:
+walks the tree for many link poses at once against a :class:`~ddgc_bench.geometry.fields.DistanceField`:
 a node whose lower bound ``lb(centre) − L·radius`` is at least ``band`` is not opened, so only the
 points near the object are evaluated; ``lb`` is
-:func:`~ddgc_bench.metrics.fields.field_lower_bound` (for a refined grid: its certified
+:func:`~ddgc_bench.geometry.fields.field_lower_bound` (for a refined grid: its certified
 Lipschitz bound), so a node is never culled on an over-estimate. The result is each pose's
 minimum signed distance, exact where it is below ``band`` and a valid lower bound otherwise.
 With a field that offers certified ``bounds`` and an exact ``refine``
-(:class:`~ddgc_bench.metrics.fields.RefinedGridField`) only the points that can be a pose's
+(:class:`~ddgc_bench.geometry.fields.RefinedGridField`) only the points that can be a pose's
 minimum below ``band``, or that must be reported, are refined.
-For packed fields (:func:`~ddgc_bench.metrics.packed_fields.pack_of`) the node levels run in one
-compiled call, :func:`~ddgc_bench.metrics.packed_fields.walk_nodes`, with the same culling.
+For packed fields (:func:`~ddgc_bench.geometry.fields.pack_of`) the node levels run in one
+compiled call, :func:`~ddgc_bench.geometry.packed_fields.walk_nodes`, with the same culling.
 """
 
 from __future__ import annotations
@@ -33,11 +33,11 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.fields import field_lower_bound, pack_of
+from ddgc_bench.geometry.packed_fields import walk_nodes
 from ddgc_bench.hand.meshgen import LINK_NAMES, MESH_DIR, load_link_mesh
 from ddgc_bench.hand.model import BARRETT, HandModel
 from ddgc_bench.jit import AVAILABLE as JIT, jit
-from ddgc_bench.metrics.fields import field_lower_bound
-from ddgc_bench.metrics.packed_fields import pack_of, walk_nodes
 
 __all__ = ["lattice_points", "PointTree", "HandPoints", "hand_points", "hand_asset_hash"]
 
@@ -93,7 +93,7 @@ def lattice_points(mesh: trimesh.Trimesh, spacing: float) -> np.ndarray:
 
 def _rotate(R: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``R (n, 3, 3) @ v (n, 3)`` summed as ``(x·v0 + z·v2) + y·v1``, the order of numpy's einsum
-    here and of the compiled walk (:func:`~ddgc_bench.metrics.packed_fields.walk_nodes`), so both
+    here and of the compiled walk (:func:`~ddgc_bench.geometry.packed_fields.walk_nodes`), so both
     paths round alike."""
     return (R[:, :, 0] * v[:, None, 0] + R[:, :, 2] * v[:, None, 2]) + R[:, :, 1] * v[:, None, 1]
 

@@ -58,7 +58,7 @@ def target_frame(world_T_object, target: int, table_height: float,
     objects and the table, as distance fields posed in the target's frame.
     """
     from ddgc_bench.geometry.se3 import invert_pose
-    from ddgc_bench.metrics.fields import PlaneField, TransformedField
+    from ddgc_bench.geometry.fields import PlaneField, TransformedField
 
     k = int(target)
     world_T_obj = np.asarray(world_T_object, dtype=np.float64)

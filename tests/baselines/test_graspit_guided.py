@@ -16,7 +16,7 @@ from ddgc_bench.hand.kinematics import forward_kinematics
 from ddgc_bench.methods.conformance import check_method
 from ddgc_bench.metrics.autograsp import link_min_distance
 from ddgc_bench.metrics.hand_points import hand_points
-from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField
+from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.metrics import evaluate_grasps
 from ddgc_bench.metrics.scene import object_geometry
 

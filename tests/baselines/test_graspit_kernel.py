@@ -17,8 +17,8 @@ from baselines.graspit.planner import PlannerConfig, plan  # noqa: E402
 from baselines.graspit.schedule import ANNEAL_DEFAULT, ingber_cdf  # noqa: E402
 from baselines.graspit.state import AXIS_ANGLE  # noqa: E402
 from ddgc_bench.hand.virtual_contacts import MU  # noqa: E402
-from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField
-from ddgc_bench.metrics.fields import UnionField  # noqa: E402
+from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
+from ddgc_bench.geometry.fields import UnionField  # noqa: E402
 
 
 @pytest.fixture(scope="module")

@@ -6,7 +6,7 @@ import trimesh
 
 from ddgc_bench.grasps.canonical import (CanonicalParams, canonical_cache_path, fibonacci_sphere,
                                          load_or_generate)
-from ddgc_bench.metrics.fields import MeshDistanceField
+from ddgc_bench.geometry.fields import MeshDistanceField
 
 PARAMS = CanonicalParams(n_directions=8, n_rolls=2, sdf_resolution=32)
 

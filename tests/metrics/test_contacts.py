@@ -6,7 +6,7 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.metrics.fields import (GridDistanceField,
+from ddgc_bench.geometry.fields import (GridDistanceField,
     MeshDistanceField,
     PlaneField,
     RefinedGridField,

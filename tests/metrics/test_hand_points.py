@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from ddgc_bench.metrics.fields import RefinedGridField
+from ddgc_bench.geometry.fields import RefinedGridField
 from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.geometry.sdf import compute_sdf_grid
 
@@ -62,7 +62,7 @@ def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monk
     a posed object and the table)."""
     import ddgc_bench.metrics.hand_points as hp_mod
     from ddgc_bench.jit import AVAILABLE
-    from ddgc_bench.metrics.fields import PlaneField, TransformedField, UnionField
+    from ddgc_bench.geometry.fields import PlaneField, TransformedField, UnionField
 
     if not AVAILABLE:
         pytest.skip("numba is not installed")

@@ -1,46 +1,38 @@
 """Packed distance fields: the coarse values of many posed grids and planes in one compiled call.
 
 A finger closing in a scene is stopped by several fields at once (the target, the other objects
-posed in the target's frame, the table): a :class:`~ddgc_bench.metrics.fields.UnionField`.
+posed in the target's frame, the table): a :class:`~ddgc_bench.geometry.fields.UnionField`.
 Evaluated member by member, each query costs a handful of numpy calls per member, and at the small
-batches of a planner's closings that overhead is most of the time. :class:`PackedFields` flattens
-such a union into *leaves* (a plane or an SDF grid, each with its ``local_T_frame`` pose) and
-evaluates every leaf's coarse value (the plane's exact value, the grid's trilinear value) at every
-point in one numba kernel, :func:`coarse_values`; for
-:class:`~ddgc_bench.metrics.fields.RefinedGridField` leaves also their certified (Lipschitz)
-bounds, :func:`leaf_bounds`. The exact nearest-face distances of refined leaves are computed
-only for the points and leaves that can hold the minimum (:func:`union_value`).
-:func:`walk_nodes` runs the node levels of a hand sphere-tree query
+batches of a planner's closings that overhead is most of the time. :class:`PackedFields` holds
+such a union flattened into *leaves* (a plane or an SDF grid, each with its ``local_T_frame``
+pose; :func:`~ddgc_bench.geometry.fields.pack_fields` builds it) and evaluates every leaf's coarse
+value (the plane's exact value, the grid's trilinear value) at every point in one numba kernel,
+:func:`coarse_values`; for :class:`~ddgc_bench.geometry.fields.RefinedGridField` leaves also
+their certified (Lipschitz) bounds, :func:`leaf_bounds`. The exact nearest-face distances of
+refined leaves are computed only for the points and leaves that can hold the minimum
+(:func:`union_value`). :func:`walk_nodes` runs the node levels of a hand sphere-tree query
 (:meth:`~ddgc_bench.metrics.hand_points.PointTree.query`) on packed fields in one call.
 
-The kernel repeats :class:`~ddgc_bench.metrics.fields.GridDistanceField`'s arithmetic operation
+The kernel repeats :class:`~ddgc_bench.geometry.fields.GridDistanceField`'s arithmetic operation
 for operation, so an unposed grid gives bitwise the same values as the numpy path; posed leaves
 differ from ``TransformedField`` only by the rounding of the 3×3 rotation (a few 1e-18 m).
-Without numba the callers keep to their numpy paths.
+Without numba the callers keep to their numpy paths. This module knows no field classes (a
+refined leaf's exact values come from its own ``refine`` method), so the fields import it and not
+the other way round.
 """
 
 from __future__ import annotations
 
 import math
-import threading
-from collections import OrderedDict
 from dataclasses import dataclass
 
 import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["PackedFields", "pack_fields", "pack_of", "coarse_values", "leaf_bounds", "union_value",
-           "walk_nodes"]
+__all__ = ["PackedFields", "PLANE", "GRID", "coarse_values", "leaf_bounds", "union_value", "walk_nodes"]
 
 PLANE, GRID = 0, 1  #: leaf kinds
-
-#: concatenated grid values per tuple of grids (by identity; the entries hold the grids alive):
-#: a scene's union is rebuilt for every closing, its grids are not
-_FLAT_CACHE: OrderedDict = OrderedDict()
-_FLAT_CACHE_SIZE = 8
-_FLAT_LOCK = threading.Lock()
-
 
 COARSE, VALUE, LOWER, BOUNDS = 0, 1, 2, 3
 
@@ -72,7 +64,7 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 x = rot[m, 0, 0] * px + rot[m, 0, 1] * py + rot[m, 0, 2] * pz + tr[m, 0]
                 y = rot[m, 1, 0] * px + rot[m, 1, 1] * py + rot[m, 1, 2] * pz + tr[m, 1]
                 z = rot[m, 2, 0] * px + rot[m, 2, 1] * py + rot[m, 2, 2] * pz + tr[m, 2]
-            if kind[m] == 0:
+            if kind[m] == PLANE:
                 v = z - height[m]
                 lo_v, up_v = v, v
             else:
@@ -288,20 +280,6 @@ def _walk_kernel(rot, tr, centres, offsets, radii, fan, n_levels, L, band, posed
     return n
 
 
-def pack_of(field) -> PackedFields | None:
-    """The packed form of a field the compiled kernels can evaluate (a union, a grid or a
-    refined grid), or None."""
-    from ddgc_bench.metrics.fields import GridDistanceField, UnionField
-
-    if isinstance(field, UnionField):
-        return field._pack
-    if isinstance(field, GridDistanceField):
-        if field._pack is None:
-            field._pack = pack_fields([field])
-        return field._pack
-    return None
-
-
 def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: float, band: float):
     """Run the node levels of a point-tree query on packed fields (see ``PointTree.query``):
     ``(lower (R,), pose index (N,), node (N,))`` of the pairs left at the leaf level."""
@@ -320,90 +298,3 @@ def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: flo
                          pack.band, pack.floor, lower, *bufs)
     r_idx, nodes = (bufs[0], bufs[1]) if nl % 2 == 0 else (bufs[2], bufs[3])
     return lower, r_idx[:n].copy(), nodes[:n].copy()
-
-
-def _leaves(field, local_T_frame):
-    """``[(leaf field, local_T_frame (4, 4) or None)]`` of a field tree, or None if some member is
-    of a kind the kernel does not know."""
-    from ddgc_bench.metrics.fields import GridDistanceField, PlaneField, TransformedField, UnionField
-
-    if isinstance(field, UnionField):
-        out = []
-        for f in field.fields:
-            sub = _leaves(f, local_T_frame)
-            if sub is None:
-                return None
-            out += sub
-        return out
-    if isinstance(field, TransformedField):
-        inv = field._inv if local_T_frame is None else field._inv @ local_T_frame
-        return _leaves(field.field, inv)
-    if isinstance(field, (PlaneField, GridDistanceField)):
-        return [(field, local_T_frame)]
-    return None
-
-
-def pack_fields(fields) -> PackedFields | None:
-    """Pack a sequence of fields (planes, grids, and transformed or united ones of them) into
-    :class:`PackedFields`; None when a member is of another kind (e.g. MeshDistanceField)."""
-    from ddgc_bench.metrics.fields import PlaneField, RefinedGridField
-
-    leaves = []
-    for f in fields:
-        sub = _leaves(f, None)
-        if sub is None:
-            return None
-        leaves += sub
-    M = len(leaves)
-    posed = np.zeros(M, bool)
-    rot = np.tile(np.eye(3), (M, 1, 1))
-    tr = np.zeros((M, 3))
-    kind = np.zeros(M, np.int64)
-    height = np.zeros(M)
-    origin, spacing, hi = np.zeros((M, 3)), np.ones((M, 3)), np.zeros((M, 3))
-    shape = np.full((M, 3), 2, np.int64)
-    strides = np.zeros((M, 3), np.int64)
-    offset = np.zeros(M, np.int64)
-    band = np.full(M, -np.inf)
-    floor = np.full(M, -np.inf)
-    grids = []
-    for m, (f, T) in enumerate(leaves):
-        if T is not None:
-            posed[m], rot[m], tr[m] = True, T[:3, :3], T[:3, 3]
-        if isinstance(f, PlaneField):
-            height[m] = f.height
-            continue
-        kind[m] = GRID
-        origin[m], spacing[m], hi[m] = f.origin, f.spacing, f._hi
-        shape[m], strides[m] = f.shape, f._strides
-        floor[m] = f.boundary_min
-        grids.append((m, f))
-        if isinstance(f, RefinedGridField):
-            band[m], floor[m] = f.exact_within, f.gap
-    flat, offs = _concatenated([f for _, f in grids])
-    for (m, _), o in zip(grids, offs):
-        offset[m] = o
-    return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
-                        origin, spacing, hi, shape, strides, offset, flat, band, floor)
-
-
-def _concatenated(grids: list):
-    """The grids' values end to end ``(K,)`` and each grid's offset, cached by grid identity."""
-    if not grids:
-        return np.zeros(1), []
-    if len(grids) == 1:
-        return grids[0]._flat, [0]
-    key = tuple(id(g) for g in grids)
-    with _FLAT_LOCK:
-        hit = _FLAT_CACHE.get(key)
-        if hit is not None and all(a is b for a, b in zip(hit[0], grids)):
-            _FLAT_CACHE.move_to_end(key)
-            return hit[1], hit[2]
-    sizes = [len(g._flat) for g in grids]
-    offs = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64).tolist()
-    flat = np.concatenate([g._flat for g in grids])
-    with _FLAT_LOCK:
-        _FLAT_CACHE[key] = (tuple(grids), flat, offs)
-        while len(_FLAT_CACHE) > _FLAT_CACHE_SIZE:
-            _FLAT_CACHE.popitem(last=False)
-    return flat, offs

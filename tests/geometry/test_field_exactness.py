@@ -7,9 +7,9 @@ import pytest
 import trimesh
 
 from ddgc_bench.geometry.winding import exact_signed_distance
-from ddgc_bench.metrics.fields import RefinedGridField, UnionField, field_lower_bound
+from ddgc_bench.geometry.fields import RefinedGridField, UnionField, field_lower_bound
 from ddgc_bench.geometry.sdf import compute_sdf_grid
-from tests.metrics.field_fixtures import fixtures, sample_points
+from tests.geometry.field_fixtures import fixtures, sample_points
 
 TOL = 5e-5  # the goal: within 0.05 mm where |d| < 10 mm
 NAMES = list(fixtures())
@@ -85,7 +85,7 @@ def test_union_of_thin_walls_is_the_memberwise_minimum(meshes, rng):
     tube = _field(meshes["thin tube (1 mm wall)"])
     T = np.eye(4)
     T[:3, 3] = (0.0605, 0.0, 0.0)  # a second tube 0.5 mm beside the first
-    from ddgc_bench.metrics.fields import TransformedField
+    from ddgc_bench.geometry.fields import TransformedField
 
     members = [tube, TransformedField(tube, T)]
     u, ref = UnionField(members), UnionField(members)

@@ -19,12 +19,14 @@ uses to skip steps safely. Implementations:
   posed in the world by ``world_T_field``) and :class:`UnionField` (the minimum of several).
 
 With numba, grids and unions of grids and planes are evaluated by compiled kernels
-(:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.bvh`) that give the numpy
+(:mod:`~ddgc_bench.geometry.packed_fields`, :mod:`~ddgc_bench.geometry.bvh`) that give the numpy
 code's values.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -32,9 +34,9 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.packed_fields import GRID, PackedFields, coarse_values, leaf_bounds, union_value
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
 from ddgc_bench.jit import AVAILABLE as JIT
-from ddgc_bench.metrics.packed_fields import coarse_values, leaf_bounds, pack_fields, union_value
 
 __all__ = [
     "DistanceField",
@@ -47,6 +49,8 @@ __all__ = [
     "field_lower_bound",
     "check_points",
     "trilinear_blend",
+    "pack_fields",
+    "pack_of",
 ]
 
 
@@ -178,7 +182,7 @@ class GridDistanceField:
 
     def signed_distance(self, points) -> np.ndarray:
         """Trilinear value at ``points (n, 3)`` -> ``(n,) float64`` (compiled when numba is
-        available: :func:`~ddgc_bench.metrics.packed_fields.coarse_values`, the same numbers)."""
+        available: :func:`~ddgc_bench.geometry.packed_fields.coarse_values`, the same numbers)."""
         if JIT:
             if self._pack is None:
                 self._pack = pack_fields([self])
@@ -263,7 +267,7 @@ class RefinedGridField(GridDistanceField):
     def bounds(self, points):
         """Trilinear value and certified lower and upper bounds of the signed distance at
         ``points (n, 3)``: three ``(n,)`` (compiled when numba is available:
-        :func:`~ddgc_bench.metrics.packed_fields.leaf_bounds`, the numbers of :meth:`bounds_numpy`)."""
+        :func:`~ddgc_bench.geometry.packed_fields.leaf_bounds`, the numbers of :meth:`bounds_numpy`)."""
         if JIT:
             if self._pack is None:
                 self._pack = pack_fields([self])
@@ -426,7 +430,7 @@ class UnionField:
 
     When every member is a plane or an SDF grid (or a transformed or united one of them), the
     union is evaluated by one compiled call, and a refined grid's exact values only where they
-    can be the minimum (:func:`~ddgc_bench.metrics.packed_fields.union_value`); the result
+    can be the minimum (:func:`~ddgc_bench.geometry.packed_fields.union_value`); the result
     equals the member-wise minimum.
     """
 
@@ -466,3 +470,107 @@ class UnionField:
             if m.any():
                 out[m] = f.normals(p[m])
         return out
+
+
+# ----------------------------------------------------------------------------- packing
+
+#: concatenated grid values per tuple of grids (by identity; the entries hold the grids alive):
+#: a scene's union is rebuilt for every closing, its grids are not
+_FLAT_CACHE: OrderedDict = OrderedDict()
+_FLAT_CACHE_SIZE = 8
+_FLAT_LOCK = threading.Lock()
+
+
+def pack_of(field) -> PackedFields | None:
+    """The packed form of a field the compiled kernels can evaluate (a union, a grid or a
+    refined grid), or None."""
+    if isinstance(field, UnionField):
+        return field._pack
+    if isinstance(field, GridDistanceField):
+        if field._pack is None:
+            field._pack = pack_fields([field])
+        return field._pack
+    return None
+
+
+def _leaves(field, local_T_frame):
+    """``[(leaf field, local_T_frame (4, 4) or None)]`` of a field tree, or None if some member is
+    of a kind the kernel does not know."""
+    if isinstance(field, UnionField):
+        out = []
+        for f in field.fields:
+            sub = _leaves(f, local_T_frame)
+            if sub is None:
+                return None
+            out += sub
+        return out
+    if isinstance(field, TransformedField):
+        inv = field._inv if local_T_frame is None else field._inv @ local_T_frame
+        return _leaves(field.field, inv)
+    if isinstance(field, (PlaneField, GridDistanceField)):
+        return [(field, local_T_frame)]
+    return None
+
+
+def pack_fields(fields) -> PackedFields | None:
+    """Pack a sequence of fields (planes, grids, and transformed or united ones of them) into
+    :class:`~ddgc_bench.geometry.packed_fields.PackedFields`; None when a member is of another kind (e.g. MeshDistanceField)."""
+    leaves = []
+    for f in fields:
+        sub = _leaves(f, None)
+        if sub is None:
+            return None
+        leaves += sub
+    M = len(leaves)
+    posed = np.zeros(M, bool)
+    rot = np.tile(np.eye(3), (M, 1, 1))
+    tr = np.zeros((M, 3))
+    kind = np.zeros(M, np.int64)
+    height = np.zeros(M)
+    origin, spacing, hi = np.zeros((M, 3)), np.ones((M, 3)), np.zeros((M, 3))
+    shape = np.full((M, 3), 2, np.int64)
+    strides = np.zeros((M, 3), np.int64)
+    offset = np.zeros(M, np.int64)
+    band = np.full(M, -np.inf)
+    floor = np.full(M, -np.inf)
+    grids = []
+    for m, (f, T) in enumerate(leaves):
+        if T is not None:
+            posed[m], rot[m], tr[m] = True, T[:3, :3], T[:3, 3]
+        if isinstance(f, PlaneField):
+            height[m] = f.height
+            continue
+        kind[m] = GRID
+        origin[m], spacing[m], hi[m] = f.origin, f.spacing, f._hi
+        shape[m], strides[m] = f.shape, f._strides
+        floor[m] = f.boundary_min
+        grids.append((m, f))
+        if isinstance(f, RefinedGridField):
+            band[m], floor[m] = f.exact_within, f.gap
+    flat, offs = _concatenated([f for _, f in grids])
+    for (m, _), o in zip(grids, offs):
+        offset[m] = o
+    return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
+                        origin, spacing, hi, shape, strides, offset, flat, band, floor)
+
+
+def _concatenated(grids: list):
+    """The grids' values end to end ``(K,)`` and each grid's offset, cached by grid identity."""
+    if not grids:
+        return np.zeros(1), []
+    if len(grids) == 1:
+        return grids[0]._flat, [0]
+    key = tuple(id(g) for g in grids)
+    with _FLAT_LOCK:
+        hit = _FLAT_CACHE.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], grids)):
+            _FLAT_CACHE.move_to_end(key)
+            return hit[1], hit[2]
+    sizes = [len(g._flat) for g in grids]
+    offs = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64).tolist()
+    flat = np.concatenate([g._flat for g in grids])
+    with _FLAT_LOCK:
+        _FLAT_CACHE[key] = (tuple(grids), flat, offs)
+        while len(_FLAT_CACHE) > _FLAT_CACHE_SIZE:
+            _FLAT_CACHE.popitem(last=False)
+    return flat, offs

@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import trimesh
 
+from ddgc_bench.geometry.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
+                                        UnionField, pack_fields)
+from ddgc_bench.geometry.packed_fields import coarse_values
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 from ddgc_bench.geometry.se3 import axis_angle_to_matrix, make_pose
 from ddgc_bench.jit import AVAILABLE
-from ddgc_bench.metrics.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
-                                       UnionField)
-from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields
-from ddgc_bench.geometry.sdf import compute_sdf_grid
 
 pytestmark = pytest.mark.skipif(not AVAILABLE, reason="numba is not installed")
 
@@ -86,7 +86,7 @@ def test_union_of_unions_and_plain_grids_flattens(scene, rng):
 
 
 def test_union_with_an_unknown_member_is_not_packed(scene):
-    from ddgc_bench.metrics.fields import MeshDistanceField
+    from ddgc_bench.geometry.fields import MeshDistanceField
 
     mesh_field = MeshDistanceField(trimesh.creation.box((0.02, 0.02, 0.02)))
     u = UnionField([mesh_field, scene[0]])
