@@ -60,8 +60,8 @@ def main(argv=None) -> int:
         os.environ["DDGC_BENCH_CACHE"] = tempfile.mkdtemp(prefix="ddgc-bench-cache-")
 
     from ddgc_bench.grasps.canonical import CanonicalParams, approach_poses, load_or_generate, object_field
-    from ddgc_bench.metrics.autograsp import autograsp
-    from ddgc_bench.metrics.hand_points import hand_points
+    from ddgc_bench.sim.autograsp import autograsp
+    from ddgc_bench.sim.hand_points import hand_points
     from ddgc_bench.metrics.quality import epsilon_batch
 
     print("command:", " ".join([os.path.basename(sys.executable), *sys.argv]))

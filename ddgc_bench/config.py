@@ -33,7 +33,7 @@ class Tolerances:
     autograsp_max_cycles: failsafe on autograsp cycles (GraspIt!: 500).
     hand_point_spacing: largest spacing of the lattice of points that stands in for the hand
         link surfaces in contacts and autograsp (every mesh vertex and edge is on the lattice;
-        see :mod:`ddgc_bench.metrics.contacts` for how it relates to ``contact_distance``).
+        see :mod:`ddgc_bench.sim.contacts` for how it relates to ``contact_distance``).
     contact_merge_distance: contact points of one link closer than this (same cubic cell) are
         merged into one contact, the nearest to the surface (bounds the number of wrenches).
     max_contacts_per_link: at most this many contacts are kept per link and grasp (farthest-point
@@ -41,9 +41,9 @@ class Tolerances:
     contact_model: ``"graspit"``: one contact per link in contact, its point nearest the object
         (GraspIt!'s closest-point contacts: it reports one per touching link);
         ``"merged"``: the earlier model, contacts merged in ``contact_merge_distance`` cells,
-        at most ``max_contacts_per_link`` per link (see :mod:`ddgc_bench.metrics.contacts`).
+        at most ``max_contacts_per_link`` per link (see :mod:`ddgc_bench.sim.contacts`).
     torsion_fit_radius: mesh vertices within this distance of a contact enter the paraboloid
-        fits of the local curvature (:mod:`ddgc_bench.metrics.torsion`).
+        fits of the local curvature (:mod:`ddgc_bench.sim.torsion`).
     torsion_default_radius: relative radius of curvature used where the fits give none that is
         positive and finite (GraspIt!: 20 mm).
     torsion_youngs, torsion_thickness, torsion_force: the mattress model of soft contacts:

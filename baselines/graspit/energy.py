@@ -13,7 +13,7 @@ refinement): rounding of convex edges by up to about a third of a grid cell is a
 search; the harness scores the final grasps with the exact fields.
 
 Legality (:class:`HandCollider`): a state is illegal when any hand surface lattice point
-(:func:`~ddgc_bench.metrics.hand_points.hand_points`, default 3 mm spacing) has a negative signed
+(:func:`~ddgc_bench.sim.hand_points.hand_points`, default 3 mm spacing) has a negative signed
 distance to the target, another object or the table. The points are culled hierarchically with
 the sphere trees (link bounding spheres → tree levels → leaf points), with a bounding-sphere broad
 phase per obstacle. Finger–finger and finger–palm collisions are not checked (GraspIt! checks
@@ -49,16 +49,16 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.hand.kinematics import forward_kinematics
-from ddgc_bench.hand.model import BARRETT
-from ddgc_bench.hand.virtual_contacts import MU as VC_MU
-from ddgc_bench.hand.virtual_contacts import virtual_contacts
 from ddgc_bench.geometry.fields import (GridDistanceField,
     PlaneField,
     TransformedField,
     UnionField,
     trilinear_blend)
-from ddgc_bench.metrics.hand_points import PointTree, hand_points
+from ddgc_bench.hand.kinematics import forward_kinematics
+from ddgc_bench.hand.model import BARRETT
+from ddgc_bench.hand.virtual_contacts import MU as VC_MU
+from ddgc_bench.hand.virtual_contacts import virtual_contacts
+from ddgc_bench.sim.hand_points import PointTree, hand_points
 
 from .state import state_to_dofs, state_to_transform
 

@@ -105,8 +105,8 @@ class StrictAutoGraspEnergy:
     def approach(self, states: np.ndarray) -> np.ndarray:
         """``approachToContact``: the states ``(n, 8)`` moved toward contact (or left as they are)."""
         from ddgc_bench.hand.kinematics import forward_kinematics
-        from ddgc_bench.metrics.autograsp import link_min_distance
-        from ddgc_bench.metrics.hand_points import hand_points
+        from ddgc_bench.sim.autograsp import link_min_distance
+        from ddgc_bench.sim.hand_points import hand_points
 
         c = self.config
         n = len(states)

@@ -11,7 +11,7 @@ value (the plane's exact value, the grid's trilinear value) at every point in on
 their certified (Lipschitz) bounds, :func:`leaf_bounds`. The exact nearest-face distances of
 refined leaves are computed only for the points and leaves that can hold the minimum
 (:func:`union_value`). :func:`walk_nodes` runs the node levels of a hand sphere-tree query
-(:meth:`~ddgc_bench.metrics.hand_points.PointTree.query`) on packed fields in one call.
+(:meth:`~ddgc_bench.sim.hand_points.PointTree.query`) on packed fields in one call.
 
 The kernel repeats :class:`~ddgc_bench.geometry.fields.GridDistanceField`'s arithmetic operation
 for operation, so an unposed grid gives bitwise the same values as the numpy path; posed leaves
@@ -243,7 +243,7 @@ def union_value(pack: PackedFields, points: np.ndarray, lower: bool = False) -> 
 def _walk_kernel(rot, tr, centres, offsets, radii, fan, n_levels, L, band, posed, lrot, ltr, kind,
                  height, origin, spacing, hi, shape, strides, offset, flat, band_m, floor,
                  lower, cur_r, cur_n, nxt_r, nxt_n):
-    """The node levels of :meth:`~ddgc_bench.metrics.hand_points.PointTree.query` for packed
+    """The node levels of :meth:`~ddgc_bench.sim.hand_points.PointTree.query` for packed
     fields: returns the number of (pose, node) pairs left at the leaf level, held in
     (cur_r, cur_n) when the number of levels is even and (nxt_r, nxt_n) otherwise."""
     n = rot.shape[0]

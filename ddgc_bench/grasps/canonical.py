@@ -48,8 +48,8 @@ from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.evaluator import ObjectGeometry, evaluate_grasps
-from ddgc_bench.metrics.hand_points import hand_asset_hash
 from ddgc_bench.paths import cache_dir
+from ddgc_bench.sim.hand_points import hand_asset_hash
 
 __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_poses",
            "canonical_grasps", "load_or_generate", "canonical_cache_path", "object_field"]

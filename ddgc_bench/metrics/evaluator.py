@@ -8,7 +8,7 @@ and the GraspIt! planner's strict energy and final scoring (:mod:`baselines.gras
 for hands ``obj_T_hand (B, 4, 4)`` in the target object's frame:
 
 1. **closing** (:class:`Closing`): ``"open"`` closes the fingers with
-   :func:`~ddgc_bench.metrics.autograsp.autograsp` from fully open; ``"from_dofs"`` from the
+   :func:`~ddgc_bench.sim.autograsp.autograsp` from fully open; ``"from_dofs"`` from the
    given flexions (GraspIt! closes from its current posture); ``"none"`` takes the given DOFs as
    final and only looks for contacts there. The target and every obstacle (other objects, the
    table, posed in the target's frame) stop the fingers; only target contacts count;
@@ -18,7 +18,7 @@ for hands ``obj_T_hand (B, 4, 4)`` in the target object's frame:
    :class:`~ddgc_bench.config.QualityConfig` given (friction, cone, ``hull="exact"|"graspit"``),
    torques ÷ the target's max radius about its centre of mass; the GWS volume on request. With
    the soft 20-edge cone each contact's torsion comes from the local curvature of hand and
-   object (:func:`~ddgc_bench.metrics.contacts.contact_torsion`, GraspIt!'s mattress model).
+   object (:func:`~ddgc_bench.sim.contacts.contact_torsion`, GraspIt!'s mattress model).
 
 The result is a struct of arrays (:class:`GraspEvaluation`); the evaluator owns no ranking, no
 collision-free label and no interpenetration (the harness adds those where it needs them).
@@ -35,9 +35,9 @@ from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, Closing, Qual
 from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import dofs_to_joints
-from ddgc_bench.metrics.autograsp import autograsp, hand_contacts
-from ddgc_bench.metrics.contacts import Contacts
-from ddgc_bench.metrics.hand_points import hand_points
+from ddgc_bench.sim.autograsp import autograsp, hand_contacts
+from ddgc_bench.sim.contacts import Contacts
+from ddgc_bench.sim.hand_points import hand_points
 
 __all__ = ["Closing", "GraspEvaluation", "ObjectGeometry", "START_COLLISION", "contact_quality",
            "evaluate_grasps"]
@@ -100,7 +100,7 @@ def contact_quality(contacts: Contacts, start_collision: np.ndarray, com, max_ra
     object is no grasp: epsilon −1, volume 0, reason ``"start_collision"``. ``volume=False``
     skips the volume (NaN; see :func:`~ddgc_bench.metrics.quality.epsilon_batch`).
 
-    contacts: :class:`~ddgc_bench.metrics.contacts.Contacts` of the batch (with their ``torsion``
+    contacts: :class:`~ddgc_bench.sim.contacts.Contacts` of the batch (with their ``torsion``
     for the soft20 cone); start_collision ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
     """
     from ddgc_bench.metrics.quality import epsilon_batch
@@ -130,7 +130,7 @@ def _with_torsion(contacts: Contacts, W: np.ndarray, joints: np.ndarray, target:
     """The contacts with GraspIt!'s per-contact soft torsion (needs the target's mesh)."""
     from ddgc_bench.hand.meshgen import load_link_meshes
     from ddgc_bench.hand.model import BARRETT
-    from ddgc_bench.metrics.contacts import contact_torsion
+    from ddgc_bench.sim.contacts import contact_torsion
 
     if target.mesh is None:
         raise InputError("quality cone 'soft20': the target's mesh is needed for the contacts' "

@@ -12,13 +12,13 @@ from baselines.graspit.guided import ChildConfig, StrictAutoGraspEnergy, child_s
 from baselines.graspit.method import GraspItMethod
 from baselines.graspit.schedule import ANNEAL_STRICT, biased_neighbours, ingber_w, ingber_y
 from baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_transform, transform_to_state
+from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.hand.kinematics import forward_kinematics
 from ddgc_bench.methods.conformance import check_method
-from ddgc_bench.metrics.autograsp import link_min_distance
-from ddgc_bench.metrics.hand_points import hand_points
-from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.metrics import evaluate_grasps
 from ddgc_bench.metrics.scene import object_geometry
+from ddgc_bench.sim.autograsp import link_min_distance
+from ddgc_bench.sim.hand_points import hand_points
 
 BOX = (0.06, 0.08, 0.10)
 

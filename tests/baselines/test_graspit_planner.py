@@ -8,9 +8,9 @@ from baselines.graspit.energy import Evaluator, SceneGeometry, hand_collider
 from baselines.graspit.method import GraspItMethod
 from baselines.graspit.planner import BestList, PlannerConfig, plan
 from baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_world
-from ddgc_bench.hand.kinematics import posed_points
 from ddgc_bench.geometry.fields import GridDistanceField, PlaneField
-from ddgc_bench.metrics.hand_points import hand_points
+from ddgc_bench.hand.kinematics import posed_points
+from ddgc_bench.sim.hand_points import hand_points
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from ddgc_bench.geometry.winding import exact_signed_distance
 from ddgc_bench.geometry.fields import RefinedGridField, UnionField, field_lower_bound
 from ddgc_bench.geometry.sdf import compute_sdf_grid
+from ddgc_bench.geometry.winding import exact_signed_distance
 from tests.geometry.field_fixtures import fixtures, sample_points
 
 TOL = 5e-5  # the issue's goal: within 0.05 mm where |d| < 10 mm
@@ -54,7 +54,7 @@ def test_graspit_cylinder_palm_points_are_never_culled_wrongly(graspit_ref):
     exact distance at 45 % of such points (by up to 8.2 mm)."""
     from scipy.spatial.transform import Rotation
 
-    from ddgc_bench.metrics.hand_points import hand_points
+    from ddgc_bench.sim.hand_points import hand_points
 
     mesh = trimesh.load(graspit_ref / "cylinder.obj", force="mesh")
     field = _field(mesh)

@@ -6,12 +6,12 @@ import trimesh
 
 from ddgc_bench.config import QualityConfig
 from ddgc_bench.errors import InputError
-from ddgc_bench.metrics import Closing, ObjectGeometry, evaluate_grasps
-from ddgc_bench.metrics.autograsp import autograsp
 from ddgc_bench.geometry.fields import PlaneField, RefinedGridField
-from ddgc_bench.metrics.quality import epsilon_batch
 from ddgc_bench.geometry.sdf import compute_sdf_grid
-from tests.metrics._poses import palm_down as _down
+from ddgc_bench.metrics import Closing, ObjectGeometry, evaluate_grasps
+from ddgc_bench.metrics.quality import epsilon_batch
+from ddgc_bench.sim.autograsp import autograsp
+from tests.sim._poses import palm_down as _down
 
 
 @pytest.fixture(scope="module")

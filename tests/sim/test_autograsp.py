@@ -6,12 +6,12 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
-from ddgc_bench.metrics.autograsp import DISTAL_LINKS, PROXIMAL_LINKS, autograsp
 from ddgc_bench.geometry.fields import MeshDistanceField, PlaneField, RefinedGridField
-from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.geometry.sdf import compute_sdf_grid
-from tests.metrics._poses import palm_down as _down
+from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
+from ddgc_bench.sim.autograsp import DISTAL_LINKS, PROXIMAL_LINKS, autograsp
+from ddgc_bench.sim.hand_points import hand_points
+from tests.sim._poses import palm_down as _down
 
 THR = DEFAULT_TOLERANCES.contact_distance
 

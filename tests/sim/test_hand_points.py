@@ -5,8 +5,8 @@ import pytest
 import trimesh
 
 from ddgc_bench.geometry.fields import RefinedGridField
-from ddgc_bench.metrics.hand_points import hand_points
 from ddgc_bench.geometry.sdf import compute_sdf_grid
+from ddgc_bench.sim.hand_points import hand_points
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +60,7 @@ def test_compiled_node_walk_equals_the_numpy_levels(field, fine_field, rng, monk
     """The compiled walk over the node levels culls exactly as the numpy loop: bitwise the same
     minima and the same collected points, in the same order (target alone, and a union with
     a posed object and the table)."""
-    import ddgc_bench.metrics.hand_points as hp_mod
+    import ddgc_bench.sim.hand_points as hp_mod
     from ddgc_bench.jit import AVAILABLE
     from ddgc_bench.geometry.fields import PlaneField, TransformedField, UnionField
 
@@ -88,7 +88,7 @@ def test_leaf_points_compiled_equals_numpy(rng, monkeypatch):
     """The posed leaf blocks: compiled and numpy paths bit for bit, and equal to R·p + t."""
     from scipy.spatial.transform import Rotation
 
-    from ddgc_bench.metrics import hand_points as hp
+    from ddgc_bench.sim import hand_points as hp
 
     tree = hand_points().trees["distal"]
     R = 40

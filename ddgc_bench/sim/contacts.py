@@ -7,7 +7,7 @@ The contact threshold
 A hand surface point is **in contact** when its signed distance is below
 ``Tolerances.contact_distance`` = 0.2 mm (GraspIt!'s ``Contact::THRESHOLD``); points inside the
 object (negative distance) count as well. The hand surfaces are stood in for by a lattice of points
-(:mod:`ddgc_bench.metrics.hand_points`) with spacing at most ``Tolerances.hand_point_spacing``
+(:mod:`ddgc_bench.sim.hand_points`) with spacing at most ``Tolerances.hand_point_spacing``
 (1.5 mm) that contains every link-mesh vertex and samples every mesh edge. Because the link meshes
 are polyhedral, the point of a link nearest to a flat part of an object is a mesh vertex (or lies
 on a face or edge through one), so against flat or convex object regions the nearest lattice point
@@ -41,7 +41,7 @@ final hand poses it agrees better on which links touch and how many contacts the
 Soft-contact torsion
 --------------------
 ``Contacts.torsion (N,)`` is each contact's torsional semi-axis (m) of the soft 20-edge friction
-ellipsoid, from the local curvature of object and hand (:mod:`ddgc_bench.metrics.torsion`,
+ellipsoid, from the local curvature of object and hand (:mod:`ddgc_bench.sim.torsion`,
 filled by :func:`contact_torsion`); NaN where not computed.
 """
 
@@ -257,14 +257,14 @@ def select_contacts(contacts: Contacts, model: str = DEFAULT_TOLERANCES.contact_
 def contact_torsion(contacts: Contacts, object_mesh, frame_T_link, link_meshes,
                     tolerances=DEFAULT_TOLERANCES) -> Contacts:
     """Fill ``torsion`` of contacts from the local curvature of object and hand
-    (:mod:`ddgc_bench.metrics.torsion`).
+    (:mod:`ddgc_bench.sim.torsion`).
 
     contacts: :class:`Contacts` in the frame of ``object_mesh`` (a ``trimesh.Trimesh``);
     frame_T_link: ``(B, L, 4, 4)`` the poses of the B grasps' links in that frame (the ones the
     contacts were found with); link_meshes: L link meshes (link frame), in link order.
     Returns the contacts with ``torsion (N,)`` (m).
     """
-    from ddgc_bench.metrics.torsion import contact_torsion_from_vertices
+    from ddgc_bench.sim.torsion import contact_torsion_from_vertices
 
     if len(contacts) == 0:
         return contacts

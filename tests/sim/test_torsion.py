@@ -8,8 +8,8 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.metrics.contacts import Contacts, graspit_contacts, select_contacts
-from ddgc_bench.metrics.torsion import (contact_torsion_from_vertices, fit_hessians,
+from ddgc_bench.sim.contacts import Contacts, graspit_contacts, select_contacts
+from ddgc_bench.sim.torsion import (contact_torsion_from_vertices, fit_hessians,
                                         mattress_torsion, relative_radii)
 
 MM = 1e-3

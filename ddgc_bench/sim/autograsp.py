@@ -27,7 +27,7 @@ advancement): the moving points are at least ``d`` from the scene, every point m
 ``L`` per metre, so ``k = floor(d / (L·v·step))`` steps cannot create a contact. The result is the
 same as stepping one step at a time (it can only differ where single steps would tunnel through a
 feature thinner than one step's motion). Points far from the scene are culled by the sphere trees
-of :mod:`ddgc_bench.metrics.hand_points`.
+of :mod:`ddgc_bench.sim.hand_points`.
 """
 
 from __future__ import annotations
@@ -44,8 +44,8 @@ from ddgc_bench.geometry.fields import DistanceField, UnionField
 from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.metrics.contacts import Contacts, make_contacts, select_contacts
-from ddgc_bench.metrics.hand_points import HandPoints, hand_points
+from ddgc_bench.sim.contacts import Contacts, make_contacts, select_contacts
+from ddgc_bench.sim.hand_points import HandPoints, hand_points
 
 __all__ = ["AutograspResult", "autograsp", "check_spread", "hand_contacts", "link_min_distance",
            "PROXIMAL_LINKS", "DISTAL_LINKS"]
@@ -72,7 +72,7 @@ class AutograspResult:
     finger at the start), as opposed to reaching its joint limit;
     start_collision ``(B,) bool``: the hand penetrated the scene at the start pose;
     min_distance ``(B, 9)``: each link's smallest signed distance to the scene (target and
-    obstacles) at the end, exact below 0.5 mm (see :mod:`~ddgc_bench.metrics.hand_points`), a
+    obstacles) at the end, exact below 0.5 mm (see :mod:`~ddgc_bench.sim.hand_points`), a
     lower bound above;
     cycles ``(B,) int64``: autograsp cycles evaluated (at most ``autograsp_max_cycles``);
     contacts: target contacts of the final configuration (:class:`Contacts`, grasp = batch index).
@@ -145,7 +145,7 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
                   model: str = DEFAULT_TOLERANCES.contact_model) -> Contacts:
     """Contacts of posed hands with ``field``: ``world_T_link (B, L, 4, 4)`` -> :class:`Contacts`
     (every lattice point with signed distance ``< threshold``, chosen per link by the contact
-    ``model``, see :func:`~ddgc_bench.metrics.contacts.select_contacts`)."""
+    ``model``, see :func:`~ddgc_bench.sim.contacts.select_contacts`)."""
     parts = []
     for l in range(world_T_link.shape[1]):
         _, (ri, pts, d) = points.tree(l).query(world_T_link[:, l], field, threshold, collect_below=threshold)

@@ -12,7 +12,7 @@ from ddgc_bench.geometry.fields import (GridDistanceField,
     RefinedGridField,
     TransformedField,
     UnionField)
-from ddgc_bench.metrics.contacts import Contacts, find_contacts, merge_contacts
+from ddgc_bench.sim.contacts import Contacts, find_contacts, merge_contacts
 
 HALF = 0.03
 
