@@ -59,10 +59,11 @@ def main(argv=None) -> int:
     if "DDGC_BENCH_CACHE" not in os.environ:  # time from a cold, private cache
         os.environ["DDGC_BENCH_CACHE"] = tempfile.mkdtemp(prefix="ddgc-bench-cache-")
 
-    from ddgc_bench.grasps.canonical import CanonicalParams, approach_poses, load_or_generate, object_field
+    from ddgc_bench.grasps.canonical import CanonicalParams, approach_poses, load_or_generate
+    from ddgc_bench.metrics.quality import epsilon_batch
+    from ddgc_bench.metrics.scene import object_field
     from ddgc_bench.sim.autograsp import autograsp
     from ddgc_bench.sim.hand_points import hand_points
-    from ddgc_bench.metrics.quality import epsilon_batch
 
     print("command:", " ".join([os.path.basename(sys.executable), *sys.argv]))
     hand_points()  # build the hand lattice once (cached per process)
@@ -73,7 +74,7 @@ def main(argv=None) -> int:
     for name, obj in objs.items():
         mesh = _mesh(obj)
         key = getattr(obj, "content_key", None)
-        field = object_field(mesh, params, key)
+        field = object_field(mesh, params.sdf_resolution, key)
         cand = approach_poses(mesh, params, field)
         pick = rng.choice(len(cand["poses"]), size=min(args.grasps, len(cand["poses"])), replace=False)
         W, spread = cand["poses"][pick], cand["spread"][pick]
@@ -114,11 +115,11 @@ def main(argv=None) -> int:
     print(f"median over objects: {statistics.median(total_rates):.1f} grasp evaluations/s/core")
 
     if not args.no_canonical:
-        from ddgc_bench.grasps import canonical
+        from ddgc_bench.metrics import scene
 
-        canonical._FIELDS.clear()  # build the field again (its SDF grid comes from the disk cache)
+        scene._FIELDS.clear()  # build the field again (its SDF grid comes from the disk cache)
         t0 = time.perf_counter()
-        field = object_field(egad.mesh(), params, egad.content_key)
+        field = object_field(egad.mesh(), params.sdf_resolution, egad.content_key)
         t1 = time.perf_counter()
         gs, hit = load_or_generate(egad, params)
         t2 = time.perf_counter()

@@ -87,12 +87,12 @@ def compare(name: str, golden: Path, meshes: Path, model: str, threshold: float,
     from ddgc_bench.hand.kinematics import forward_kinematics_joints
     from ddgc_bench.hand.meshgen import load_link_meshes
     from ddgc_bench.hand.model import BARRETT, dofs_to_joints
+    from ddgc_bench.metrics.quality import epsilon_batch
+    from ddgc_bench.metrics.scene import object_geometry
     from ddgc_bench.sim.autograsp import hand_contacts
     from ddgc_bench.sim.contacts import contact_torsion
     from ddgc_bench.sim.hand_points import hand_points
-    from ddgc_bench.metrics.quality import epsilon_batch
     from ddgc_bench.sim.torsion import mattress_torsion
-    from ddgc_bench.metrics.scene import object_geometry
 
     tol = dataclasses.replace(DEFAULT_TOLERANCES, contact_model=model, contact_distance=threshold)
     pose, dofs, ref_counts, ref_tors, ref_eps, max_radius, mu = golden_grasps(golden / f"{name}.json",

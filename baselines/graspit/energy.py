@@ -116,7 +116,7 @@ class SceneGeometry:
         grids, poses, planes, generic = [], [], [], []
         if not isinstance(target_field, GridDistanceField):
             raise InputError("target_field: the planner needs the target's SDF grid "
-                             "(a GridDistanceField / RefinedGridField, e.g. grasps.canonical.object_field)")
+                             "(a GridDistanceField / RefinedGridField, e.g. metrics.scene.object_field)")
         grids.append(target_field)
         poses.append(self.object_T_world @ T)
         for f, world_T_f in self._flatten(obstacle_field, np.eye(4)):

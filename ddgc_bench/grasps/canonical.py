@@ -34,7 +34,6 @@ import io
 import json
 import logging
 import math
-from collections import OrderedDict
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
@@ -43,16 +42,16 @@ import trimesh
 
 from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.fields import RefinedGridField
 from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.evaluator import ObjectGeometry, evaluate_grasps
+from ddgc_bench.metrics.scene import FIELD_RESOLUTION, object_field
 from ddgc_bench.paths import cache_dir
 from ddgc_bench.sim.hand_points import hand_asset_hash
 
 __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_poses",
-           "canonical_grasps", "load_or_generate", "canonical_cache_path", "object_field"]
+           "canonical_grasps", "load_or_generate", "canonical_cache_path"]
 
 log = logging.getLogger(__name__)
 
@@ -69,7 +68,7 @@ class CanonicalParams:
     n_rolls: int = 8
     standoffs: tuple[float, ...] = (0.02, 0.08)
     spreads: tuple[float, ...] = (0.0, math.pi / 4, math.pi / 2)
-    sdf_resolution: int = 64
+    sdf_resolution: int = FIELD_RESOLUTION
     batch: int = 512
 
     @property
@@ -129,7 +128,9 @@ def approach_poses(mesh: trimesh.Trimesh, params: CanonicalParams, field=None,
     params.check()
     centre = np.asarray(mesh.center_mass if centre is None else centre, dtype=np.float64)
     dirs = fibonacci_sphere(params.n_directions)
-    hits = _surface_hits(mesh, centre, dirs, field if field is not None else object_field(mesh, params))
+    if field is None:
+        field = object_field(mesh, params.sdf_resolution)
+    hits = _surface_hits(mesh, centre, dirs, field)
     rolls = 2 * math.pi * np.arange(params.n_rolls) / params.n_rolls
     D, Rl, S, Sp = np.meshgrid(np.arange(params.n_directions), np.arange(params.n_rolls),
                                np.arange(len(params.standoffs)), np.arange(len(params.spreads)),
@@ -143,35 +144,6 @@ def approach_poses(mesh: trimesh.Trimesh, params: CanonicalParams, field=None,
     poses[:, :3, 3] = hits[D] + dirs[D] * standoff[:, None]
     return {"poses": poses, "approach": approach, "roll": roll, "standoff": standoff,
             "spread": np.asarray(params.spreads, dtype=np.float64)[Sp]}
-
-
-#: the last few objects' fields in this process, by content key (a planner or the harness asks
-#: for the same scene's objects once per target; building the refinement's search tree costs
-#: ~30 ms an object)
-_FIELDS: OrderedDict = OrderedDict()
-_FIELDS_SIZE = 16
-
-
-def object_field(mesh: trimesh.Trimesh, params: CanonicalParams = CanonicalParams(),
-                 content_key: str | None = None) -> RefinedGridField:
-    """The autograsp field of an object: its cached SDF grid, made exact near the surface
-    (the last 16 are kept in memory, by ``content_key`` or else by the mesh's arrays)."""
-    from ddgc_bench.objects import cache as obj_cache
-
-    if content_key is None:  # a mesh without a record: key it by its arrays
-        h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
-        h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
-        mesh_key = "mesh:" + h.hexdigest()
-    key = (content_key or mesh_key, int(params.sdf_resolution))
-    if key in _FIELDS:
-        _FIELDS.move_to_end(key)
-        return _FIELDS[key]
-    grid = obj_cache.sdf_grid(mesh, resolution=params.sdf_resolution, content_key=content_key)
-    field = RefinedGridField.from_grid_and_mesh(grid, mesh)
-    _FIELDS[key] = field
-    while len(_FIELDS) > _FIELDS_SIZE:
-        _FIELDS.popitem(last=False)
-    return field
 
 
 def _mesh_and_key(obj) -> tuple[trimesh.Trimesh, str, str | None, float]:
@@ -205,7 +177,7 @@ def canonical_cache_path(obj, params: CanonicalParams = CanonicalParams(),
 
 
 def _generate(mesh, content_key, object_id, max_radius, params, tol, quality) -> GraspSet:
-    field = object_field(mesh, params, content_key)
+    field = object_field(mesh, params.sdf_resolution, content_key)
     com = np.asarray(mesh.center_mass, dtype=np.float64)
     cand = approach_poses(mesh, params, field, com)
     ev = evaluate_grasps(cand["poses"], cand["spread"], ObjectGeometry(mesh, field, max_radius, com),

@@ -29,6 +29,7 @@ from ddgc_bench.metrics.quality import (
 from ddgc_bench.metrics.scene import (
     collision_free,
     label_collisions,
+    object_field,
     object_geometry,
     scene_of,
     static_collisions,
@@ -40,6 +41,6 @@ __all__ = [
     "BatchQuality", "Closing", "GraspEvaluation", "ObjectGeometry", "evaluate_grasps", "Interpenetration", "QualityResult", "Reason", "epsilon_batch",
     "epsilon_quality", "friction_coefficient", "hand_interpenetration", "intersection_volume",
     "object_reference", "primitive_wrenches", "volume_below_plane",
-    "collision_free", "label_collisions", "object_geometry", "scene_of",
+    "collision_free", "label_collisions", "object_field", "object_geometry", "scene_of",
     "static_collisions", "static_links", "target_frame",
 ]

@@ -2,8 +2,10 @@
 
 A grasp on target object ``k`` of a scene is scored in ``k``'s frame (the frame ε is defined in):
 
+* :func:`object_field` — an object's autograsp field (its cached SDF grid made exact near the
+  surface, kept in memory by content); the canonical grasps close on the same field;
 * :func:`object_geometry` — an object's :class:`~ddgc_bench.metrics.evaluator.ObjectGeometry`
-  (its distance field, cached by content; max radius about the mesh origin);
+  (that field at the default resolution; max radius about the mesh origin);
 * :func:`target_frame` — ``obj_T_world`` of the target and the fields that stop its fingers there:
   the other objects (posed fields) and the table (a plane field);
 * :func:`scene_of` / :func:`label_collisions` — python-fcl link-mesh collisions of posed hands with
@@ -22,10 +24,13 @@ these, so a stored label is what the harness gives for the same grasp.
 
 from __future__ import annotations
 
+import hashlib
+from collections import OrderedDict
 from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
+from ddgc_bench.geometry.fields import PlaneField, RefinedGridField, TransformedField
 from ddgc_bench.metrics.evaluator import ObjectGeometry
 
 if TYPE_CHECKING:  # python-fcl is imported only where collisions are checked
@@ -34,17 +39,48 @@ if TYPE_CHECKING:  # python-fcl is imported only where collisions are checked
     from ddgc_bench.geometry.collision import CollisionScene
     from ddgc_bench.hand.model import HandModel
 
-__all__ = ["object_geometry", "target_frame", "scene_of", "label_collisions", "collision_free",
-           "static_collisions", "static_links"]
+__all__ = ["FIELD_RESOLUTION", "object_field", "object_geometry", "target_frame", "scene_of",
+           "label_collisions", "collision_free", "static_collisions", "static_links"]
+
+#: SDF grid nodes per axis of the objects' autograsp fields (the harness's, and the canonical
+#: grasps' default ``CanonicalParams.sdf_resolution``)
+FIELD_RESOLUTION = 64
+
+#: the last few objects' fields in this process, by content key (a planner or the harness asks
+#: for the same scene's objects once per target, and each field builds the refinement's search
+#: tree)
+_FIELDS: OrderedDict = OrderedDict()
+_FIELDS_SIZE = 16
+
+
+def object_field(mesh: "trimesh.Trimesh", resolution: int = FIELD_RESOLUTION,
+                 content_key: str | None = None) -> RefinedGridField:
+    """The autograsp field of an object: its cached SDF grid of ``resolution`` nodes per axis,
+    made exact near the surface (the last 16 are kept in memory, by ``content_key`` or else by
+    the mesh's arrays)."""
+    from ddgc_bench.objects import cache as obj_cache
+
+    if content_key is None:  # a mesh without a record: key it by its arrays
+        h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
+        h.update(np.ascontiguousarray(mesh.faces, dtype=np.int64).tobytes())
+        mesh_key = "mesh:" + h.hexdigest()
+    key = (content_key or mesh_key, int(resolution))
+    if key in _FIELDS:
+        _FIELDS.move_to_end(key)
+        return _FIELDS[key]
+    grid = obj_cache.sdf_grid(mesh, resolution=resolution, content_key=content_key)
+    field = RefinedGridField.from_grid_and_mesh(grid, mesh)
+    _FIELDS[key] = field
+    while len(_FIELDS) > _FIELDS_SIZE:
+        _FIELDS.popitem(last=False)
+    return field
 
 
 def object_geometry(mesh: "trimesh.Trimesh", content_key: str | None = None) -> ObjectGeometry:
-    """The harness geometry of an object: its autograsp field at the default SDF resolution
+    """The harness geometry of an object: its :func:`object_field` at :data:`FIELD_RESOLUTION`
     (cached by ``content_key``, or by the mesh's arrays) and its max vertex radius about the
     mesh origin."""
-    from ddgc_bench.grasps.canonical import CanonicalParams, object_field
-
-    fld = object_field(mesh, CanonicalParams(), content_key)
+    fld = object_field(mesh, content_key=content_key)
     return ObjectGeometry(mesh, fld, float(np.linalg.norm(mesh.vertices, axis=1).max()))
 
 
@@ -58,7 +94,6 @@ def target_frame(world_T_object, target: int, table_height: float,
     objects and the table, as distance fields posed in the target's frame.
     """
     from ddgc_bench.geometry.se3 import invert_pose
-    from ddgc_bench.geometry.fields import PlaneField, TransformedField
 
     k = int(target)
     world_T_obj = np.asarray(world_T_object, dtype=np.float64)

@@ -109,8 +109,8 @@ def test_box_bound_skips_far_grids_without_changing_the_value(rng):
 
 
 def test_object_field_and_hand_points_are_cached_per_content():
-    from ddgc_bench.grasps.canonical import object_field
     from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.metrics.scene import object_field
     from ddgc_bench.sim.hand_points import hand_points
 
     mesh = trimesh.creation.box((0.03, 0.04, 0.05))
