@@ -23,6 +23,7 @@ import math
 
 import numpy as np
 
+from ddgc_bench.geometry.packed_fields import trilinear
 from ddgc_bench.jit import jit
 
 __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_kernel"]
@@ -164,15 +165,11 @@ def grid_value(geo, g, px, py, pz):
     tx, ty, tz = fx - ix, fy - iy, fz - iz
     sx, sy, sz = strides[g, 0], strides[g, 1], strides[g, 2]
     b = offset[g] + ix * sx + iy * sy + iz * sz
-    c00 = values[b] + (values[b + sz] - values[b]) * tz
-    c01 = values[b + sy] + (values[b + sy + sz] - values[b + sy]) * tz
     b1 = b + sx
-    c10 = values[b1] + (values[b1 + sz] - values[b1]) * tz
-    c11 = values[b1 + sy] + (values[b1 + sy + sz] - values[b1 + sy]) * tz
-    c0 = c00 + (c01 - c00) * ty
-    c1 = c10 + (c11 - c10) * ty
+    v = trilinear(values[b], values[b + sz], values[b + sy], values[b + sy + sz],
+                  values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz], tx, ty, tz)[0]
     dx, dy, dz = px - cx, py - cy, pz - cz
-    return c0 + (c1 - c0) * tx + math.sqrt(dx * dx + dy * dy + dz * dz)
+    return v + math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
 @jit
@@ -199,15 +196,10 @@ def target_value(geo, p, nout):
     b1 = b + sx
     c000, c001, c010, c011 = values[b], values[b + sz], values[b + sy], values[b + sy + sz]
     c100, c101, c110, c111 = values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz]
-    c00 = c000 + (c001 - c000) * tz
-    c01 = c010 + (c011 - c010) * tz
-    c10 = c100 + (c101 - c100) * tz
-    c11 = c110 + (c111 - c110) * tz
-    c0 = c00 + (c01 - c00) * ty
-    c1 = c10 + (c11 - c10) * ty
+    inner, c00, c01, c10, c11, c0, c1 = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)
     dx, dy, dz = px - cx, py - cy, pz - cz
     od = math.sqrt(dx * dx + dy * dy + dz * dz)
-    val = c0 + (c1 - c0) * tx + od
+    val = inner + od
     gx = c1 - c0
     gy = (c01 - c00) * (1 - tx) + (c11 - c10) * tx
     e0 = (c001 - c000) * (1 - ty) + (c011 - c010) * ty

@@ -34,7 +34,8 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.packed_fields import GRID, PackedFields, coarse_values, leaf_bounds, union_value
+from ddgc_bench.geometry.packed_fields import (GRID, PackedFields, coarse_values, leaf_bounds, trilinear_arrays,
+                                              union_value)
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
 from ddgc_bench.jit import AVAILABLE as JIT
 
@@ -91,22 +92,16 @@ def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 
 def trilinear_blend(corners, t: np.ndarray):
-    """Trilinear interpolation in a grid cell.
+    """Trilinear interpolation in grid cells (:func:`~ddgc_bench.geometry.packed_fields.trilinear`
+    on arrays).
 
     corners: the 8 corner values ``(c000, c001, c010, c011, c100, c101, c110, c111)``, each
     ``(n,)`` (index order x, y, z); t: ``(n, 3)`` position in the cell, each in [0, 1].
     Returns ``value (n,)`` and the partial blends ``(c00, c01, c10, c11, c0, c1)`` (z first, then
     y), from which the gradient follows.
     """
-    c000, c001, c010, c011, c100, c101, c110, c111 = corners
-    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
-    c00 = c000 + (c001 - c000) * tz
-    c01 = c010 + (c011 - c010) * tz
-    c10 = c100 + (c101 - c100) * tz
-    c11 = c110 + (c111 - c110) * tz
-    c0 = c00 + (c01 - c00) * ty
-    c1 = c10 + (c11 - c10) * ty
-    return c0 + (c1 - c0) * tx, (c00, c01, c10, c11, c0, c1)
+    value, *partial = trilinear_arrays(*corners, t[:, 0], t[:, 1], t[:, 2])
+    return value, tuple(partial)
 
 
 class GridDistanceField:

@@ -30,9 +30,33 @@ import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["PackedFields", "PLANE", "GRID", "coarse_values", "leaf_bounds", "union_value", "walk_nodes"]
+__all__ = ["PackedFields", "PLANE", "GRID", "trilinear", "coarse_values", "leaf_bounds", "union_value",
+           "walk_nodes"]
 
 PLANE, GRID = 0, 1  #: leaf kinds
+
+
+@jit
+def trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz):
+    """Trilinear interpolation in a grid cell, the one written in the package.
+
+    c000 … c111: the cell's 8 corner values (index order x, y, z); tx, ty, tz: the position in
+    the cell, each in [0, 1]. Blends along z first, then y, then x, and returns the value and the
+    partial blends ``(value, c00, c01, c10, c11, c0, c1)``, from which the gradient follows.
+    The compiled kernels call it on scalars; the numpy paths call the same Python function
+    uncompiled on ``(n,)`` arrays (:data:`trilinear_arrays`), so every path rounds alike.
+    """
+    c00 = c000 + (c001 - c000) * tz
+    c01 = c010 + (c011 - c010) * tz
+    c10 = c100 + (c101 - c100) * tz
+    c11 = c110 + (c111 - c110) * tz
+    c0 = c00 + (c01 - c00) * ty
+    c1 = c10 + (c11 - c10) * ty
+    return c0 + (c1 - c0) * tx, c00, c01, c10, c11, c0, c1
+
+
+#: :func:`trilinear` as plain Python, for numpy arrays (numba's dispatcher keeps it as ``py_func``)
+trilinear_arrays = getattr(trilinear, "py_func", trilinear)
 
 COARSE, VALUE, LOWER, BOUNDS = 0, 1, 2, 3
 
@@ -94,13 +118,7 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 c010, c011 = flat[b + sy], flat[b + sy + 1]
                 c100, c101 = flat[b + sx], flat[b + sx + 1]
                 c110, c111 = flat[b + sx + sy], flat[b + sx + sy + 1]
-                c00 = c000 + (c001 - c000) * tz
-                c01 = c010 + (c011 - c010) * tz
-                c10 = c100 + (c101 - c100) * tz
-                c11 = c110 + (c111 - c110) * tz
-                c0 = c00 + (c01 - c00) * ty
-                c1 = c10 + (c11 - c10) * ty
-                v = c0 + (c1 - c0) * tx
+                v = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)[0]
                 if outside:
                     v = v + dist
                 lo_v, up_v = v, v
