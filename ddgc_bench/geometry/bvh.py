@@ -150,6 +150,27 @@ def bvh_nearest_one(px, py, pz, bound2, nlo, nhi, child, start, count, order, T,
 
 
 @jit
+def _edge_dots(wx, wy, wz, e0x, e0y, e0z, e1x, e1y, e1z):
+    """``(e0 · w, e1 · w)``."""
+    return e0x * wx + e0y * wy + e0z * wz, e1x * wx + e1y * wy + e1z * wz
+
+
+@jit
+def _vertex_or_edge(da, da_o, dv, dv_o, vertex, edge):
+    """Ericson's tests at the vertex v = a + e of a triangle and on its edge a→v (e one edge from
+    a, o the other): da, da_o are ``e · (p − a)``, ``o · (p − a)`` and dv, dv_o the same of
+    ``p − v``. Returns ``(feature, t, numerator)``: ``vertex`` with t = 1 in the vertex's region,
+    ``edge`` with the edge parameter t in the edge's, else 0; numerator is the barycentric one
+    the face test needs (vc for v = b, vb for v = c)."""
+    if dv >= 0.0 and dv_o <= dv:
+        return vertex, 1.0, 0.0
+    numerator = da * dv_o - dv * da_o
+    if numerator <= 0.0 and da >= 0.0 and dv <= 0.0:
+        return edge, da / (da - dv), numerator
+    return 0, 0.0, numerator
+
+
+@jit
 def closest_feature(px, py, pz, T, f):
     """Closest point ``(x, y, z)`` of face ``f`` (a :func:`face_table` column) to a point and its
     feature: 0 the face's interior, 1–3 vertex a, b, c, 4–6 edge ab, ac, bc (Ericson's regions)."""
@@ -157,28 +178,17 @@ def closest_feature(px, py, pz, T, f):
     e0x, e0y, e0z = T[3, f], T[4, f], T[5, f]
     e1x, e1y, e1z = T[6, f], T[7, f], T[8, f]
     apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = e0x * apx + e0y * apy + e0z * apz
-    d2 = e1x * apx + e1y * apy + e1z * apz
+    d1, d2 = _edge_dots(apx, apy, apz, e0x, e0y, e0z, e1x, e1y, e1z)
     if d1 <= 0.0 and d2 <= 0.0:
         return ax, ay, az, 1
-    bpx, bpy, bpz = apx - e0x, apy - e0y, apz - e0z
-    d3 = e0x * bpx + e0y * bpy + e0z * bpz
-    d4 = e1x * bpx + e1y * bpy + e1z * bpz
-    if d3 >= 0.0 and d4 <= d3:
-        return ax + e0x, ay + e0y, az + e0z, 2
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        t = d1 / (d1 - d3)
-        return ax + t * e0x, ay + t * e0y, az + t * e0z, 4
-    cpx, cpy, cpz = apx - e1x, apy - e1y, apz - e1z
-    d5 = e0x * cpx + e0y * cpy + e0z * cpz
-    d6 = e1x * cpx + e1y * cpy + e1z * cpz
-    if d6 >= 0.0 and d5 <= d6:
-        return ax + e1x, ay + e1y, az + e1z, 3
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        t = d2 / (d2 - d6)
-        return ax + t * e1x, ay + t * e1y, az + t * e1z, 5
+    d3, d4 = _edge_dots(apx - e0x, apy - e0y, apz - e0z, e0x, e0y, e0z, e1x, e1y, e1z)  # p − b
+    feature, t, vc = _vertex_or_edge(d1, d2, d3, d4, 2, 4)  # vertex b, edge ab
+    if feature:
+        return ax + t * e0x, ay + t * e0y, az + t * e0z, feature
+    d5, d6 = _edge_dots(apx - e1x, apy - e1y, apz - e1z, e0x, e0y, e0z, e1x, e1y, e1z)  # p − c
+    feature, t, vb = _vertex_or_edge(d2, d1, d6, d5, 3, 5)  # vertex c, edge ac
+    if feature:
+        return ax + t * e1x, ay + t * e1y, az + t * e1z, feature
     va = d3 * d6 - d5 * d4
     if va <= 0.0 and d4 - d3 >= 0.0 and d5 - d6 >= 0.0:
         t = (d4 - d3) / ((d4 - d3) + (d5 - d6))
