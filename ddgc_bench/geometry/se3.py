@@ -29,42 +29,34 @@ __all__ = [
 ]
 
 
-def _angles(angles) -> np.ndarray:
+def _axis_rotation(angles, axis: int) -> np.ndarray:
+    """Rotations by ``angles (n,)`` rad about coordinate axis ``axis`` (0 x, 1 y, 2 z) ->
+    ``(n, 3, 3) float64`` (a scalar gives n = 1): the axis entry 1 and, on the other two axes
+    (i, j) in cyclic order, ``[[c, −s], [s, c]]``."""
     a = np.asarray(angles, dtype=np.float64)
-    return a.reshape(-1) if a.ndim == 0 else a
+    a = a.reshape(-1) if a.ndim == 0 else a
+    c, s = np.cos(a), np.sin(a)
+    i, j = (axis + 1) % 3, (axis + 2) % 3
+    R = np.zeros(a.shape + (3, 3))
+    R[..., axis, axis] = 1.0
+    R[..., i, i], R[..., i, j] = c, -s
+    R[..., j, i], R[..., j, j] = s, c
+    return R
 
 
 def rot_x(angles) -> np.ndarray:
     """Rotations about x. ``angles (n,)`` rad -> ``(n, 3, 3) float64`` (a scalar gives n = 1)."""
-    a = _angles(angles)
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(a.shape + (3, 3))
-    R[..., 0, 0] = 1.0
-    R[..., 1, 1], R[..., 1, 2] = c, -s
-    R[..., 2, 1], R[..., 2, 2] = s, c
-    return R
+    return _axis_rotation(angles, 0)
 
 
 def rot_y(angles) -> np.ndarray:
     """Rotations about y. ``angles (n,)`` rad -> ``(n, 3, 3) float64`` (a scalar gives n = 1)."""
-    a = _angles(angles)
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(a.shape + (3, 3))
-    R[..., 1, 1] = 1.0
-    R[..., 0, 0], R[..., 0, 2] = c, s
-    R[..., 2, 0], R[..., 2, 2] = -s, c
-    return R
+    return _axis_rotation(angles, 1)
 
 
 def rot_z(angles) -> np.ndarray:
     """Rotations about z. ``angles (n,)`` rad -> ``(n, 3, 3) float64`` (a scalar gives n = 1)."""
-    a = _angles(angles)
-    c, s = np.cos(a), np.sin(a)
-    R = np.zeros(a.shape + (3, 3))
-    R[..., 2, 2] = 1.0
-    R[..., 0, 0], R[..., 0, 1] = c, -s
-    R[..., 1, 0], R[..., 1, 1] = s, c
-    return R
+    return _axis_rotation(angles, 2)
 
 
 def make_pose(R=None, t=None) -> np.ndarray:
