@@ -94,6 +94,17 @@ class Link:
     cog: tuple[float, float, float]  # centre of gravity in the link frame, m
 
 
+def _array_view(items: str, attr: str, doc: str, dtype=None) -> cached_property:
+    """A :class:`HandModel` property computed once: ``np.array`` of ``attr`` of each of its
+    ``items`` (``"dofs"``, ``"joints"``, ``"chains"``), with ``doc`` as its docstring."""
+
+    def view(self) -> np.ndarray:
+        return np.array([getattr(x, attr) for x in getattr(self, items)], dtype=dtype)
+
+    view.__doc__ = doc
+    return cached_property(view)
+
+
 @dataclass(frozen=True)
 class HandModel:
     """The whole hand. Joint order: [c0 spread, c0 prox, c0 dist, c1 spread, c1 prox, c1 dist,
@@ -109,45 +120,18 @@ class HandModel:
     palm_link: int = 0
 
     # ---- array views (computed once) ----
-    @cached_property
-    def dof_lower(self) -> np.ndarray:
-        """``(4,) float64`` DOF lower limits."""
-        return np.array([d.lower for d in self.dofs])
-
-    @cached_property
-    def dof_upper(self) -> np.ndarray:
-        """``(4,) float64`` DOF upper limits."""
-        return np.array([d.upper for d in self.dofs])
-
-    @cached_property
-    def joint_lower(self) -> np.ndarray:
-        """``(8,) float64`` joint-value lower limits."""
-        return np.array([j.lower for j in self.joints])
-
-    @cached_property
-    def joint_upper(self) -> np.ndarray:
-        """``(8,) float64`` joint-value upper limits."""
-        return np.array([j.upper for j in self.joints])
-
-    @cached_property
-    def joint_dof(self) -> np.ndarray:
-        """``(8,) int64`` the DOF driving each joint."""
-        return np.array([j.dof for j in self.joints])
-
-    @cached_property
-    def joint_ratio(self) -> np.ndarray:
-        """``(8,) float64`` coupling ratio of each joint."""
-        return np.array([j.ratio for j in self.joints])
+    dof_lower = _array_view("dofs", "lower", "``(4,) float64`` DOF lower limits.")
+    dof_upper = _array_view("dofs", "upper", "``(4,) float64`` DOF upper limits.")
+    joint_lower = _array_view("joints", "lower", "``(8,) float64`` joint-value lower limits.")
+    joint_upper = _array_view("joints", "upper", "``(8,) float64`` joint-value upper limits.")
+    joint_dof = _array_view("joints", "dof", "``(8,) int64`` the DOF driving each joint.")
+    joint_ratio = _array_view("joints", "ratio", "``(8,) float64`` coupling ratio of each joint.")
+    chain_bases = _array_view("chains", "base", "``(3, 4, 4) float64`` palm_T_chainbase.", np.float64)
 
     @cached_property
     def dh(self) -> np.ndarray:
         """``(8, 4) float64`` columns (offset, d, a, alpha)."""
         return np.array([[j.offset, j.d, j.a, j.alpha] for j in self.joints])
-
-    @cached_property
-    def chain_bases(self) -> np.ndarray:
-        """``(3, 4, 4) float64`` palm_T_chainbase."""
-        return np.array([c.base for c in self.chains], dtype=np.float64)
 
     @cached_property
     def joint_parent(self) -> np.ndarray:
