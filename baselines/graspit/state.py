@@ -66,7 +66,11 @@ AXIS_ANGLE: StateSpace = _axis_angle_space()
 
 
 def _rotation(theta, phi, alpha) -> np.ndarray:
-    """Rotations ``(..., 3, 3)`` by ``alpha`` about the unit axis of polar ``theta``, azimuth ``phi``."""
+    """Rotations ``(..., 3, 3)`` by ``alpha`` about the unit axis of polar ``theta``, azimuth ``phi``.
+
+    Written out (Rodrigues) rather than scipy's ``Rotation.from_rotvec``: the compiled planner
+    (:func:`~.kernel_eval.state_transform`) repeats it operation for operation, and the hands the
+    planner returns are made by it; scipy rounds differently and would change them."""
     st = np.sin(theta)
     k = np.stack([st * np.cos(phi), st * np.sin(phi), np.cos(theta)], axis=-1)
     c, s = np.cos(alpha)[..., None, None], np.sin(alpha)[..., None, None]
@@ -101,19 +105,13 @@ def transform_to_state(object_T_hand, amplitudes) -> np.ndarray:
     """Inverse of :func:`state_to_transform`: ``(n, 4, 4)`` poses and ``(n, 2)`` amplitudes ->
     ``(n, 8)`` states with alpha ∈ [0, π], theta ∈ [0, π], phi ∈ (−π, π]. Raises
     :class:`InputError` for a translation outside the search box."""
+    from scipy.spatial.transform import Rotation
+
     T = np.asarray(object_T_hand, dtype=np.float64).reshape(-1, 4, 4)
-    R = T[:, :3, :3]
-    cos_a = np.clip((np.trace(R, axis1=1, axis2=2) - 1.0) / 2.0, -1.0, 1.0)
-    alpha = np.arccos(cos_a)
-    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-    n = np.linalg.norm(w, axis=1)
-    axis = np.where((n > 1e-9)[:, None], w / np.where(n > 1e-9, n, 1.0)[:, None], [0.0, 0.0, 1.0])
-    near_pi = (n <= 1e-9) & (alpha > 1.0)
-    if near_pi.any():  # alpha ≈ π: axis from R + I (largest column)
-        B = R[near_pi] + np.eye(3)
-        j = np.argmax(np.linalg.norm(B, axis=1), axis=1)
-        col = B[np.arange(len(B)), :, j]
-        axis[near_pi] = col / np.linalg.norm(col, axis=1, keepdims=True)
+    rotvec = Rotation.from_matrix(T[:, :3, :3]).as_rotvec()  # angle in [0, π]
+    alpha = np.linalg.norm(rotvec, axis=1)
+    turned = alpha > 1e-12
+    axis = np.where(turned[:, None], rotvec / np.where(turned, alpha, 1.0)[:, None], [0.0, 0.0, 1.0])
     theta = np.arccos(np.clip(axis[:, 2], -1.0, 1.0))
     phi = np.arctan2(axis[:, 1], axis[:, 0])
     out = np.column_stack([T[:, :3, 3], theta, phi, alpha, np.asarray(amplitudes, dtype=np.float64).reshape(-1, 2)])

@@ -114,43 +114,23 @@ def transform_vectors(T, vecs) -> np.ndarray:
 
 
 def axis_angle_to_matrix(rotvec) -> np.ndarray:
-    """Rotation vectors (axis × angle, rad) ``(n, 3)`` -> rotations ``(n, 3, 3) float64`` (Rodrigues)."""
-    v = np.asarray(rotvec, dtype=np.float64).reshape(-1, 3)
-    theta = np.linalg.norm(v, axis=-1)
-    small = theta < 1e-8
-    safe = np.where(small, 1.0, theta)
-    k = v / safe[:, None]
-    K = np.zeros((len(v), 3, 3))
-    K[:, 0, 1], K[:, 0, 2] = -k[:, 2], k[:, 1]
-    K[:, 1, 0], K[:, 1, 2] = k[:, 2], -k[:, 0]
-    K[:, 2, 0], K[:, 2, 1] = -k[:, 1], k[:, 0]
-    s = np.sin(theta)[:, None, None]
-    c1 = (1.0 - np.cos(theta))[:, None, None]
-    R = np.eye(3) + s * K + c1 * (K @ K)
-    if np.any(small):
-        # first-order expansion: R = I + [v]x
-        Vx = np.zeros((int(small.sum()), 3, 3))
-        w = v[small]
-        Vx[:, 0, 1], Vx[:, 0, 2] = -w[:, 2], w[:, 1]
-        Vx[:, 1, 0], Vx[:, 1, 2] = w[:, 2], -w[:, 0]
-        Vx[:, 2, 0], Vx[:, 2, 1] = -w[:, 1], w[:, 0]
-        R[small] = np.eye(3) + Vx
-    return R
+    """Rotation vectors (axis × angle, rad) ``(n, 3)`` -> rotations ``(n, 3, 3) float64``."""
+    from scipy.spatial.transform import Rotation  # here: scipy.spatial is slow to import
+
+    return Rotation.from_rotvec(np.asarray(rotvec, dtype=np.float64).reshape(-1, 3)).as_matrix()
 
 
 def matrix_to_axis_angle(R) -> np.ndarray:
     """Rotations ``(n, 3, 3)`` -> rotation vectors ``(n, 3) float64`` with angle in [0, π]."""
-    R = np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)
-    return _quat_xyzw_to_rotvec(matrix_to_quat_xyzw(R))
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_matrix(np.asarray(R, dtype=np.float64).reshape(-1, 3, 3)).as_rotvec()
 
 
-def _quat_xyzw_to_rotvec(q: np.ndarray) -> np.ndarray:
-    q = q * np.where(q[:, 3:4] < 0, -1.0, 1.0)  # w >= 0 gives angle in [0, π]
-    xyz, w = q[:, :3], q[:, 3]
-    s = np.linalg.norm(xyz, axis=-1)
-    angle = 2.0 * np.arctan2(s, w)
-    scale = np.where(s > 1e-12, angle / np.where(s > 1e-12, s, 1.0), 2.0)
-    return xyz * scale[:, None]
+# The two quaternion conversions below (and rot_x/y/z above) stay written out rather than scipy's
+# Rotation: they make the orientations PyBullet settles the objects from and the poses the scene
+# files store, and scipy's formulas round differently (most rotations differ in the last bit), so
+# the stored scenes would change.
 
 
 def quat_xyzw_to_matrix(q) -> np.ndarray:

@@ -19,8 +19,8 @@ link mesh's bounding-box extents (an approximation; GraspIt! does not publish on
 from __future__ import annotations
 
 import logging
-import math
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -74,17 +74,14 @@ def _vec(v) -> str:
 
 
 def matrix_to_rpy(R: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll-pitch-yaw (``R = Rz(yaw)·Ry(pitch)·Rx(roll)``) of one rotation ``(3, 3)``."""
-    R = np.asarray(R, dtype=np.float64)
-    sp = -R[2, 0]
-    pitch = math.asin(max(-1.0, min(1.0, sp)))
-    if abs(sp) < 1.0 - 1e-12:
-        roll = math.atan2(R[2, 1], R[2, 2])
-        yaw = math.atan2(R[1, 0], R[0, 0])
-    else:  # gimbal lock: put everything into yaw (roll = 0)
-        roll = 0.0
-        yaw = math.atan2(-R[0, 1], R[1, 1])
-    return roll, pitch, yaw
+    """URDF roll-pitch-yaw (``R = Rz(yaw)·Ry(pitch)·Rx(roll)``, scipy's extrinsic ``"xyz"``) of one
+    rotation ``(3, 3)``; at gimbal lock (pitch ±90°) yaw is 0 and roll carries the rest."""
+    from scipy.spatial.transform import Rotation
+
+    with warnings.catch_warnings():  # gimbal lock is no error here: yaw = 0 is a valid answer
+        warnings.simplefilter("ignore", UserWarning)
+        roll, pitch, yaw = Rotation.from_matrix(np.asarray(R, dtype=np.float64)).as_euler("xyz")
+    return float(roll), float(pitch), float(yaw)
 
 
 def _origin(xyz, rpy) -> str:
