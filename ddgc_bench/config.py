@@ -182,7 +182,7 @@ class ImportConfig:
     """Limits of sanitising large meshes (``ddgc-bench objects import``, user mesh sets).
 
     large_mesh_faces: a mesh with more faces than this gets a warning before it is sanitised
-        (about 5 s and 0.2 GB per 100,000 faces on one core, see ``objects import --help``) and
+        (its time and memory grow with the face count; ``objects import --help`` gives figures) and
         a status line per sanitising stage; ``max_faces`` / ``--max-faces`` decimates it first.
     """
 

@@ -14,8 +14,8 @@ stops it sooner (100) than GraspIt! (0 to 200); :class:`ChildConfig` holds Grasp
 The strict auto-grasp energy of a state (:class:`StrictAutoGraspEnergy`) is computed with the
 harness's own closing and scoring (:func:`ddgc_bench.metrics.evaluate_grasps`), so the
 grasp a child returns scores exactly what the child measured when the harness evaluates it
-(closing with a coarser 3 mm hand lattice was 2.4× cheaper but its picks lost half their ε
-under the harness's 1.5 mm one):
+(closing with a coarser 3 mm hand lattice is cheaper, but its picks score worse under the
+harness's 1.5 mm one: BENCHMARK.md, GraspIt! baseline):
 
 1. ``approachToContact(30)``: the hand slides along its approach direction (palm +z) in 2 mm
    steps, up to 30 mm, to the last collision-free pose before the first collision (the planner's

@@ -58,8 +58,8 @@ class GraspItConfig:
     on the strict auto-grasp energy (the harness's own ε after closing), one child per requested
     grasp up to 20, each making ``child_steps`` evaluations with its ANNEAL_STRICT counter
     starting at ``child_start`` (GraspIt!: 200 from 0; from 70 the children skip the hot phase in
-    which they wander far from their seeds: 30 evaluations then beat 100 from 0 in 40 % less
-    time, BENCHMARK.md); restarts, random_starts: a wider parent search
+    which they wander far from their seeds, and fewer evaluations then do better in less time:
+    BENCHMARK.md, GraspIt! baseline); restarts, random_starts: a wider parent search
     (every chain restarts its schedule from its best state this many times; this fraction of
     the chains starts from uniformly drawn states), off by default; seed: used when ``sample``
     gets no rng; sdf_resolution: grid nodes per axis of the objects' fields; block: neighbours

@@ -74,7 +74,8 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
     lower bounds. A grid leaf is not evaluated (its entries are inf) where the point is outside
     its box and its box bound (``floor`` plus the distance to the box: no value of the leaf there
     is below it) is above the running minimum of what is minimised. Returns the number of needs.
-    (One function on purpose: calls between numba functions that pass many arrays cost ~100 ns.)
+    (One function on purpose: a call between numba functions that passes this many arrays costs
+    more than a leaf's arithmetic.)
     """
     M = kind.shape[0]
     every = mode == COARSE or mode == BOUNDS

@@ -19,11 +19,11 @@ radii ``R = 1/k``. The contact is **degenerate**, and both radii fall back to
 body's fit fails (fewer than 6 vertices within ``torsion_fit_radius`` on the facing side, as on
 a coarse mesh, or an ill-conditioned fit); a single radius that is not positive and finite
 (flat or concave in that direction) also falls back to it. Measured against GraspIt!'s own
-values (``benchmarks/fidelity_contacts.py``): with a 3 mm fit radius this reproduces GraspIt!'s
-torsion to within 5 % for about 90 % of its contacts on its mug and flask, whose values are
-mostly the default; on its coarse box and cylinder meshes GraspIt! finds curvatures that this
-fit does not (median error 7–13 %). Fitting the hand's side on either the generated link
-meshes or GraspIt!'s own, or taking a flat body where a fit fails, agrees worse.
+values (``benchmarks/fidelity_contacts.py``; the figures are in BENCHMARK.md, Metrics), a 3 mm
+fit radius reproduces GraspIt!'s torsion for most of its contacts on its mug and flask, whose
+values are mostly the default, while on its coarse box and cylinder meshes GraspIt! finds
+curvatures that this fit does not. Fitting the hand's side on either the generated link meshes
+or GraspIt!'s own, or taking a flat body where a fit fails, agrees worse.
 
 Mattress model
 --------------
