@@ -8,12 +8,12 @@ one trilinear evaluator that takes a grid index per query point; the table is a 
 that are not grids (or a ``TransformedField`` / ``UnionField`` of grids and ``PlaneField``) are
 evaluated through the generic ``DistanceField`` protocol, which is correct but slower.
 The search uses the plain trilinear grid values (a
-:class:`~ddgc_bench.metrics.fields.RefinedGridField` is used without its exact near-surface
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` is used without its exact near-surface
 refinement): rounding of convex edges by up to about a third of a grid cell is accepted in the
 search; the harness scores the final grasps with the exact fields.
 
 Legality (:class:`HandCollider`): a state is illegal when any hand surface lattice point
-(:func:`~ddgc_bench.metrics.hand_points.hand_points`, default 3 mm spacing) has a negative signed
+(:func:`~ddgc_bench.sim.hand_points.hand_points`, default 3 mm spacing) has a negative signed
 distance to the target, another object or the table. The points are culled hierarchically with
 the sphere trees (link bounding spheres → tree levels → leaf points), with a bounding-sphere broad
 phase per obstacle. Finger–finger and finger–palm collisions are not checked (GraspIt! checks
@@ -49,16 +49,16 @@ import numpy as np
 from scipy.spatial import ConvexHull
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.hand.kinematics import forward_kinematics
-from ddgc_bench.hand.model import BARRETT
-from ddgc_bench.hand.virtual_contacts import MU as VC_MU
-from ddgc_bench.hand.virtual_contacts import virtual_contacts
-from ddgc_bench.metrics.fields import (GridDistanceField,
+from ddgc_bench.geometry.fields import (GridDistanceField,
     PlaneField,
     TransformedField,
     UnionField,
     trilinear_blend)
-from ddgc_bench.metrics.hand_points import PointTree, hand_points
+from ddgc_bench.hand.kinematics import forward_kinematics
+from ddgc_bench.hand.model import BARRETT
+from ddgc_bench.hand.virtual_contacts import MU as VC_MU
+from ddgc_bench.hand.virtual_contacts import virtual_contacts
+from ddgc_bench.sim.hand_points import PointTree, hand_points
 
 from .state import state_to_dofs, state_to_transform
 
@@ -116,7 +116,7 @@ class SceneGeometry:
         grids, poses, planes, generic = [], [], [], []
         if not isinstance(target_field, GridDistanceField):
             raise InputError("target_field: the planner needs the target's SDF grid "
-                             "(a GridDistanceField / RefinedGridField, e.g. grasps.canonical.object_field)")
+                             "(a GridDistanceField / RefinedGridField, e.g. metrics.scene.object_field)")
         grids.append(target_field)
         poses.append(self.object_T_world @ T)
         for f, world_T_f in self._flatten(obstacle_field, np.eye(4)):

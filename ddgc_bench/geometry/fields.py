@@ -6,7 +6,7 @@ inside) and ``normals(points) -> (n, 3)`` (outward unit normals, from the gradie
 uses to skip steps safely. Implementations:
 
 * :class:`GridDistanceField`: trilinear interpolation of a precomputed SDF grid (fast; wraps the
-  objects' :class:`~ddgc_bench.objects.sdf.SdfGrid`). Exact on the flat parts of an object whose
+  objects' :class:`~ddgc_bench.geometry.sdf.SdfGrid`). Exact on the flat parts of an object whose
   grid cell corners all see the same face; elsewhere (edges, corners, thin parts) the interpolant
   rounds the surface off by up to about a third of a grid spacing.
 * :class:`RefinedGridField`: the grid of exact node values with certified (Lipschitz) bounds
@@ -19,12 +19,14 @@ uses to skip steps safely. Implementations:
   posed in the world by ``world_T_field``) and :class:`UnionField` (the minimum of several).
 
 With numba, grids and unions of grids and planes are evaluated by compiled kernels
-(:mod:`~ddgc_bench.metrics.packed_fields`, :mod:`~ddgc_bench.geometry.bvh`) that give the numpy
+(:mod:`~ddgc_bench.geometry.packed_fields`, :mod:`~ddgc_bench.geometry.bvh`) that give the numpy
 code's values.
 """
 
 from __future__ import annotations
 
+import threading
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Protocol, Sequence, runtime_checkable
 
@@ -32,9 +34,10 @@ import numpy as np
 import trimesh
 
 from ddgc_bench.errors import InputError
+from ddgc_bench.geometry.packed_fields import (GRID, PackedFields, coarse_values, leaf_bounds, trilinear_arrays,
+                                              union_value)
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
 from ddgc_bench.jit import AVAILABLE as JIT
-from ddgc_bench.metrics.packed_fields import coarse_values, leaf_bounds, pack_fields, union_value
 
 __all__ = [
     "DistanceField",
@@ -47,6 +50,8 @@ __all__ = [
     "field_lower_bound",
     "check_points",
     "trilinear_blend",
+    "pack_fields",
+    "pack_of",
 ]
 
 
@@ -87,22 +92,16 @@ def _unit(v: np.ndarray, fallback=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 
 def trilinear_blend(corners, t: np.ndarray):
-    """Trilinear interpolation in a grid cell.
+    """Trilinear interpolation in grid cells (:func:`~ddgc_bench.geometry.packed_fields.trilinear`
+    on arrays).
 
     corners: the 8 corner values ``(c000, c001, c010, c011, c100, c101, c110, c111)``, each
     ``(n,)`` (index order x, y, z); t: ``(n, 3)`` position in the cell, each in [0, 1].
     Returns ``value (n,)`` and the partial blends ``(c00, c01, c10, c11, c0, c1)`` (z first, then
     y), from which the gradient follows.
     """
-    c000, c001, c010, c011, c100, c101, c110, c111 = corners
-    tx, ty, tz = t[:, 0], t[:, 1], t[:, 2]
-    c00 = c000 + (c001 - c000) * tz
-    c01 = c010 + (c011 - c010) * tz
-    c10 = c100 + (c101 - c100) * tz
-    c11 = c110 + (c111 - c110) * tz
-    c0 = c00 + (c01 - c00) * ty
-    c1 = c10 + (c11 - c10) * ty
-    return c0 + (c1 - c0) * tx, (c00, c01, c10, c11, c0, c1)
+    value, *partial = trilinear_arrays(*corners, t[:, 0], t[:, 1], t[:, 2])
+    return value, tuple(partial)
 
 
 class GridDistanceField:
@@ -110,7 +109,7 @@ class GridDistanceField:
 
     origin ``(3,)``: position of node (0, 0, 0); spacing ``(3,)``; values ``(nx, ny, nz)``.
     Outside the grid box the value is the value at the nearest box point plus the distance to
-    it (as :class:`~ddgc_bench.objects.sdf.SdfGrid`), so it keeps growing with distance.
+    it (as :class:`~ddgc_bench.geometry.sdf.SdfGrid`), so it keeps growing with distance.
     """
 
     #: The true signed distance is 1-Lipschitz and the interpolant follows it up to its
@@ -137,13 +136,13 @@ class GridDistanceField:
 
     @classmethod
     def from_sdf_grid(cls, grid) -> "GridDistanceField":
-        """Wrap an :class:`~ddgc_bench.objects.sdf.SdfGrid` (or anything with origin/spacing/values)."""
+        """Wrap an :class:`~ddgc_bench.geometry.sdf.SdfGrid` (or anything with origin/spacing/values)."""
         return cls(grid.origin, grid.spacing, grid.values)
 
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 96) -> "GridDistanceField":
         """Build the grid from a watertight mesh (``resolution`` nodes per axis, not cached)."""
-        from ddgc_bench.objects.sdf import compute_sdf_grid
+        from ddgc_bench.geometry.sdf import compute_sdf_grid
 
         return cls.from_sdf_grid(compute_sdf_grid(mesh, resolution=resolution))
 
@@ -178,7 +177,7 @@ class GridDistanceField:
 
     def signed_distance(self, points) -> np.ndarray:
         """Trilinear value at ``points (n, 3)`` -> ``(n,) float64`` (compiled when numba is
-        available: :func:`~ddgc_bench.metrics.packed_fields.coarse_values`, the same numbers)."""
+        available: :func:`~ddgc_bench.geometry.packed_fields.coarse_values`, the same numbers)."""
         if JIT:
             if self._pack is None:
                 self._pack = pack_fields([self])
@@ -226,7 +225,7 @@ class RefinedGridField(GridDistanceField):
     """A grid field with certified bounds, exact near the surface.
 
     The grid's node values must be exact signed distances of ``mesh``
-    (:func:`~ddgc_bench.objects.sdf.compute_sdf_grid` computes them so). The true signed distance
+    (:func:`~ddgc_bench.geometry.sdf.compute_sdf_grid` computes them so). The true signed distance
     d is 1-Lipschitz, so at a point q of a grid cell every corner k bounds it:
     ``d(node_k) − |q − node_k| <= d(q) <= d(node_k) + |q − node_k|``; the largest of the eight
     lower and the smallest of the eight upper bounds are :meth:`bounds`. Outside the grid box,
@@ -257,13 +256,13 @@ class RefinedGridField(GridDistanceField):
 
     @classmethod
     def from_grid_and_mesh(cls, grid, mesh: trimesh.Trimesh, **kw) -> "RefinedGridField":
-        """From an :class:`~ddgc_bench.objects.sdf.SdfGrid` and the mesh it was computed from."""
+        """From an :class:`~ddgc_bench.geometry.sdf.SdfGrid` and the mesh it was computed from."""
         return cls(grid.origin, grid.spacing, grid.values, mesh, **kw)
 
     def bounds(self, points):
         """Trilinear value and certified lower and upper bounds of the signed distance at
         ``points (n, 3)``: three ``(n,)`` (compiled when numba is available:
-        :func:`~ddgc_bench.metrics.packed_fields.leaf_bounds`, the numbers of :meth:`bounds_numpy`)."""
+        :func:`~ddgc_bench.geometry.packed_fields.leaf_bounds`, the numbers of :meth:`bounds_numpy`)."""
         if JIT:
             if self._pack is None:
                 self._pack = pack_fields([self])
@@ -426,7 +425,7 @@ class UnionField:
 
     When every member is a plane or an SDF grid (or a transformed or united one of them), the
     union is evaluated by one compiled call, and a refined grid's exact values only where they
-    can be the minimum (:func:`~ddgc_bench.metrics.packed_fields.union_value`); the result
+    can be the minimum (:func:`~ddgc_bench.geometry.packed_fields.union_value`); the result
     equals the member-wise minimum.
     """
 
@@ -466,3 +465,107 @@ class UnionField:
             if m.any():
                 out[m] = f.normals(p[m])
         return out
+
+
+# ----------------------------------------------------------------------------- packing
+
+#: concatenated grid values per tuple of grids (by identity; the entries hold the grids alive):
+#: a scene's union is rebuilt for every closing, its grids are not
+_FLAT_CACHE: OrderedDict = OrderedDict()
+_FLAT_CACHE_SIZE = 8
+_FLAT_LOCK = threading.Lock()
+
+
+def pack_of(field) -> PackedFields | None:
+    """The packed form of a field the compiled kernels can evaluate (a union, a grid or a
+    refined grid), or None."""
+    if isinstance(field, UnionField):
+        return field._pack
+    if isinstance(field, GridDistanceField):
+        if field._pack is None:
+            field._pack = pack_fields([field])
+        return field._pack
+    return None
+
+
+def _leaves(field, local_T_frame):
+    """``[(leaf field, local_T_frame (4, 4) or None)]`` of a field tree, or None if some member is
+    of a kind the kernel does not know."""
+    if isinstance(field, UnionField):
+        out = []
+        for f in field.fields:
+            sub = _leaves(f, local_T_frame)
+            if sub is None:
+                return None
+            out += sub
+        return out
+    if isinstance(field, TransformedField):
+        inv = field._inv if local_T_frame is None else field._inv @ local_T_frame
+        return _leaves(field.field, inv)
+    if isinstance(field, (PlaneField, GridDistanceField)):
+        return [(field, local_T_frame)]
+    return None
+
+
+def pack_fields(fields) -> PackedFields | None:
+    """Pack a sequence of fields (planes, grids, and transformed or united ones of them) into
+    :class:`~ddgc_bench.geometry.packed_fields.PackedFields`; None when a member is of another kind (e.g. MeshDistanceField)."""
+    leaves = []
+    for f in fields:
+        sub = _leaves(f, None)
+        if sub is None:
+            return None
+        leaves += sub
+    M = len(leaves)
+    posed = np.zeros(M, bool)
+    rot = np.tile(np.eye(3), (M, 1, 1))
+    tr = np.zeros((M, 3))
+    kind = np.zeros(M, np.int64)
+    height = np.zeros(M)
+    origin, spacing, hi = np.zeros((M, 3)), np.ones((M, 3)), np.zeros((M, 3))
+    shape = np.full((M, 3), 2, np.int64)
+    strides = np.zeros((M, 3), np.int64)
+    offset = np.zeros(M, np.int64)
+    band = np.full(M, -np.inf)
+    floor = np.full(M, -np.inf)
+    grids = []
+    for m, (f, T) in enumerate(leaves):
+        if T is not None:
+            posed[m], rot[m], tr[m] = True, T[:3, :3], T[:3, 3]
+        if isinstance(f, PlaneField):
+            height[m] = f.height
+            continue
+        kind[m] = GRID
+        origin[m], spacing[m], hi[m] = f.origin, f.spacing, f._hi
+        shape[m], strides[m] = f.shape, f._strides
+        floor[m] = f.boundary_min
+        grids.append((m, f))
+        if isinstance(f, RefinedGridField):
+            band[m], floor[m] = f.exact_within, f.gap
+    flat, offs = _concatenated([f for _, f in grids])
+    for (m, _), o in zip(grids, offs):
+        offset[m] = o
+    return PackedFields(tuple(f for f, _ in leaves), posed, np.ascontiguousarray(rot), tr, kind, height,
+                        origin, spacing, hi, shape, strides, offset, flat, band, floor)
+
+
+def _concatenated(grids: list):
+    """The grids' values end to end ``(K,)`` and each grid's offset, cached by grid identity."""
+    if not grids:
+        return np.zeros(1), []
+    if len(grids) == 1:
+        return grids[0]._flat, [0]
+    key = tuple(id(g) for g in grids)
+    with _FLAT_LOCK:
+        hit = _FLAT_CACHE.get(key)
+        if hit is not None and all(a is b for a, b in zip(hit[0], grids)):
+            _FLAT_CACHE.move_to_end(key)
+            return hit[1], hit[2]
+    sizes = [len(g._flat) for g in grids]
+    offs = np.concatenate([[0], np.cumsum(sizes)[:-1]]).astype(np.int64).tolist()
+    flat = np.concatenate([g._flat for g in grids])
+    with _FLAT_LOCK:
+        _FLAT_CACHE[key] = (tuple(grids), flat, offs)
+        while len(_FLAT_CACHE) > _FLAT_CACHE_SIZE:
+            _FLAT_CACHE.popitem(last=False)
+    return flat, offs

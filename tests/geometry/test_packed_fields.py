@@ -4,12 +4,12 @@ import numpy as np
 import pytest
 import trimesh
 
+from ddgc_bench.geometry.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
+                                        UnionField, pack_fields)
+from ddgc_bench.geometry.packed_fields import coarse_values
+from ddgc_bench.geometry.sdf import compute_sdf_grid
 from ddgc_bench.geometry.se3 import axis_angle_to_matrix, make_pose
 from ddgc_bench.jit import AVAILABLE
-from ddgc_bench.metrics.fields import (GridDistanceField, PlaneField, RefinedGridField, TransformedField,
-                                       UnionField)
-from ddgc_bench.metrics.packed_fields import coarse_values, pack_fields
-from ddgc_bench.objects.sdf import compute_sdf_grid
 
 pytestmark = pytest.mark.skipif(not AVAILABLE, reason="numba is not installed")
 
@@ -86,7 +86,7 @@ def test_union_of_unions_and_plain_grids_flattens(scene, rng):
 
 
 def test_union_with_an_unknown_member_is_not_packed(scene):
-    from ddgc_bench.metrics.fields import MeshDistanceField
+    from ddgc_bench.geometry.fields import MeshDistanceField
 
     mesh_field = MeshDistanceField(trimesh.creation.box((0.02, 0.02, 0.02)))
     u = UnionField([mesh_field, scene[0]])
@@ -109,9 +109,9 @@ def test_box_bound_skips_far_grids_without_changing_the_value(rng):
 
 
 def test_object_field_and_hand_points_are_cached_per_content():
-    from ddgc_bench.grasps.canonical import object_field
     from ddgc_bench.hand.model import BARRETT
-    from ddgc_bench.metrics.hand_points import hand_points
+    from ddgc_bench.metrics.scene import object_field
+    from ddgc_bench.sim.hand_points import hand_points
 
     mesh = trimesh.creation.box((0.03, 0.04, 0.05))
     assert object_field(mesh) is object_field(mesh.copy())  # keyed by the arrays, not the object
