@@ -148,8 +148,8 @@ def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY) -> QualityC
 
 @dataclass(frozen=True)
 class PaperCodeConfig:
-    """Constants of the DDGC / Multi-FinGAN public evaluation code (``test.py``; fact sheet
-    ``ddgc-and-multifingan.md`` §6, §1.5), see :mod:`ddgc_bench.metrics.paper_code`.
+    """Constants of the DDGC / Multi-FinGAN public evaluation code (``test.py``;
+    ``docs/reference/ddgc-and-multifingan.md`` §6, §1.5), see :mod:`ddgc_bench.metrics.paper_code`.
 
     touch_distance: a hand part touches when one of its candidate vertices is within this of a
         target surface sample (``--threshold_contact`` 0.009 m).

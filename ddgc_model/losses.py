@@ -1,4 +1,5 @@
-"""The generator's geometric losses and the WGAN-GP critic loss (fact sheet §3), batched.
+"""The generator's geometric losses and the WGAN-GP critic loss, batched
+(``docs/reference/ddgc-and-multifingan.md`` §3).
 
 Scene objects are given as surface samples with outward normals in the world frame,
 ``obj_points (B, K, P, 3)``, ``obj_normals (B, K, P, 3)``, ``obj_valid (B, K) bool``; the target is
@@ -36,7 +37,7 @@ __all__ = [
 
 @dataclass(frozen=True)
 class LossWeights:
-    """Loss weights and thresholds (DDGC defaults, fact sheet §3)."""
+    """Loss weights and thresholds (DDGC defaults, ``docs/reference/ddgc-and-multifingan.md`` §3)."""
 
     disc: float = 1.0
     gp: float = 10.0
@@ -168,7 +169,7 @@ def plane_loss(hand_pts: torch.Tensor, table_height: torch.Tensor, per_sample: b
 def gradient_penalty(critic, real: torch.Tensor, fake: torch.Tensor,
                      generator: torch.Generator | None = None) -> torch.Tensor:
     """WGAN-GP penalty on points between real and fake ``(B, D)``, one mixing weight per sample
-    (not per feature: fact sheet §7.7), drawn from ``generator``."""
+    (not per feature: ``docs/reference/ddgc-and-multifingan.md`` §7 item 7), drawn from ``generator``."""
     alpha = torch.rand(real.shape[0], 1, dtype=real.dtype, generator=generator).to(real.device)
     x = (alpha * real + (1 - alpha) * fake).requires_grad_(True)
     (g,) = torch.autograd.grad(critic(x).sum(), x, create_graph=True)

@@ -19,7 +19,8 @@ the sphere trees (link bounding spheres → tree levels → leaf points), with a
 phase per obstacle. Finger–finger and finger–palm collisions are not checked (GraspIt! checks
 them; with the eigengrasp coupling they only occur for large spreads with closed fingers).
 
-Energies (fact sheet §9; distances in **mm**, GraspIt!'s units, which the schedule is tuned for):
+Energies (``docs/reference/graspit-planner.md`` §9; distances in **mm**, GraspIt!'s units, which
+the schedule is tuned for):
 
 * ``contact``: ``E = mean_i [dist_i + 50 (1 − c_i · n̂_i)]`` over the 16 virtual contacts, dist_i the
   distance to the target, n̂_i the unit vector to its closest point, c_i the contact normal;

@@ -1,5 +1,5 @@
 """GraspIt!'s GuidedPlanner refinement: the ``graspit`` method's stronger configuration
-(fact sheet §10 and §9.6).
+(``docs/reference/graspit-planner.md`` §10 and §9.6).
 
 GraspIt!'s GuidedPlanner runs the SimAnnPlanner (the parent, guided potential-quality energy)
 and hands the states with energy below −0.1 (at most 20, unique at state distance 0.3) to child

@@ -1,6 +1,7 @@
-"""The 8-D search state (``SPACE_AXIS_ANGLE`` position + 2 eigengrasp amplitudes), fact sheet §2.
+"""The 8-D search state (``SPACE_AXIS_ANGLE`` position + 2 eigengrasp amplitudes),
+``docs/reference/graspit-planner.md`` §2.
 
-Variables, in order: Tx, Ty, Tz (metres here; the sheet's mm figures ÷ 1000), theta (polar angle of
+Variables, in order: Tx, Ty, Tz (metres here; the reference's mm figures ÷ 1000), theta (polar angle of
 the rotation axis), phi (its azimuth, circular), alpha (rotation angle), EG0, EG1. The position is
 relative to the target object's frame::
 

@@ -1,7 +1,7 @@
 """The Barrett BH8-280 hand as data: DOFs, joints (DH table), coupling, chain bases, links.
 
 Follows GraspIt!'s ``models/robots/BarrettBH8_280/BarrettBH8_280.xml`` *as GraspIt! evaluates it*
-(fact sheet ``barrett-bh8-280.md``): the proximal-joint offset written as ``d1-2.46`` is dropped by
+(``docs/reference/barrett-bh8-280.md``): the proximal-joint offset written as ``d1-2.46`` is dropped by
 GraspIt!'s parser, so the proximal offset used here is 0; the intended real-hand value −2.46° is
 kept in :attr:`Joint.intended_offset` for reference only. Units are metres and radians.
 
@@ -207,7 +207,7 @@ def _build() -> HandModel:
         Chain("c1", _base(-25.0, 0.0, -3.32, []), (3, 4, 5)),
         Chain("c2", _base(0.8, -50.0, -3.05, [("y", -90.0), ("z", -90.0)]), (6, 7)),
     )
-    # masses: GraspIt! grams -> kg; CoG mm -> m (link1's z CoG is ~0 in the sheet)
+    # masses: GraspIt! grams -> kg; CoG mm -> m (link1's z CoG is ~0 in ``docs/reference/barrett-bh8-280.md``)
     palm_cog = (0.00336 * _MM, -3.736 * _MM, -47.83 * _MM)
     knuckle_cog = (-17.58 * _MM, -15.10 * _MM, 0.0)
     prox_cog = (-32.63 * _MM, -0.818 * _MM, 0.16 * _MM)

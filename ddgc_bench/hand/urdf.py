@@ -37,7 +37,7 @@ ASSETS_DIR = Path(__file__).resolve().parent / "assets"
 URDF_NAME = "bh8_280.urdf"
 MESH_NAMES = ("palm", "knuckle", "proximal", "distal")
 
-# bounding-box extents of each link mesh (m), fact sheet §8 table; used only for box inertia
+# bounding-box extents of each link mesh (m), docs/reference/barrett-bh8-280.md §8; used only for box inertia
 _BOX_EXTENTS = {
     "palm": (0.0890, 0.1095, 0.0904),
     "knuckle": (0.0773, 0.0539, 0.0246),

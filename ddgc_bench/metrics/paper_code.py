@@ -1,8 +1,8 @@
 """The "ε" of the DDGC / Multi-FinGAN public evaluation code, as a compatibility column.
 
 The paper's public evaluation code (its single-object test script ``test.py``; the clutter
-evaluation was never released) computes an "ε" that is **not** GraspIt!'s (fact sheet
-``ddgc-and-multifingan.md`` §6, §1.5, §7 item 15). What this module implements:
+evaluation was never released) computes an "ε" that is **not** GraspIt!'s
+(``docs/reference/ddgc-and-multifingan.md`` §6, §1.5, §7 item 15). What this module implements:
 
 1. **Fingers stopped 4 mm from the object, no autograsp** (:func:`sweep_flexions`): from the
    hand pose and spread, the three flexions sweep together through ``sweep_steps`` (41) evenly

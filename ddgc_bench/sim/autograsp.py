@@ -2,7 +2,7 @@
 
 From a hand pose and a spread, the three flexion DOFs close in steps of ``Tolerances.autograsp_step``
 (0.01 rad, GraspIt!'s ``AUTO_GRASP_TIME_STEP``) with the spread fixed (its default velocity is 0),
-following the fact sheet ``barrett-bh8-280.md`` §10:
+following the ``docs/reference/barrett-bh8-280.md`` §10:
 
 * per finger, the proximal joint follows the DOF (ratio 1) and the distal joint follows it at
   0.333333333; a step that makes a moving link penetrate the scene is refined by bisection of the
