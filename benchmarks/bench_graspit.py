@@ -29,8 +29,8 @@ import time
 
 import numpy as np
 
-from baselines.graspit.eigengrasps import ORIGIN, dofs_to_amplitudes
-from baselines.graspit.method import GraspItMethod, scene_fields, upright_reference
+from ddgc_baselines.graspit.eigengrasps import ORIGIN, dofs_to_amplitudes
+from ddgc_baselines.graspit.method import GraspItMethod, scene_fields, upright_reference
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.objects import get_object_set, record_for_id
 from ddgc_bench.metrics.scene import object_geometry
@@ -50,7 +50,7 @@ def _scene_input(meshes, W, target, table_height=0.0, ids=None) -> SceneInput:
 
 def sweep_free(method, records, W, target, out: MethodOutput) -> float:
     """Fraction of grasps whose hand is collision-free at every flexion from 0 to the planned one."""
-    from baselines.graspit.energy import Evaluator, SceneGeometry, hand_collider
+    from ddgc_baselines.graspit.energy import Evaluator, SceneGeometry, hand_collider
 
     if len(out.dofs) == 0:
         return 0.0
@@ -58,7 +58,7 @@ def sweep_free(method, records, W, target, out: MethodOutput) -> float:
     ref = upright_reference(W[target])
     ev = Evaluator(SceneGeometry(t, o, W[target], ref), "contact", hand_collider())
     obj_T_hand = np.linalg.inv(ref)[None] @ out.world_T_hand
-    from baselines.graspit.state import transform_to_state
+    from ddgc_baselines.graspit.state import transform_to_state
 
     free = []
     for T, d in zip(obj_T_hand, out.dofs):

@@ -11,7 +11,7 @@ import pytest
 
 from tests.conftest import REPO_ROOT
 
-PACKAGES = ("ddgc_bench", "baselines", "ddgc_model")
+PACKAGES = ("ddgc_bench", "baselines", "ddgc_model")  # the package folders
 _COMPILE = ("import numpy as np, trimesh; from ddgc_bench.geometry.bvh import TriangleBVH; "
             "m = trimesh.creation.box((0.1, 0.1, 0.1)); "
             "TriangleBVH.from_mesh(m).nearest(np.random.default_rng(0).random((5, 3))); "

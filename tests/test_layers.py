@@ -162,3 +162,17 @@ def test_no_import_of_a_name_that_collides_with_pypi(colliding):
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) and not node.level else [])
             found += [f"{m}: {n}" for n in names if n == colliding or n.startswith(colliding + ".")]
     assert not found, found
+
+
+def test_pyproject_installs_every_package_under_its_import_name():
+    """Every package folder is in pyproject's explicit package list (a missing one would be
+    left out of the wheel), under the import names above, none of them a PyPI name we collide
+    with."""
+    import tomllib
+
+    setup = tomllib.loads((ROOT / "pyproject.toml").read_text(encoding="utf-8"))["tool"]["setuptools"]
+    listed = set(setup["packages"])
+    wanted = {m for m, path in MODULES.items() if path.name == "__init__.py"}
+    assert listed == wanted
+    assert setup["package-dir"] == {name: folder for folder, name in PACKAGES if folder != name}
+    assert not {p.split(".")[0] for p in listed} & {"baselines", "datasets"}

@@ -4,7 +4,7 @@ Every place that scores a grasp calls :func:`evaluate_grasps`: the canonical gra
 (:mod:`ddgc_bench.grasps.canonical`), the dataset's in-scene labels
 (:func:`ddgc_bench.grasps.transfer.label_in_scene`), the benchmark harness
 (:mod:`ddgc_bench.runner.evaluate`; both with :mod:`ddgc_bench.metrics.scene`'s geometry)
-and the GraspIt! planner's strict energy and final scoring (:mod:`baselines.graspit`). It does,
+and the GraspIt! planner's strict energy and final scoring (:mod:`ddgc_baselines.graspit`). It does,
 for hands ``obj_T_hand (B, 4, 4)`` in the target object's frame:
 
 1. **closing** (:class:`Closing`): ``"open"`` closes the fingers with

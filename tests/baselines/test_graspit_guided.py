@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 import trimesh
 
-from baselines.graspit.eigengrasps import dofs_to_amplitudes
-from baselines.graspit.energy import Evaluator, SceneGeometry
-from baselines.graspit.guided import ChildConfig, StrictAutoGraspEnergy, child_seeds, refine_children
-from baselines.graspit.method import GraspItMethod
-from baselines.graspit.schedule import ANNEAL_STRICT, biased_neighbours, ingber_w, ingber_y
-from baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_transform, transform_to_state
+from ddgc_baselines.graspit.eigengrasps import dofs_to_amplitudes
+from ddgc_baselines.graspit.energy import Evaluator, SceneGeometry
+from ddgc_baselines.graspit.guided import ChildConfig, StrictAutoGraspEnergy, child_seeds, refine_children
+from ddgc_baselines.graspit.method import GraspItMethod
+from ddgc_baselines.graspit.schedule import ANNEAL_STRICT, biased_neighbours, ingber_w, ingber_y
+from ddgc_baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_transform, transform_to_state
 from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.hand.kinematics import forward_kinematics
 from ddgc_bench.methods.conformance import check_method

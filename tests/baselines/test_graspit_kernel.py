@@ -10,12 +10,12 @@ from scipy.spatial import ConvexHull
 
 pytest.importorskip("numba")
 
-from baselines.graspit import kernel_chain as KC  # noqa: E402
-from baselines.graspit import kernel_eval as KE  # noqa: E402
-from baselines.graspit.energy import Evaluator, SceneGeometry, force_points, hand_collider  # noqa: E402
-from baselines.graspit.planner import PlannerConfig, plan  # noqa: E402
-from baselines.graspit.schedule import ANNEAL_DEFAULT, ingber_cdf  # noqa: E402
-from baselines.graspit.state import AXIS_ANGLE  # noqa: E402
+from ddgc_baselines.graspit import kernel_chain as KC  # noqa: E402
+from ddgc_baselines.graspit import kernel_eval as KE  # noqa: E402
+from ddgc_baselines.graspit.energy import Evaluator, SceneGeometry, force_points, hand_collider  # noqa: E402
+from ddgc_baselines.graspit.planner import PlannerConfig, plan  # noqa: E402
+from ddgc_baselines.graspit.schedule import ANNEAL_DEFAULT, ingber_cdf  # noqa: E402
+from ddgc_baselines.graspit.state import AXIS_ANGLE  # noqa: E402
 from ddgc_bench.hand.virtual_contacts import MU  # noqa: E402
 from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField
 from ddgc_bench.geometry.fields import UnionField  # noqa: E402

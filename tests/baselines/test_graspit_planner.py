@@ -4,10 +4,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from baselines.graspit.energy import Evaluator, SceneGeometry, hand_collider
-from baselines.graspit.method import GraspItMethod
-from baselines.graspit.planner import BestList, PlannerConfig, plan
-from baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_world
+from ddgc_baselines.graspit.energy import Evaluator, SceneGeometry, hand_collider
+from ddgc_baselines.graspit.method import GraspItMethod
+from ddgc_baselines.graspit.planner import BestList, PlannerConfig, plan
+from ddgc_baselines.graspit.state import AXIS_ANGLE, state_to_dofs, state_to_world
 from ddgc_bench.geometry.fields import GridDistanceField, PlaneField
 from ddgc_bench.hand.kinematics import posed_points
 from ddgc_bench.sim.hand_points import hand_points

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from baselines.graspit.eigengrasps import amplitudes_to_dofs, dofs_to_amplitudes
-from baselines.graspit.schedule import (ANNEAL_DEFAULT, accept, accept_probability, evaluations,
+from ddgc_baselines.graspit.eigengrasps import amplitudes_to_dofs, dofs_to_amplitudes
+from ddgc_baselines.graspit.schedule import (ANNEAL_DEFAULT, accept, accept_probability, evaluations,
                                         ingber_cdf, ingber_y, neighbours, prob_abs_y_above)
-from baselines.graspit.state import (AXIS_ANGLE, state_distance, state_to_dofs, state_to_transform,
+from ddgc_baselines.graspit.state import (AXIS_ANGLE, state_distance, state_to_dofs, state_to_transform,
                                      transform_to_state)
 
 
