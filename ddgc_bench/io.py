@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import contextlib
-import hashlib
 import errno
+import hashlib
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
+
+from ddgc_bench.errors import InputError
 
 
 def _umask() -> int:
@@ -56,7 +58,6 @@ def check_writable(directory: Path) -> None:
     """Create ``directory`` if needed and prove a file can be made in it; InputError naming it
     (a full disk stays an ``OSError`` with ``ENOSPC``, which the CLI reports as such)."""
 
-    from ddgc_bench.errors import InputError
 
     if directory.exists() and not directory.is_dir():
         raise InputError(f"output folder {directory} is a file; choose another --out")
