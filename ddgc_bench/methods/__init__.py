@@ -1,11 +1,25 @@
 """Grasp methods: the contract (:mod:`.contract`), the one registry of built-in and plug-in
 methods, trainable ones included (:mod:`.registry`), and the conformance check every registered
-method must pass (:mod:`.conformance`)."""
+method must pass (:mod:`.conformance`).
 
-from ddgc_bench.methods.contract import GraspMethod, MethodError, MethodOutput, SceneInput, check_output
-from ddgc_bench.methods.registry import (ENTRY_POINT_GROUP, available_methods, get_method,
-                                         load_method_class, model_config, register, unregister)
+The names below load on first use, so the CLI's name checks (which import
+:mod:`.registry` alone) do not pay for numpy and the hand model.
+"""
 
-__all__ = ["ENTRY_POINT_GROUP", "GraspMethod", "MethodError", "MethodOutput", "SceneInput",
-           "available_methods", "check_output", "get_method", "load_method_class", "model_config",
-           "register", "unregister"]
+import importlib
+
+_API = {
+    "GraspMethod": "contract", "MethodError": "contract", "MethodOutput": "contract",
+    "SceneInput": "contract", "check_output": "contract",
+    "ENTRY_POINT_GROUP": "registry", "available_methods": "registry", "get_method": "registry",
+    "load_method_class": "registry", "model_config": "registry", "register": "registry",
+    "unregister": "registry",
+}
+
+__all__ = sorted(_API)
+
+
+def __getattr__(name: str):
+    if name in _API:
+        return getattr(importlib.import_module(f"{__name__}.{_API[name]}"), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")

@@ -18,8 +18,6 @@ import numpy as np
 
 from ddgc_bench.config import DOF_LIMIT_SLACK, Closing
 from ddgc_bench.errors import DdgcBenchError
-from ddgc_bench.geometry.se3 import is_rigid
-from ddgc_bench.hand.model import BARRETT
 
 
 @dataclass(frozen=True)
@@ -116,6 +114,7 @@ def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None) -> np.
     """DOFs ``(m, 4)`` as float64 clamped onto the BH8-280 limits, where each is at most
     ``slack`` rad (default :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) outside them; raise
     :class:`MethodError` naming the first DOF further outside."""
+    from ddgc_bench.hand.model import BARRETT  # lazy: the CLI's name checks import this package
 
     d = np.asarray(dofs, dtype=np.float64)
     slack = DOF_LIMIT_SLACK if slack is None else float(slack)
@@ -133,6 +132,7 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
     """Validate a method's return value for a request of ``n`` grasps; raise
     :class:`MethodError` saying what is wrong. A method may return fewer than ``n`` (a planner
     whose best list holds fewer unique grasps); the harness charges the missing ones as 0."""
+    from ddgc_bench.geometry.se3 import is_rigid  # lazy, as BARRETT above
 
     if not isinstance(out, MethodOutput):
         raise MethodError(f"method '{method}' returned {type(out).__name__}, expected MethodOutput")
