@@ -13,27 +13,20 @@ Conventions (stated once, kept everywhere):
 * Every random draw comes from a ``numpy.random.Generator`` passed in.
 """
 
+from ddgc_bench.lazy import lazy_getattr
 from ddgc_bench.version import __version__
 
-
-#: the small public API, ``name -> (module, attribute)``, loaded lazily so that
+#: the small public API, ``name -> submodule``, loaded lazily so that
 #: ``import ddgc_bench`` stays light
 _API = {
-    "open_dataset": ("ddgc_bench.data.reader", "open_dataset"),
-    "get_object_set": ("ddgc_bench.objects.sets", "get_object_set"),
-    "load_hand": ("ddgc_bench.hand.model", "load_hand"),
-    "get_method": ("ddgc_bench.methods.registry", "get_method"),
-    "epsilon_quality": ("ddgc_bench.metrics.quality", "epsilon_quality"),
-    "generate_scene": ("ddgc_bench.scenes.generate", "generate_scene"),
+    "open_dataset": "data.reader",
+    "get_object_set": "objects.sets",
+    "load_hand": "hand.model",
+    "get_method": "methods.registry",
+    "epsilon_quality": "metrics.quality",
+    "generate_scene": "scenes.generate",
 }
 
 __all__ = ["__version__", *_API]
 
-
-def __getattr__(name: str):
-    if name in _API:
-        import importlib
-
-        module, attr = _API[name]
-        return getattr(importlib.import_module(module), attr)
-    raise AttributeError(f"module 'ddgc_bench' has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _API)

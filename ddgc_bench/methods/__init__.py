@@ -6,7 +6,7 @@ The names below load on first use, so the CLI's name checks (which import
 :mod:`.registry` alone) do not pay for numpy and the hand model.
 """
 
-import importlib
+from ddgc_bench.lazy import lazy_getattr
 
 _API = {
     "GraspMethod": "contract", "MethodError": "contract", "MethodOutput": "contract",
@@ -18,8 +18,4 @@ _API = {
 
 __all__ = sorted(_API)
 
-
-def __getattr__(name: str):
-    if name in _API:
-        return getattr(importlib.import_module(f"{__name__}.{_API[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _API)

@@ -9,7 +9,7 @@ Typical use::
     rec.mesh(), rec.extents, rec.stable_poses(), rec.sdf().query(points), rec.surface_samples(800)
 """
 
-import importlib
+from ddgc_bench.lazy import lazy_getattr
 
 #: the package's API, ``name -> submodule``, imported on first use so that the light parts
 #: (e.g. :mod:`.names`, which the CLI checks a --set with) load without trimesh
@@ -25,8 +25,4 @@ _API = {
 
 __all__ = sorted(_API)
 
-
-def __getattr__(name: str):
-    if name in _API:
-        return getattr(importlib.import_module(f"{__name__}.{_API[name]}"), name)
-    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+__getattr__ = lazy_getattr(__name__, _API)
