@@ -107,15 +107,3 @@ def test_box_bound_skips_far_grids_without_changing_the_value(rng):
     np.testing.assert_allclose(u.signed_distance(p), ref.signed_distance(p), rtol=0, atol=1e-15)
     np.testing.assert_allclose(u.lower_bound(p), ref.lower_bound(p), rtol=0, atol=1e-15)
 
-
-def test_object_field_and_hand_points_are_cached_per_content():
-    from ddgc_bench.hand.model import BARRETT
-    from ddgc_bench.metrics.scene import object_field
-    from ddgc_bench.sim.hand_points import hand_points
-
-    mesh = trimesh.creation.box((0.03, 0.04, 0.05))
-    assert object_field(mesh) is object_field(mesh.copy())  # keyed by the arrays, not the object
-    assert object_field(mesh) is not object_field(trimesh.creation.box((0.03, 0.04, 0.051)))
-    from ddgc_bench.config import DEFAULT_TOLERANCES
-
-    assert hand_points() is hand_points(DEFAULT_TOLERANCES.hand_point_spacing, BARRETT)

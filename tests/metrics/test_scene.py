@@ -40,3 +40,16 @@ def test_target_frame_poses_obstacles_in_the_target_frame():
     # the other box's centre is 0.2 m along x in the target frame; the table is 2 cm below
     d = [float(f.signed_distance(np.array([[0.2, 0.0, 0.0]]))[0]) for f in obstacles]
     assert d[0] < 0 and abs(d[1] - 0.02) < 1e-9
+
+
+def test_object_field_and_hand_points_are_cached_per_content():
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.metrics.scene import object_field
+    from ddgc_bench.sim.hand_points import hand_points
+
+    mesh = trimesh.creation.box((0.03, 0.04, 0.05))
+    assert object_field(mesh) is object_field(mesh.copy())  # keyed by the arrays, not the object
+    assert object_field(mesh) is not object_field(trimesh.creation.box((0.03, 0.04, 0.051)))
+    from ddgc_bench.config import DEFAULT_TOLERANCES
+
+    assert hand_points() is hand_points(DEFAULT_TOLERANCES.hand_point_spacing, BARRETT)
