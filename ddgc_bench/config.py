@@ -5,8 +5,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import Enum
 
-from ddgc_bench.errors import unknown_name_error
-
 
 class Closing(str, Enum):
     """How the fingers are brought onto the object: by the evaluator
@@ -139,6 +137,7 @@ def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY) -> QualityC
     call, its failures included."""
     from dataclasses import replace
 
+    from ddgc_bench.errors import unknown_name_error
 
     if name not in QUALITIES:
         raise unknown_name_error("quality", name, QUALITIES)

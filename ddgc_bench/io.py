@@ -3,14 +3,12 @@
 from __future__ import annotations
 
 import contextlib
-import errno
 import hashlib
+import errno
 import os
 import tempfile
 from collections.abc import Iterator
 from pathlib import Path
-
-from ddgc_bench.errors import InputError
 
 
 def _umask() -> int:
@@ -58,6 +56,7 @@ def check_writable(directory: Path) -> None:
     """Create ``directory`` if needed and prove a file can be made in it; InputError naming it
     (a full disk stays an ``OSError`` with ``ENOSPC``, which the CLI reports as such)."""
 
+    from ddgc_bench.errors import InputError
 
     if directory.exists() and not directory.is_dir():
         raise InputError(f"output folder {directory} is a file; choose another --out")

@@ -14,8 +14,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ddgc_bench.geometry.se3 import matrix_to_quat_xyzw
-from ddgc_bench.io import atomic_path, check_writable
 from ddgc_bench.pybullet_client import bullet_client, p
 
 log = logging.getLogger(__name__)
@@ -144,6 +142,7 @@ def render_meshes(vertices: list[np.ndarray], faces: list[np.ndarray], world_T_m
     world_T_mesh: per mesh ``(4, 4)``; colors: per mesh RGBA in [0, 1].
     Returns ``rgb (H, W, 3) uint8``, ``depth (H, W) float32`` metres, ``seg (H, W) int32``.
     """
+    from ddgc_bench.geometry.se3 import matrix_to_quat_xyzw
 
     with bullet_client() as cid:
         for V, F, T, rgba in zip(vertices, faces, world_T_mesh, colors):
@@ -171,6 +170,7 @@ def save_png(path, image: np.ndarray) -> None:
 
     from PIL import Image
 
+    from ddgc_bench.io import atomic_path, check_writable
 
     check_writable(Path(path).parent)
     with atomic_path(path) as tmp:

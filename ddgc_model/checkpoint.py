@@ -18,20 +18,21 @@ from typing import Any
 
 import torch
 
-from ddgc_bench.data.schema import SCHEMA_VERSION
 from ddgc_bench.errors import DataError
-from ddgc_bench.hand.model import BARRETT
-from ddgc_bench.io import atomic_write_bytes
 from ddgc_model.config import CHECKPOINT_FORMAT, CHECKPOINT_VERSION, ModelConfig
 
 __all__ = ["save_checkpoint", "load_checkpoint", "export_checkpoint", "checkpoint_header"]
 
 
 def _hand_name() -> str:
+    from ddgc_bench.hand.model import BARRETT
+
     return BARRETT.name
 
 
 def _schema_version() -> int:
+    from ddgc_bench.data.schema import SCHEMA_VERSION
+
     return SCHEMA_VERSION
 
 
@@ -39,6 +40,7 @@ def save_checkpoint(path: str | os.PathLike, cfg: ModelConfig, model_state: dict
                     optim_state: dict | None = None, train_state: dict | None = None,
                     info: dict | None = None) -> Path:
     """Write a checkpoint to ``path`` (temporary file, fsync, rename)."""
+    from ddgc_bench.io import atomic_write_bytes
 
     payload = {
         "format": CHECKPOINT_FORMAT, "format_version": CHECKPOINT_VERSION,

@@ -9,13 +9,12 @@ import math
 from collections.abc import Sequence
 from pathlib import Path
 
-from ddgc_bench.io import atomic_write_bytes, atomic_write_text
-
 __all__ = ["write_columns_csv", "plot_columns"]
 
 
 def write_columns_csv(path: Path, columns: Sequence[str], rows: list[dict]) -> None:
     """``rows`` (dicts) as CSV with ``columns`` (missing values empty)."""
+    from ddgc_bench.io import atomic_write_text
 
     buf = io.StringIO()
     wr = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore")
@@ -34,6 +33,7 @@ def plot_columns(path: Path, rows: list[dict], keys: Sequence[tuple[str, str]], 
         import matplotlib.pyplot as plt
     except ImportError:
         return
+    from ddgc_bench.io import atomic_write_bytes
 
     fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 2.8), squeeze=False)
     ep = [r["epoch"] for r in rows]

@@ -16,14 +16,8 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ddgc_bench.data.manifest import check_grasp_labels, scene_level
-from ddgc_bench.data.reader import open_dataset
 from ddgc_bench.errors import DataError
-from ddgc_bench.objects import get_object_set
-from ddgc_bench.objects.cache import sdf_grid, surface_samples
 from ddgc_model.config import ModelConfig
-from ddgc_model.encoder import image_tensor
-from ddgc_model.frames import world_T_net
 
 log = logging.getLogger(__name__)
 
@@ -37,6 +31,7 @@ def scene_image(rgb: np.ndarray, masks: np.ndarray, target: int, cfg: ModelConfi
     """The network input of one target ``(C, S, S) float32`` from ``rgb (H, W, 3) uint8`` and
     ``masks (H, W)``: DDGC: normalised RGB + the target mask; Multi-FinGAN: normalised RGB with
     every non-target pixel white."""
+    from ddgc_model.encoder import image_tensor
 
     mask = np.asarray(masks) == target
     rgb = np.asarray(rgb)
@@ -49,6 +44,7 @@ def scene_image(rgb: np.ndarray, masks: np.ndarray, target: int, cfg: ModelConfi
 def object_samples(mesh, content_key: str | None, n: int) -> tuple[np.ndarray, np.ndarray]:
     """``n`` surface samples ``(n, 3)`` and outward normals ``(n, 3)`` of ``mesh``, object frame
     (content-keyed cache)."""
+    from ddgc_bench.objects.cache import surface_samples
 
     return surface_samples(mesh, n, seed=0, content_key=content_key)
 
@@ -59,6 +55,7 @@ def object_sdf(mesh, content_key: str | None, resolution: int) -> tuple[np.ndarr
     sign by ray parity: :func:`~ddgc_bench.geometry.sdf.compute_sdf_grid`, content-keyed disk
     cache), the first and last node ``(3,) float64``. The grid spans the mesh bounds padded by
     15 % of the largest extent (at least 5 mm); outside it the loss sees no penetration."""
+    from ddgc_bench.objects.cache import sdf_grid
 
     g = sdf_grid(mesh, resolution=int(resolution), content_key=content_key)
     lo, hi = g.bounds
@@ -116,6 +113,11 @@ class SceneGraspDataset(torch.utils.data.Dataset):
 
     def __init__(self, path, cfg: ModelConfig, seed: int = 0, scenes: list[int] | None = None,
                  progress=None) -> None:
+        from ddgc_bench.data.manifest import check_grasp_labels, scene_level
+        from ddgc_bench.data.reader import open_dataset
+        from ddgc_bench.objects import get_object_set
+        from ddgc_model.frames import world_T_net
+
         self.cfg, self.seed, self.epoch = cfg, int(seed), 0
         self.items: list[_Item] = []
         with open_dataset(path) as ds:

@@ -14,9 +14,6 @@ import numpy as np
 import torch
 
 from ddgc_bench.hand.model import BARRETT, HandModel
-from ddgc_bench.hand.surface import contact_candidates, link_surface_samples
-from ddgc_bench.hand.torch_fk import TorchHand
-from ddgc_bench.hand.virtual_contacts import virtual_contacts
 
 __all__ = [
     "axis_angle_to_matrix",
@@ -102,6 +99,8 @@ def _subsample(points: np.ndarray, k: int, seed: int) -> np.ndarray:
 def hand_point_sets(surface_per_link: int = 96, sweep_per_link: int = 12,
                     hand: HandModel = BARRETT) -> HandPointSets:
     """The point sets of :class:`HandPointSets` (cached; deterministic)."""
+    from ddgc_bench.hand.surface import contact_candidates, link_surface_samples
+    from ddgc_bench.hand.virtual_contacts import virtual_contacts
 
     samples = link_surface_samples(n_per_link=surface_per_link, seed=11)
     cands = contact_candidates(n_per_link=2000, seed=12)
@@ -133,6 +132,8 @@ class PosedHand:
 
     def __init__(self, device="cpu", dtype=torch.float32, surface_per_link: int = 96,
                  sweep_per_link: int = 12, hand: HandModel = BARRETT) -> None:
+        from ddgc_bench.hand.torch_fk import TorchHand
+
         self.hand = hand
         self.fk = TorchHand(device=device, dtype=dtype, hand=hand)
         self.sets = hand_point_sets(surface_per_link, sweep_per_link, hand)

@@ -32,16 +32,8 @@ import numpy as np
 import torch
 
 from ddgc_bench.config import Closing
-from ddgc_bench.errors import DataError
-from ddgc_bench.hand.model import dofs_to_joints
 from ddgc_bench.methods.contract import GraspMethod, MethodOutput, SceneInput
-from ddgc_bench.metrics.scene import label_collisions, scene_of
-from ddgc_model import losses as L
-from ddgc_model.checkpoint import load_checkpoint
-from ddgc_model.data import object_samples, object_sdf, scene_image
 from ddgc_model.frames import TABLE_AWARE_CONE_DEG, downward_seeds, to_net, world_T_net
-from ddgc_model.geometry import pose_matrix
-from ddgc_model.networks import GraspModel
 from ddgc_model.refinement import TABLE_CONTACT
 
 __all__ = ["DDGCMethod", "TABLE_AWARE_CONE_DEG", "default_checkpoint", "downward_seeds", "forget_model",
@@ -61,6 +53,9 @@ _loaded: dict[tuple, tuple] = {}
 
 def load_model(path: str | os.PathLike, method: str, device: str = "cpu"):
     """``(model, cfg, sha256)`` of checkpoint ``path`` (cached per process)."""
+    from ddgc_bench.errors import DataError
+    from ddgc_model.checkpoint import load_checkpoint
+    from ddgc_model.networks import GraspModel
 
     path = Path(path)
     # keyed by content, so a file rewritten at the same path is loaded (and checked) afresh
@@ -154,6 +149,8 @@ class DDGCMethod(GraspMethod):
         return {"checkpoint": self._state["file_sha"]}
 
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
+        from ddgc_model.data import object_samples, scene_image
+
         if self.threads:
             torch.set_num_threads(int(self.threads))
         model, cfg, refine = self._model()
@@ -217,6 +214,7 @@ class DDGCMethod(GraspMethod):
         3)`` drawn in the network frame, the target centre ``(3,)`` in the world -> world poses
         ``(n, 4, 4)`` and spreads ``(n,)``. The network frame is the checkpoint's
         (:func:`~ddgc_model.frames.world_T_net`: camera-yaw-aligned when ``cfg.yaw_aligned``)."""
+        from ddgc_model.geometry import pose_matrix
 
         f32 = lambda a: torch.as_tensor(np.asarray(a), dtype=torch.float32, device=self.device)  # noqa: E731
         W = world_T_net(world_T_camera, cfg.yaw_aligned)
@@ -275,6 +273,8 @@ class DDGCMethod(GraspMethod):
         """Indices of ``n_out`` candidates, taken in ``order (B,)``: first those that pass the
         collision tests (module notes), then where too few do, the rejected with the fewest
         failed tests. Returns the indices and how many passed. ``pose (B, 4, 4)``, ``dofs (B, 4)``."""
+        from ddgc_bench.metrics.scene import label_collisions, scene_of
+        from ddgc_bench.hand.model import dofs_to_joints
 
         if "collision" not in self._state or self._state["collision"][0] is not scene:
             placed = [(m, np.asarray(T, dtype=np.float64)) for m, T in zip(scene.meshes, scene.world_T_object)]
@@ -315,6 +315,7 @@ class DDGCMethod(GraspMethod):
     def _select(self, cfg, pose, dofs, pts_world, nrm_world, scene, n_out: int) -> torch.Tensor:
         """Indices of the ``n_out`` candidates with the smallest geometric penalty, best first
         (``pts_world`` / ``nrm_world``: per object the world-frame samples and normals)."""
+        from ddgc_model import losses as L
 
         posed = self._state["refine"].posed
         m = len(pose)
@@ -338,6 +339,7 @@ class DDGCMethod(GraspMethod):
         """The scene's SDF grids for the ``"sdf"`` collision loss, world frame (one scene's,
         kept while it is being sampled): obj_sdf ``(K, R, R, R)``, obj_sdf_lo / obj_sdf_hi
         ``(K, 3)``, obj_pose ``(K, 4, 4)``."""
+        from ddgc_model.data import object_sdf
 
         if "sdf" not in self._state or self._state["sdf"][0] is not scene:
             grids = [object_sdf(mesh, None, cfg.sdf_resolution) for mesh in scene.meshes]

@@ -24,7 +24,6 @@ import torch
 from torch import nn
 
 from ddgc_model.config import ModelConfig
-from ddgc_model.encoder import build_encoder
 from ddgc_model.geometry import axis_angle_to_matrix, matrix_to_rot6d
 
 __all__ = ["GraspGenerator", "Critic", "GraspModel", "critic_input"]
@@ -100,6 +99,7 @@ class GraspModel(nn.Module):
 
     def __init__(self, cfg: ModelConfig) -> None:
         super().__init__()
+        from ddgc_model.encoder import build_encoder
 
         self.cfg = cfg
         self.encoder = build_encoder(cfg.encoder, cfg.in_channels)

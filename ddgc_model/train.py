@@ -34,12 +34,10 @@ import numpy as np
 import torch
 
 from ddgc_bench.errors import DataError, InputError
-from ddgc_bench.lock import file_lock
 from ddgc_model import losses as L
 from ddgc_model.checkpoint import load_checkpoint, save_checkpoint
 from ddgc_model.config import ModelConfig
 from ddgc_model.curves import plot_columns, write_columns_csv
-from ddgc_model.data import SceneGraspDataset
 from ddgc_model.frames import downward_seeds
 from ddgc_model.geometry import PosedHand, axis_angle_to_matrix, pose_matrix
 from ddgc_model.networks import GraspModel, critic_input
@@ -180,6 +178,7 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     The checkpoint is locked for the call (``<out>.lock``; LockError when another process
     trains into it).
     """
+    from ddgc_bench.lock import file_lock
 
     if device != "cpu" and not torch.cuda.is_available():
         raise InputError(f"--device {device}: CUDA is not available on this machine; use --device cpu")
@@ -193,6 +192,8 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
                  epochs: int | None, device: str, seed: int, max_minutes: float | None,
                  resume: bool, on_progress: Callable[[str, int, int], None] | None,
                  threads: int | None, scenes: list[int] | None, val: Validation | None) -> TrainResult:
+    from ddgc_model.data import SceneGraspDataset
+
     if threads:
         torch.set_num_threads(int(threads))
     out = Path(out)

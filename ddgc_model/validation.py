@@ -16,11 +16,6 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from ddgc_bench.data.reader import open_dataset
-from ddgc_bench.runner import run as R
-from ddgc_model.curves import plot_columns, write_columns_csv
-from ddgc_model.method import forget_model
-
 log = logging.getLogger(__name__)
 
 __all__ = ["VAL_COLUMNS", "validate_checkpoint", "write_validation"]
@@ -36,6 +31,9 @@ def validate_checkpoint(checkpoint: str | os.PathLike, method: str, data: str | 
     """Score ``checkpoint`` (a ``method`` checkpoint) on the first ``targets`` targets of dataset
     ``data``, ``grasps`` grasps each, run seed ``seed``: the ``val_*`` fields of
     :data:`VAL_COLUMNS` (NaN figures where no target could be scored)."""
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.runner import run as R
+    from ddgc_model.method import forget_model
 
     options = {"checkpoint": str(checkpoint), **({"threads": int(threads)} if threads else {})}
     config = R.RunConfig(method=method, data=str(data), method_options=options, n_grasps=int(grasps),
@@ -63,6 +61,7 @@ def validate_checkpoint(checkpoint: str | os.PathLike, method: str, data: str | 
 
 def write_validation(out: Path, history: list[dict]) -> None:
     """``<out>.val.csv`` (one row per validated epoch of ``history``) and ``<out>.val.png``."""
+    from ddgc_model.curves import plot_columns, write_columns_csv
 
     rows = [r for r in history if "val_top10_epsilon" in r]
     write_columns_csv(out.with_suffix(".val.csv"), VAL_COLUMNS, rows)

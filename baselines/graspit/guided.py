@@ -33,12 +33,6 @@ from typing import Callable
 
 import numpy as np
 
-from ddgc_bench.geometry.fields import UnionField
-from ddgc_bench.hand.kinematics import forward_kinematics
-from ddgc_bench.metrics.evaluator import evaluate_grasps
-from ddgc_bench.sim.autograsp import link_min_distance
-from ddgc_bench.sim.hand_points import hand_points
-
 from .schedule import ANNEAL_STRICT, AnnealParams, accept_probability, biased_neighbours
 from .state import AXIS_ANGLE, state_to_dofs, state_to_transform
 
@@ -99,6 +93,8 @@ class StrictAutoGraspEnergy:
 
     def __init__(self, legal: Callable[[np.ndarray], np.ndarray], object_T_reference, target, obstacles,
                  config: ChildConfig = ChildConfig()):
+        from ddgc_bench.geometry.fields import UnionField
+
         self.legal = legal
         self.object_T_reference = np.asarray(object_T_reference, dtype=np.float64)
         self.target = target
@@ -108,6 +104,9 @@ class StrictAutoGraspEnergy:
 
     def approach(self, states: np.ndarray) -> np.ndarray:
         """``approachToContact``: the states ``(n, 8)`` moved toward contact (or left as they are)."""
+        from ddgc_bench.hand.kinematics import forward_kinematics
+        from ddgc_bench.sim.autograsp import link_min_distance
+        from ddgc_bench.sim.hand_points import hand_points
 
         c = self.config
         n = len(states)
@@ -138,6 +137,8 @@ class StrictAutoGraspEnergy:
         return out
 
     def _close(self, x: np.ndarray):
+        from ddgc_bench.metrics.evaluator import evaluate_grasps
+
         ev = evaluate_grasps(self._object_T_hand(x), state_to_dofs(x), self.target, self.obstacles,
                              closing="from_dofs", volume=True)
         return ev.epsilon, ev.volume

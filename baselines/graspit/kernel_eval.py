@@ -24,7 +24,6 @@ import math
 import numpy as np
 
 from ddgc_bench.geometry.packed_fields import trilinear
-from ddgc_bench.hand.model import BARRETT
 from ddgc_bench.jit import jit
 
 __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_kernel"]
@@ -40,6 +39,7 @@ _JOGGLE = 1.0e-11
 def pack(scene, collider, vc_link, vc_loc, vc_normal, mu):
     """Arrays for the kernels from a :class:`~.energy.SceneGeometry` and :class:`~.energy.HandCollider`
     -> ``(fk, col, geo, vc)`` tuples (see the module notes). The scene must hold no generic fields."""
+    from ddgc_bench.hand.model import BARRETT
 
     from .eigengrasps import EIGENGRASPS, ORIGIN
     from .energy import _DIRS

@@ -19,16 +19,8 @@ import numpy as np
 
 from ddgc_bench.config import Closing
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.fields import (
-    GridDistanceField,
-    PlaneField,
-    TransformedField,
-    UnionField,
-)
-from ddgc_bench.jit import AVAILABLE
 from ddgc_bench.methods.contract import MethodOutput, SceneInput
-from ddgc_bench.metrics.scene import object_geometry, target_frame
-from ddgc_bench.objects import cache as obj_cache
+from ddgc_bench.geometry.fields import GridDistanceField, PlaneField, TransformedField, UnionField
 
 from .planner import PlannerConfig, merge_best, plan
 from .schedule import ANNEAL_STRICT
@@ -105,6 +97,7 @@ def scene_fields(objects, world_T_object, target_index: int, table_height: float
 
     objects: K ObjectRecords (or watertight meshes, centre of mass at the origin);
     world_T_object ``(K, 4, 4)``; table_height: the table plane z (``None``: no table)."""
+    from ddgc_bench.objects import cache as obj_cache
 
     W = np.asarray(world_T_object, dtype=np.float64)
     if W.ndim != 3 or W.shape[1:] != (4, 4) or len(W) != len(objects):
@@ -157,6 +150,8 @@ def approach_to_contact(states, target, obstacle, world_T_object, world_T_refere
 
 
 def _legal(ev, states):
+    from ddgc_bench.jit import AVAILABLE
+
     if AVAILABLE and not ev.scene.generic:
         from ddgc_bench.hand.virtual_contacts import MU
 
@@ -247,14 +242,10 @@ class GraspItMethod:
                 target_field, obstacle_field, rng):
         """GraspIt!'s GuidedPlanner children on the best planned states (:mod:`.guided`): the
         children's best grasps first (by strict energy), then the other planned states."""
+        from ddgc_bench.metrics.scene import object_geometry, target_frame
 
         from .energy import Evaluator, SceneGeometry
-        from .guided import (
-            ChildConfig,
-            StrictAutoGraspEnergy,
-            child_seeds,
-            refine_children,
-        )
+        from .guided import ChildConfig, StrictAutoGraspEnergy, child_seeds, refine_children
 
         start = int(self.config.child_start)
         cfg = ChildConfig(steps=start + int(self.config.child_steps), params=replace(ANNEAL_STRICT, k0=start))

@@ -41,24 +41,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.hand.virtual_contacts import MU
-from ddgc_bench.jit import AVAILABLE
 
 from .energy import ENERGIES, Evaluator, SceneGeometry, hand_collider
-from .schedule import (
-    ANNEAL_DEFAULT,
-    AnnealParams,
-    accept_probability,
-    evaluations,
-    neighbours,
-)
-from .state import (
-    AXIS_ANGLE,
-    state_distance,
-    state_to_dofs,
-    state_to_transform,
-    state_to_world,
-)
+from .schedule import ANNEAL_DEFAULT, AnnealParams, accept_probability, evaluations, neighbours
+from .state import AXIS_ANGLE, state_distance, state_to_dofs, state_to_transform, state_to_world
 
 __all__ = ["PlannerConfig", "PlanResult", "plan", "BestList", "merge_best"]
 
@@ -245,6 +231,8 @@ def _run_round(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList,
 
 
 def _use_kernel(cfg: PlannerConfig, scene: SceneGeometry) -> bool:
+    from ddgc_bench.jit import AVAILABLE
+
     if cfg.backend == "numpy":
         return False
     ok = AVAILABLE and not scene.generic
@@ -266,6 +254,7 @@ def _run_kernel(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList
     """All rounds of every chain with the compiled kernel, chains spread over threads."""
     from . import kernel_chain as KC
     from . import kernel_eval as KE
+    from ddgc_bench.hand.virtual_contacts import MU
 
     P = cfg.params
     fk, col, geo, vc = KE.pack(ev.scene, ev.collider, ev.vc_link, ev.vc_loc, ev.vc_normal, MU)

@@ -23,27 +23,11 @@ from ddgc_bench.io import check_writable
 from ddgc_bench.jobs.executors import SerialExecutor
 from ddgc_bench.jobs.ledger import commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
-from ddgc_bench.objects import get_object_set
 
 from . import schema
-from .manifest import (
-    GenConfig,
-    Manifest,
-    describe_mismatch,
-    load_manifest,
-    now_iso,
-    scene_level,
-    scene_seed,
-    set_digest,
-)
-from .shards import (
-    ShardJob,
-    make_shard,
-    merge_stats,
-    open_shard_file,
-    read_shard_stats,
-    write_shard,
-)
+from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
+                       scene_level, scene_seed, set_digest)
+from .shards import ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats, write_shard
 from .verify import shard_disagreements, shard_identity
 
 log = logging.getLogger(__name__)
@@ -290,6 +274,7 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
     ``out``, output not writable), LockError (another process writes ``out``), DataError
     (unreadable manifest), OSError ENOSPC (disk full).
     """
+    from ddgc_bench.objects import get_object_set
 
     from .grasping import canonical_job, grasps_available
 

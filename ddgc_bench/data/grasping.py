@@ -14,10 +14,6 @@ from typing import Any
 
 import numpy as np
 
-from ddgc_bench.grasps import GraspSet
-from ddgc_bench.grasps.canonical import CanonicalParams, canonical_grasps
-from ddgc_bench.grasps.transfer import label_in_scene
-from ddgc_bench.metrics.scene import object_geometry
 from ddgc_bench.scenes.scene import Scene
 
 from .manifest import worker_object_set
@@ -39,6 +35,7 @@ def grasps_available() -> bool:
 
 def canonical_params(params: dict | None = None) -> dict:
     """Every field of ``CanonicalParams`` with ``params`` applied, JSON-able (for the config)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams
 
     p = CanonicalParams(**{k: (tuple(v) if isinstance(v, list) else v)
                            for k, v in (params or {}).items()})
@@ -49,6 +46,7 @@ def canonical_params(params: dict | None = None) -> dict:
 def canonical_for(rec, params: dict | None = None) -> Any:
     """The canonical ``GraspSet`` of object record ``rec`` made with ``params`` (CanonicalParams
     fields; content-keyed disk cache, then memory)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams, canonical_grasps
 
     kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (params or {}).items()}
     key = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())))
@@ -73,6 +71,9 @@ def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Sc
     the harness scores them (:func:`~ddgc_bench.grasps.transfer.label_in_scene`: in-scene DOFs,
     joints, ε and collision-free; the object-alone values in ``extra``); the canonical poses are
     kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
+    from ddgc_bench.grasps.canonical import CanonicalParams
+    from ddgc_bench.grasps.transfer import label_in_scene
+    from ddgc_bench.metrics.scene import object_geometry
 
     recs = [object_set.get(oid) for oid in scene.object_ids]
     geometry = [object_geometry(r.mesh(), r.content_key) for r in recs]
@@ -90,6 +91,7 @@ def grasp_set_from_fields(d: dict[str, Any]) -> Any:
     """A world-frame ``GraspSet`` from the stored fields of one object (see
     :func:`ddgc_bench.data.schema.read_grasp_arrays`); ``extra["object_T_hand"]`` holds the
     object-frame poses."""
+    from ddgc_bench.grasps import GraspSet
 
     extra = {"object_T_hand": d["object_T_hand"], **d.get("extra", {})}
     return GraspSet(poses=d["world_T_hand"], dofs=d["dofs"], joints=d["joints"],

@@ -24,7 +24,6 @@ import numpy as np
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_text
-from ddgc_bench.objects import get_object_set
 from ddgc_bench.version import __version__
 
 from .schema import MANIFEST_FILE, MANIFEST_SCHEMA_NAME, SCHEMA_VERSION, shard_name
@@ -152,6 +151,7 @@ def worker_object_set(name: str, digest: str | None = None):
     """The object set ``name``, loaded once per process (the one cache of gen's and run's
     workers); with ``digest`` checked against the parent's manifest (:func:`set_digest`), so a
     worker with other meshes fails with one line instead of making other data."""
+    from ddgc_bench.objects import get_object_set
 
     if name not in _WORKER_SETS:
         _WORKER_SETS[name] = get_object_set(name)

@@ -22,10 +22,8 @@ from typing import Any
 
 import h5py
 
-from ddgc_bench.data.grasping import add_scene_grasps
 from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_path
-from ddgc_bench.scenes.generate import generate_scene
 
 from . import schema
 from .manifest import worker_object_set
@@ -90,6 +88,8 @@ def merge_stats(total: dict, stats: dict) -> dict:
 
 
 def _default_scene_fn() -> Callable:
+    from ddgc_bench.scenes.generate import generate_scene
+
     return generate_scene
 
 
@@ -151,6 +151,7 @@ def read_shard_stats(path: Path) -> dict:
 
 def _grasp_fn() -> Callable:
     """``(scene, object_set) -> scene`` with grasps added."""
+    from ddgc_bench.data.grasping import add_scene_grasps
 
     return add_scene_grasps
 

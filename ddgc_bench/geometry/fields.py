@@ -33,18 +33,9 @@ from typing import Protocol, Sequence, runtime_checkable
 import numpy as np
 import trimesh
 
-from ddgc_bench.config import DEFAULT_TOLERANCES
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.bvh import TriangleBVH
-from ddgc_bench.geometry.packed_fields import (
-    GRID,
-    PackedFields,
-    coarse_values,
-    leaf_bounds,
-    trilinear_arrays,
-    union_value,
-)
-from ddgc_bench.geometry.sdf import compute_sdf_grid
+from ddgc_bench.geometry.packed_fields import (GRID, PackedFields, coarse_values, leaf_bounds, trilinear_arrays,
+                                              union_value)
 from ddgc_bench.geometry.se3 import check_rigid, invert_pose
 from ddgc_bench.jit import AVAILABLE as JIT
 
@@ -151,6 +142,7 @@ class GridDistanceField:
     @classmethod
     def from_mesh(cls, mesh: trimesh.Trimesh, resolution: int = 96) -> "GridDistanceField":
         """Build the grid from a watertight mesh (``resolution`` nodes per axis, not cached)."""
+        from ddgc_bench.geometry.sdf import compute_sdf_grid
 
         return cls.from_sdf_grid(compute_sdf_grid(mesh, resolution=resolution))
 
@@ -251,6 +243,8 @@ class RefinedGridField(GridDistanceField):
 
     def __init__(self, origin, spacing, values, mesh: trimesh.Trimesh, exact_within: float | None = None):
         super().__init__(origin, spacing, values)
+        from ddgc_bench.config import DEFAULT_TOLERANCES
+        from ddgc_bench.geometry.bvh import TriangleBVH
 
         self.mesh = mesh
         self._fn = np.asarray(mesh.face_normals, dtype=np.float64)

@@ -21,8 +21,6 @@ from dataclasses import dataclass
 import numpy as np
 import trimesh
 
-from ddgc_bench.geometry.bvh import TriangleBVH
-
 DEFAULT_RESOLUTION = 40
 #: Version of how the node values are computed (part of the grids' cache key): 2 = exact
 #: nearest-face distances (1 was the nearest of the faces of 8 nearest surface samples)
@@ -147,6 +145,7 @@ def _parity_inside(triangles: np.ndarray, axes: list[np.ndarray], ray_axis: int)
 
 def unsigned_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """Exact distance from ``points (n, 3)`` to the surface of ``mesh`` → ``(n,) float64``."""
+    from ddgc_bench.geometry.bvh import TriangleBVH
 
     return TriangleBVH.from_mesh(mesh).nearest(points)[0]
 

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ddgc_bench.geometry.triangles import closest_point_on_triangles
-
 __all__ = ["winding_numbers", "exact_signed_distance"]
 
 _CHUNK = 4_000_000  #: point–face pairs per chunk
@@ -40,6 +38,7 @@ def exact_signed_distance(mesh, points: np.ndarray) -> np.ndarray:
     the winding number's sign (> 0.5: inside). ``points (n, 3)`` -> ``(n,)``. (trimesh's
     ``proximity.closest_point`` is not used: it misses the nearest face by up to 0.04 mm on
     GraspIt!'s flask.)"""
+    from ddgc_bench.geometry.triangles import closest_point_on_triangles
 
     tri = np.asarray(mesh.triangles, dtype=np.float64)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 3)

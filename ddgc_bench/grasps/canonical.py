@@ -40,19 +40,13 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
-from ddgc_bench.config import (
-    DEFAULT_QUALITY,
-    DEFAULT_TOLERANCES,
-    QualityConfig,
-    Tolerances,
-)
+from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.se3 import approach_frames
 from ddgc_bench.grasps.grasp_set import GraspSet
 from ddgc_bench.io import atomic_path
 from ddgc_bench.metrics.evaluator import ObjectGeometry, evaluate_grasps
 from ddgc_bench.metrics.scene import FIELD_RESOLUTION, object_field
-from ddgc_bench.objects import cache as obj_cache
 from ddgc_bench.paths import cache_dir
 from ddgc_bench.sim.hand_points import hand_asset_hash
 
@@ -153,6 +147,8 @@ def approach_poses(mesh: trimesh.Trimesh, params: CanonicalParams, field=None,
 
 
 def _mesh_and_key(obj) -> tuple[trimesh.Trimesh, str, str | None, float]:
+    from ddgc_bench.objects import cache as obj_cache
+
     if isinstance(obj, trimesh.Trimesh):
         mesh = obj
         key = obj_cache.mesh_content_key(mesh)

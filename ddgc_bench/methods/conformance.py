@@ -15,14 +15,14 @@ import numpy as np
 
 from ddgc_bench.methods.contract import MethodError, SceneInput, check_output
 from ddgc_bench.methods.registry import load_method_class
-from ddgc_bench.objects import get_object_set
-from ddgc_bench.scenes.config import SceneConfig
-from ddgc_bench.scenes.generate import generate_scene
 
 
 @functools.lru_cache(maxsize=1)
 def tiny_scene_input() -> SceneInput:
     """A 2-object household scene at 64×64 pixels, read-only arrays, target = object 0."""
+    from ddgc_bench.objects import get_object_set
+    from ddgc_bench.scenes.config import SceneConfig
+    from ddgc_bench.scenes.generate import generate_scene
 
     objset = get_object_set("household")
     scene = generate_scene(objset, 2, seed=3, config=SceneConfig(image_size=64))

@@ -31,20 +31,12 @@ from typing import Sequence
 
 import numpy as np
 
-from ddgc_bench.config import (
-    DEFAULT_QUALITY,
-    DEFAULT_TOLERANCES,
-    Closing,
-    QualityConfig,
-    Tolerances,
-)
+from ddgc_bench.config import DEFAULT_QUALITY, DEFAULT_TOLERANCES, Closing, QualityConfig, Tolerances
 from ddgc_bench.errors import InputError, unknown_name_error
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
-from ddgc_bench.hand.meshgen import load_link_meshes
-from ddgc_bench.hand.model import BARRETT, dofs_to_joints
-from ddgc_bench.metrics.quality import epsilon_batch
+from ddgc_bench.hand.model import dofs_to_joints
 from ddgc_bench.sim.autograsp import autograsp, hand_contacts
-from ddgc_bench.sim.contacts import Contacts, contact_torsion
+from ddgc_bench.sim.contacts import Contacts
 from ddgc_bench.sim.hand_points import hand_points
 
 __all__ = ["Closing", "GraspEvaluation", "ObjectGeometry", "START_COLLISION", "contact_quality",
@@ -111,6 +103,7 @@ def contact_quality(contacts: Contacts, start_collision: np.ndarray, com, max_ra
     contacts: :class:`~ddgc_bench.sim.contacts.Contacts` of the batch (with their ``torsion``
     for the soft20 cone); start_collision ``(B,) bool``. Returns ``epsilon (B,)``, ``volume (B,)``, ``reasons (B,) object``.
     """
+    from ddgc_bench.metrics.quality import epsilon_batch
 
     start = np.asarray(start_collision, dtype=bool)
     soft = quality.cone == "soft20" and quality.mu > 0
@@ -135,6 +128,9 @@ def _closing(value) -> Closing:
 def _with_torsion(contacts: Contacts, W: np.ndarray, joints: np.ndarray, target: ObjectGeometry,
                   tolerances: Tolerances) -> Contacts:
     """The contacts with GraspIt!'s per-contact soft torsion (needs the target's mesh)."""
+    from ddgc_bench.hand.meshgen import load_link_meshes
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.sim.contacts import contact_torsion
 
     if target.mesh is None:
         raise InputError("quality cone 'soft20': the target's mesh is needed for the contacts' "

@@ -50,8 +50,7 @@ from scipy.spatial import cKDTree
 
 from ddgc_bench.config import DEFAULT_PAPER_CODE, PaperCodeConfig
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
-from ddgc_bench.hand.model import BARRETT, HandModel, dofs_to_joints
-from ddgc_bench.hand.surface import contact_candidates
+from ddgc_bench.hand.model import BARRETT, HandModel
 
 __all__ = ["PaperCodeHand", "PaperCodeResult", "min_norm_hull", "paper_code_hand", "part_touches",
            "paper_code_quality", "sweep_flexions", "paper_code_scores", "target_samples"]
@@ -137,6 +136,7 @@ def paper_code_hand(config: PaperCodeConfig = DEFAULT_PAPER_CODE, hand: HandMode
     ``config.candidates``, of the grasping-side surface samples of each link mesh
     (:func:`~ddgc_bench.hand.surface.contact_candidates`, selected by geometry), with the
     normals of the faces they lie on."""
+    from ddgc_bench.hand.surface import contact_candidates
 
     cands = contact_candidates(n_per_link=4000, seed=0)
     kinds = ("palm", "proximal", "distal")
@@ -243,6 +243,7 @@ def sweep_flexions(obj_T_hand: np.ndarray, spread: np.ndarray, samples: np.ndarr
     """Fingers stopped ``refine_distance`` from the target (module notes, step 1): hands
     ``obj_T_hand (B, 4, 4)`` (target frame) with ``spread (B,)`` -> joints ``(B, 8)`` (spread,
     swept proximal joints, distal joints 0)."""
+    from ddgc_bench.hand.model import dofs_to_joints
 
     W = np.asarray(obj_T_hand, np.float64)
     B, K = len(W), int(config.sweep_steps)

@@ -30,18 +30,13 @@ from typing import TYPE_CHECKING, Mapping, Sequence
 
 import numpy as np
 
-from ddgc_bench.geometry.collision import CollisionScene, collision_flags
 from ddgc_bench.geometry.fields import PlaneField, RefinedGridField, TransformedField
-from ddgc_bench.geometry.se3 import check_rigid, invert_pose
-from ddgc_bench.hand.kinematics import forward_kinematics_joints
-from ddgc_bench.hand.model import BARRETT, dofs_to_joints
-from ddgc_bench.hand.surface import fcl_link_geometry
 from ddgc_bench.metrics.evaluator import ObjectGeometry
-from ddgc_bench.objects import cache as obj_cache
 
-if TYPE_CHECKING:
+if TYPE_CHECKING:  # python-fcl is imported only where collisions are checked
     import trimesh
 
+    from ddgc_bench.geometry.collision import CollisionScene
     from ddgc_bench.hand.model import HandModel
 
 __all__ = ["FIELD_RESOLUTION", "object_field", "object_geometry", "target_frame", "scene_of",
@@ -63,6 +58,7 @@ def object_field(mesh: "trimesh.Trimesh", resolution: int = FIELD_RESOLUTION,
     """The autograsp field of an object: its cached SDF grid of ``resolution`` nodes per axis,
     made exact near the surface (the last 16 are kept in memory, by ``content_key`` or else by
     the mesh's arrays)."""
+    from ddgc_bench.objects import cache as obj_cache
 
     if content_key is None:  # a mesh without a record: key it by its arrays
         h = hashlib.sha256(np.ascontiguousarray(mesh.vertices, dtype=np.float64).tobytes())
@@ -97,6 +93,7 @@ def target_frame(world_T_object, target: int, table_height: float,
     :class:`ObjectGeometry`. Returns ``(obj_T_world (4, 4), geometry[k], obstacles)``: the other
     objects and the table, as distance fields posed in the target's frame.
     """
+    from ddgc_bench.geometry.se3 import invert_pose
 
     k = int(target)
     world_T_obj = np.asarray(world_T_object, dtype=np.float64)
@@ -112,6 +109,8 @@ def scene_of(others: "Mapping[str, tuple[trimesh.Trimesh, np.ndarray]] | Sequenc
     """A :class:`~ddgc_bench.geometry.collision.CollisionScene` of the non-target objects
     ``{name: (mesh (object frame), world_T_object (4, 4))}`` (or a sequence of pairs) and the
     table top at ``table_height`` (None: no table)."""
+    from ddgc_bench.geometry.collision import CollisionScene
+    from ddgc_bench.geometry.se3 import check_rigid
 
     if not isinstance(others, Mapping):
         others = {str(i): v for i, v in enumerate(others)}
@@ -125,6 +124,9 @@ def scene_of(others: "Mapping[str, tuple[trimesh.Trimesh, np.ndarray]] | Sequenc
 
 
 def _world_links(world_T_hand: np.ndarray, joints: np.ndarray, hand) -> np.ndarray:
+    from ddgc_bench.geometry.se3 import check_rigid
+    from ddgc_bench.hand.kinematics import forward_kinematics_joints
+
     W = check_rigid(world_T_hand, "world_T_hand")
     if W.ndim == 2:
         W = W[None]
@@ -136,6 +138,9 @@ def label_collisions(world_T_hand: np.ndarray, joints: np.ndarray, scene: "Colli
     """Per grasp, collisions of the posed hand with the scene: ``world_T_hand (n, 4, 4)``,
     ``joints (n, 8)`` -> ``object flags (n, n_objects) bool`` (order ``scene.names``) and
     ``table flags (n,) bool``."""
+    from ddgc_bench.geometry.collision import collision_flags
+    from ddgc_bench.hand.model import BARRETT
+    from ddgc_bench.hand.surface import fcl_link_geometry
 
     hand = hand or BARRETT
     links = _world_links(world_T_hand, joints, hand)
@@ -153,6 +158,7 @@ def collision_free(object_flags: np.ndarray, table_flags: np.ndarray,
 def static_links(hand: "HandModel | None" = None) -> list[int]:
     """Indices of the links that closing the fingers does not move: the palm and the links that
     follow only a spread joint (the BH8-280's two knuckles)."""
+    from ddgc_bench.hand.model import BARRETT
 
     hand = hand or BARRETT
     return [i for i, link in enumerate(hand.links)
@@ -166,6 +172,9 @@ def static_collisions(world_T_hand: np.ndarray, spread: np.ndarray, scene: "Coll
     ``table flags (n,) bool``. Closing keeps the spread, and these links are posed exactly as
     :func:`label_collisions` poses them, so a flag set here is set there for the same hand and
     spread whatever its flexions."""
+    from ddgc_bench.geometry.collision import collision_flags
+    from ddgc_bench.hand.model import BARRETT, dofs_to_joints
+    from ddgc_bench.hand.surface import fcl_link_geometry
 
     hand = hand or BARRETT
     W = np.asarray(world_T_hand, dtype=np.float64).reshape(-1, 4, 4)

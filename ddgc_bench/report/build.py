@@ -8,31 +8,15 @@ import shlex
 from pathlib import Path
 from typing import Callable
 
-from ddgc_bench.data.manifest import git_commit, now_iso
+from ddgc_bench.version import __version__
 from ddgc_bench.errors import InputError
 from ddgc_bench.io import atomic_write_text, check_writable
 from ddgc_bench.report import paper
-from ddgc_bench.report.markdown import (
-    relative_prefix,
-    render_markdown,
-    update_benchmark_md,
-)
-from ddgc_bench.report.plots import (
-    FIG4A_FILE,
-    FIG4B_FILE,
-    plot_epsilon_vs_objects,
-    plot_spread_histograms,
-)
+from ddgc_bench.report.markdown import relative_prefix, render_markdown, update_benchmark_md
+from ddgc_bench.report.plots import FIG4A_FILE, FIG4B_FILE, plot_epsilon_vs_objects, plot_spread_histograms
 from ddgc_bench.report.provenance import run_provenance
 from ddgc_bench.report.renders import RENDER_DIR, render_examples
-from ddgc_bench.report.tables import (
-    by_level,
-    cell_table,
-    columns,
-    load_results,
-    spread_histograms,
-)
-from ddgc_bench.version import __version__
+from ddgc_bench.report.tables import by_level, cell_table, columns, load_results, spread_histograms
 
 log = logging.getLogger(__name__)
 
@@ -74,6 +58,7 @@ def write_report(results: list, out, *, seed: int = 0, n_boot: int = 2000, rende
     without it runs of different qualities are reported side by side, each labelled.
     Returns the report dict (what ``report.json`` holds).
     """
+    from ddgc_bench.data.manifest import git_commit, now_iso
 
     step = on_step or (lambda what: log.info("%s", what))
     if n_boot < 1:

@@ -7,7 +7,6 @@ import shlex
 from collections import Counter
 from pathlib import Path
 
-from ddgc_bench.data.schema import MANIFEST_FILE
 from ddgc_bench.report.tables import RunResult
 
 
@@ -42,6 +41,7 @@ def command_note(r: RunResult) -> str | None:
 def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
     """The ``ddgc-bench gen`` command and config of a dataset, from its manifest (None, None when
     the dataset is not there any more)."""
+    from ddgc_bench.data.schema import MANIFEST_FILE
 
     path = Path(dataset_path) / MANIFEST_FILE
     try:

@@ -15,13 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ddgc_bench.data.reader import open_dataset
-from ddgc_bench.hand import BARRETT, world_link_poses
-from ddgc_bench.hand.meshgen import load_link_meshes
-from ddgc_bench.objects import get_object_set
-from ddgc_bench.rendering import orbit_camera, render_meshes, save_png
 from ddgc_bench.report.tables import RunResult, columns
-from ddgc_bench.scenes.preview import MASK_COLOURS
 
 log = logging.getLogger(__name__)
 
@@ -61,11 +55,15 @@ class _Scenes:
         self.meshes: dict[tuple[str, str], object] = {}
 
     def dataset(self, path: str):
+        from ddgc_bench.data.reader import open_dataset
+
         if path not in self.datasets:
             self.datasets[path] = open_dataset(path)
         return self.datasets[path]
 
     def mesh(self, set_name: str, object_id: str):
+        from ddgc_bench.objects import get_object_set
+
         if set_name not in self.sets:
             self.sets[set_name] = get_object_set(set_name)
         key = (set_name, object_id)
@@ -80,6 +78,7 @@ class _Scenes:
 
 def _camera(scene, grasp_T: np.ndarray, target: int, size: int):
     """A 45° camera on the target, from the side of the hand turned by 60° so the fingers show."""
+    from ddgc_bench.rendering import orbit_camera
 
     centre = np.asarray(scene.world_T_object[target][:3, 3], float)
     palm = grasp_T[:3, 3]
@@ -98,6 +97,10 @@ def render_grasp(scene, meshes: list, world_T_hand: np.ndarray, dofs: np.ndarray
     import trimesh
     from PIL import Image
 
+    from ddgc_bench.hand import BARRETT, world_link_poses
+    from ddgc_bench.hand.meshgen import load_link_meshes
+    from ddgc_bench.rendering import render_meshes
+    from ddgc_bench.scenes.preview import MASK_COLOURS
 
     links = world_link_poses(np.asarray(world_T_hand, float)[None], np.asarray(dofs, float)[None],
                              validate=False)[0]
@@ -147,6 +150,7 @@ def render_examples(results: list[RunResult], out: Path, per_method: int = 3, si
     Returns ``{"items": [{"method", "object_set", "scene", "target", "level", "object_id",
     "file" (relative to out), "epsilon", "score"}], "skipped": [{"method", "reason"}]}``.
     """
+    from ddgc_bench.rendering import save_png
 
     methods, _ = columns(results)
     usable: dict[str, dict[tuple, tuple]] = {}

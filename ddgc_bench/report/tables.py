@@ -17,10 +17,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ddgc_bench.config import quality_config
 from ddgc_bench.errors import InputError
 from ddgc_bench.report.paper import PAPER_METHODS, PAPER_SETS, TABLE1_ROWS
-from ddgc_bench.runner.run import RUN_FILE, load_records, load_run
 
 #: per-target means reported per cell (Table I rows, then the time for all N grasps)
 MEAN_KEYS = (*TABLE1_ROWS, "time_n_grasps_s")
@@ -90,6 +88,8 @@ def method_label(config: dict) -> str:
 
 
 def _run_folders(path: Path) -> list[Path]:
+    from ddgc_bench.runner.run import RUN_FILE
+
     if not path.exists():
         raise InputError(f"{path}: no such results folder; give folders made by `ddgc-bench run`")
     if (path / RUN_FILE).is_file():
@@ -109,6 +109,8 @@ def load_results(paths, quality: str | None = None) -> list[RunResult]:
     the same target of the same dataset are refused (they would count it twice). ``quality``
     (one of :data:`~ddgc_bench.config.QUALITIES`): every run must have been made with it.
     """
+    from ddgc_bench.config import quality_config
+    from ddgc_bench.runner.run import load_records, load_run
 
     if quality is not None:
         quality_config(quality)  # an unknown name -> did-you-mean

@@ -45,21 +45,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ddgc_bench.config import (
-    DEFAULT_PAPER_CODE,
-    DEFAULT_QUALITY,
-    DEFAULT_TOLERANCES,
-    PaperCodeConfig,
-    QualityConfig,
-    Tolerances,
-)
+from ddgc_bench.config import (DEFAULT_PAPER_CODE, DEFAULT_QUALITY, DEFAULT_TOLERANCES, PaperCodeConfig,
+                               QualityConfig, Tolerances)
 from ddgc_bench.hand.kinematics import forward_kinematics_joints, pose_link_points
 from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.hand.model import BARRETT, dofs_to_joints
-from ddgc_bench.methods.contract import MethodOutput, SceneInput, limit_dofs
+from ddgc_bench.methods.contract import MethodOutput, SceneInput
 from ddgc_bench.metrics.evaluator import Closing, ObjectGeometry, evaluate_grasps
-from ddgc_bench.metrics.interpenetration import hand_interpenetration
-from ddgc_bench.metrics.paper_code import paper_code_scores, target_samples
 from ddgc_bench.metrics.scene import collision_free as collision_free_of
 from ddgc_bench.metrics.scene import label_collisions, scene_of, target_frame
 
@@ -167,6 +159,7 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     ``"epsilon"`` or ``"paper-code"`` (module notes, step 5); a grasp whose paper-code value
     raises gets NaN there (logged), its other figures are unaffected.
     """
+    from ddgc_bench.methods.contract import limit_dofs
 
     k = scene.target
     n = len(out.world_T_hand)
@@ -217,6 +210,8 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     world_objs = [g.mesh.copy().apply_transform(world_T_obj[j]) for j, g in enumerate(geometry)]
 
     def penetration(i):
+        from ddgc_bench.metrics.interpenetration import hand_interpenetration
+
         posed = [meshes[link.mesh].copy().apply_transform(world_links[int(i[0]), l])
                  for l, link in enumerate(BARRETT.links)]
         pen = hand_interpenetration(posed, world_objs, scene.table_height)
@@ -257,6 +252,7 @@ def _paper_code_column(obj_T_hand: np.ndarray, spread: np.ndarray, target: Objec
     """The paper code's value and touching parts of hands ``obj_T_hand (n, 4, 4)`` with
     ``spread (n,)``: ``(value (n,), parts (n,) int)``; a grasp whose computation raises on its
     own gets NaN and 0 (logged)."""
+    from ddgc_bench.metrics.paper_code import paper_code_scores, target_samples
 
     n = len(obj_T_hand)
     samples = target_samples(target.mesh, config)

@@ -28,20 +28,10 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddgc_bench.config import DEFAULT_PAPER_CODE, quality_config
-from ddgc_bench.data.manifest import git_commit, now_iso, scene_level, worker_object_set
-from ddgc_bench.data.reader import open_dataset
-from ddgc_bench.data.verify import require_intact
+from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.executors import SerialExecutor
 from ddgc_bench.jobs.ledger import commit_unit, read_unit, unit_problem
-from ddgc_bench.lock import folder_lock
-from ddgc_bench.methods import get_method, load_method_class
-from ddgc_bench.methods.conformance import scene_input_from
-from ddgc_bench.methods.contract import MethodError, check_output
-from ddgc_bench.metrics.scene import object_geometry
-from ddgc_bench.runner.evaluate import score_grasps
 from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
@@ -75,6 +65,8 @@ class RunConfig:
     quality: str = "exact"
 
     def check(self) -> None:
+        from ddgc_bench.config import quality_config
+
         quality_config(self.quality)  # an unknown name -> did-you-mean
         if self.n_grasps < 1:
             raise InputError(f"--grasps {self.n_grasps}: must be at least 1")
@@ -117,6 +109,7 @@ def plan_targets(dataset, limit: int | None = None,
     """``(scene index, target object index)`` for every object of every available scene, in
     dataset order; ``scenes_per_level``: only the first K scenes of each level (a stratified
     subset); then cut to the first ``limit``."""
+    from ddgc_bench.data.manifest import scene_level
 
     seen: dict[int, int] = {}
     targets = []
@@ -142,6 +135,7 @@ def configured_method(config: RunConfig) -> tuple[Any, dict[str, str]]:
     hook, where it has one): ``(method, {role: sha256 of each input file})``. A configuration
     that cannot work (bad options, a missing, unreadable or foreign checkpoint) raises its
     one-line :class:`~ddgc_bench.errors.DdgcBenchError`: the run's error, never a target's."""
+    from ddgc_bench.methods import get_method
 
     try:
         method = get_method(config.method, **config.method_options)
@@ -173,6 +167,8 @@ def _method(config: RunConfig):
 
 
 def _geometry(object_set, object_id: str):
+    from ddgc_bench.metrics.scene import object_geometry
+
     geo = _worker_cache.setdefault("geometry", {})
     if object_id not in geo:
         rec = object_set.get(object_id)
@@ -182,6 +178,10 @@ def _geometry(object_set, object_id: str):
 
 def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
     """Run the method on one target and score it; failures are returned as records, not raised."""
+    from ddgc_bench.methods.conformance import scene_input_from
+    from ddgc_bench.methods.contract import MethodError, check_output
+    from ddgc_bench.config import quality_config
+    from ddgc_bench.runner.evaluate import score_grasps
 
     record: dict[str, Any] = {"scene": int(scene.index), "target": int(target), "level": int(scene.level),
                               "object_id": scene.object_ids[target],
@@ -236,6 +236,7 @@ class RunShardJob:
 
 def run_shard(job: RunShardJob) -> list[dict]:
     """Evaluate every target of a shard (module level, so executors can pickle it)."""
+    from ddgc_bench.data.reader import open_dataset
 
     records = []
     with open_dataset(job.config.data) as ds:
@@ -291,6 +292,9 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     shard or an edited manifest, and the command that repairs it), and ``out`` is locked for
     the call (LockError when another process writes it).
     """
+    from ddgc_bench.data.verify import require_intact
+    from ddgc_bench.lock import folder_lock
+    from ddgc_bench.methods import load_method_class
 
     config.check()
     load_method_class(config.method)  # unknown method -> did-you-mean before any work
@@ -302,6 +306,10 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
 def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_shard: Callable[[int], None] | None = None,
                    on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
+    from ddgc_bench.data.manifest import git_commit, now_iso
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.jobs.executors import SerialExecutor
+
     out = Path(out)
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
@@ -360,6 +368,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
 def _quality_doc(name: str) -> dict:
     """``run.json``'s ``quality``: the run's quality, the ε conventions and the paper-code
     constants its records were scored with."""
+    from ddgc_bench.config import DEFAULT_PAPER_CODE, quality_config
 
     return {"name": name, "epsilon": asdict(quality_config(name)), "paper_code": asdict(DEFAULT_PAPER_CODE)}
 

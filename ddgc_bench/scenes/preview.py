@@ -7,8 +7,6 @@ from collections.abc import Mapping
 import numpy as np
 
 from ddgc_bench.errors import InputError
-from ddgc_bench.hand import BARRETT, world_link_poses
-from ddgc_bench.hand.meshgen import load_link_meshes
 from ddgc_bench.rendering import Camera, render_meshes
 
 from .scene import Scene
@@ -126,6 +124,8 @@ def draw_grasps(scene: Scene, world_T_hand: np.ndarray, dofs: np.ndarray,
     rendered in (depth-tested against the scene), each see-through (:data:`GRASP_ALPHA`) with an
     opaque outline so the objects stay visible, green when ``collision_free (n,)`` is 1, red when
     0, white when -1 or not given: ``(H, W, 3) uint8``."""
+    from ddgc_bench.hand import BARRETT, world_link_poses
+    from ddgc_bench.hand.meshgen import load_link_meshes
 
     rgb = scene.rgb.copy()
     if len(world_T_hand) == 0:

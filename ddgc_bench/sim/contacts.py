@@ -53,9 +53,8 @@ from typing import Sequence
 import numpy as np
 
 from ddgc_bench.config import DEFAULT_TOLERANCES
-from ddgc_bench.errors import InputError, unknown_name_error
+from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.fields import DistanceField
-from ddgc_bench.sim.torsion import contact_torsion_from_vertices
 
 __all__ = ["Contacts", "find_contacts", "merge_contacts", "make_contacts", "graspit_contacts",
            "select_contacts", "contact_torsion", "CONTACT_MODELS"]
@@ -250,6 +249,7 @@ def select_contacts(contacts: Contacts, model: str = DEFAULT_TOLERANCES.contact_
         return graspit_contacts(contacts)
     if model == "merged":
         return merge_contacts(contacts, merge_cell, max_per_link)
+    from ddgc_bench.errors import unknown_name_error
 
     raise unknown_name_error("contact model", str(model), CONTACT_MODELS)
 
@@ -264,6 +264,7 @@ def contact_torsion(contacts: Contacts, object_mesh, frame_T_link, link_meshes,
     contacts were found with); link_meshes: L link meshes (link frame), in link order.
     Returns the contacts with ``torsion (N,)`` (m).
     """
+    from ddgc_bench.sim.torsion import contact_torsion_from_vertices
 
     if len(contacts) == 0:
         return contacts
