@@ -109,10 +109,15 @@ class SceneGraspDataset(torch.utils.data.Dataset):
     ``cfg.yaw_aligned`` the camera-yaw-aligned frame); only scenes of ``cfg.train_levels`` (all
     when empty) are read. After construction ``type_spreads`` and
     ``type_dofs`` hold the grasp types found (see :class:`~ddgc_model.config.ModelConfig`).
+
+    labels: ``{(scene, target): GraspLabels}`` from :func:`~ddgc_model.run_labels.run_labels`
+    (a run's best-scored grasps, every one usable) in place of the dataset's own grasp labels;
+    only the labelled scenes are read, and each labelled object must be the dataset's
+    (``labels_run`` names the run in that error). The dataset then needs no grasps.
     """
 
     def __init__(self, path, cfg: ModelConfig, seed: int = 0, scenes: list[int] | None = None,
-                 progress=None) -> None:
+                 progress=None, labels: dict | None = None, labels_run: str | None = None) -> None:
         from ddgc_bench.data.manifest import check_grasp_labels, scene_level
         from ddgc_bench.data.reader import open_dataset
         from ddgc_bench.objects import get_object_set
@@ -121,10 +126,18 @@ class SceneGraspDataset(torch.utils.data.Dataset):
         self.cfg, self.seed, self.epoch = cfg, int(seed), 0
         self.items: list[_Item] = []
         with open_dataset(path) as ds:
-            if not ds.config.grasps:
+            if labels is not None:  # labels from a run (ddgc_model.run_labels) replace the dataset's
+                from ddgc_model.run_labels import check_labels
+
+                labelled = sorted({s for s, _ in labels})
+                check_labels(labels, {i: list(ds.scene(i).object_ids) for i in labelled if i in ds.indices},
+                             labels_run or "labels", path)
+                scenes = labelled if scenes is None else sorted(set(scenes) & set(labelled))
+            elif not ds.config.grasps:
                 raise DataError(f"{path}: the dataset has no grasps; make one with `ddgc-bench gen` "
                                 "(grasps are on by default, do not pass --no-grasps)")
-            check_grasp_labels(ds.config, path)
+            else:
+                check_grasp_labels(ds.config, path)
             if len(ds) == 0:
                 raise DataError(f"{path}: the dataset holds no finished scenes; run `ddgc-bench gen` first")
             objset = get_object_set(ds.config.object_set)
@@ -163,19 +176,19 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                     obj_pose[k] = T
                     sdf_index[k] = sdf_rows.get(oid, 0)
                 for k in range(sc.level):
-                    g = sc.grasps.get(k)
+                    g = sc.grasps.get(k) if labels is None else labels.get((i, k))
                     if g is None or len(g) == 0:
                         continue
-                    good = g.collision_free & (g.epsilon > 0)
+                    good = (g.collision_free if labels is None else np.ones(len(g), bool)) & (g.epsilon > 0)
                     if cfg.train_cone_deg < 180.0:  # the approach axis is the palm's +z
                         good &= -g.poses[:, 2, 2] >= np.cos(np.radians(cfg.train_cone_deg))
                     if good.any() and cfg.good_quantile > 0:
                         good &= g.epsilon >= np.quantile(g.epsilon[good], cfg.good_quantile)
-                    if not good.any():
+                    if not good.any() and labels is None:
                         good = g.collision_free.copy()
                     if not good.any():
                         continue
-                    all_spread.append(g.spread[good])
+                    all_spread.append(g.spread[good] if labels is None else g.dofs[good, 0])
                     all_dofs.append(g.dofs[good])
                     poses = net_T_world[None] @ g.poses[good]
                     self.items.append(_Item(

@@ -24,6 +24,7 @@ resumes; the loss history goes to ``<out>.losses.csv`` and ``<out>.losses.png``.
 from __future__ import annotations
 
 import logging
+import math
 import os
 import time
 from collections.abc import Callable
@@ -45,7 +46,7 @@ from ddgc_model.refinement import TABLE_CONTACT, FingerRefinement
 
 log = logging.getLogger(__name__)
 
-__all__ = ["TrainResult", "Validation", "train_model", "generator_losses", "training_refinement", "training_seeds", "sweep_dofs",
+__all__ = ["TrainResult", "Validation", "train_model", "best_path", "generator_losses", "training_refinement", "training_seeds", "sweep_dofs",
            "LOSS_COLUMNS"]
 
 LOSS_COLUMNS = ("epoch", "step", "seconds", "D_loss", "wasserstein", "D_gp", "G_adv", "contact",
@@ -158,6 +159,28 @@ def _write_curves(out: Path, history: list[dict]) -> None:
     plot_columns(out.with_suffix(".losses.png"), history, [(k, k) for k in keys])
 
 
+def best_path(out: str | os.PathLike) -> Path:
+    """Where training keeps the checkpoint of its best validation epoch: ``<out>.best.pt``."""
+    out = Path(out)
+    return out.with_name(out.stem + ".best" + out.suffix)
+
+
+def _keep_if_best(out: Path, history: list[dict]) -> None:
+    """Copy the checkpoint just validated to :func:`best_path` when its validation top-10 ε is
+    the highest so far (ties keep the earlier epoch): the validation curve of a GAN rises and
+    falls (issue #16), so the last epoch is not the one to ship."""
+    from ddgc_bench.io import atomic_write_bytes
+
+    scored = [h for h in history if isinstance(h.get("val_top10_epsilon"), float)
+              and math.isfinite(h["val_top10_epsilon"])]
+    if not scored or scored[-1] is not history[-1]:
+        return
+    if all(h["val_top10_epsilon"] < history[-1]["val_top10_epsilon"] for h in scored[:-1]):
+        atomic_write_bytes(best_path(out), out.read_bytes())
+        log.info("epoch %d is the best validated so far (top-10 ε %.4f): %s", history[-1]["epoch"],
+                 history[-1]["val_top10_epsilon"], best_path(out))
+
+
 def _model_state(model: GraspModel) -> dict:
     return {k: v.detach().clone() for k, v in model.state_dict().items()}
 
@@ -166,7 +189,7 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
                 device: str = "cpu", seed: int = 0, max_minutes: float | None = None,
                 resume: bool = True, on_progress: Callable[[str, int, int], None] | None = None,
                 threads: int | None = None, scenes: list[int] | None = None,
-                val: Validation | None = None) -> TrainResult:
+                val: Validation | None = None, labels: str | os.PathLike | None = None) -> TrainResult:
     """Train (or resume training) a model of ``cfg`` on dataset ``data`` into checkpoint ``out``.
 
     epochs: total epochs (default ``cfg.epochs``); max_minutes: stop after the first epoch that
@@ -174,7 +197,9 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     holds a checkpoint of the same method (its config wins, except the number of epochs).
     on_progress(stage, done, total): stage ``"load"`` (scenes) or ``"train"`` (iterations).
     scenes: train on these dataset indices only (default: all). val: score a held-out dataset
-    by the harness every few epochs (:class:`Validation`).
+    by the harness every few epochs (:class:`Validation`). labels: a ``ddgc-bench run`` folder
+    made on ``data`` whose best-scored grasps are the labels (:mod:`ddgc_model.run_labels`);
+    a resumed training must name the same run (its sha256 is recorded in the checkpoint).
     The checkpoint is locked for the call (``<out>.lock``; LockError when another process
     trains into it).
     """
@@ -185,14 +210,16 @@ def train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLik
     with file_lock(out, "train"):  # <out>.lock; LockError when another process trains into out
         return _train_model(cfg, data, out, epochs=epochs, device=device, seed=seed,
                             max_minutes=max_minutes, resume=resume, on_progress=on_progress,
-                            threads=threads, scenes=scenes, val=val)
+                            threads=threads, scenes=scenes, val=val, labels=labels)
 
 
 def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLike, *,
                  epochs: int | None, device: str, seed: int, max_minutes: float | None,
                  resume: bool, on_progress: Callable[[str, int, int], None] | None,
-                 threads: int | None, scenes: list[int] | None, val: Validation | None) -> TrainResult:
+                 threads: int | None, scenes: list[int] | None, val: Validation | None,
+                 labels: str | os.PathLike | None = None) -> TrainResult:
     from ddgc_model.data import SceneGraspDataset
+    from ddgc_model.run_labels import labels_digest, run_labels
 
     if threads:
         torch.set_num_threads(int(threads))
@@ -202,9 +229,18 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
         state = load_checkpoint(out, cfg.method)
         cfg = state["config"]
         log.info("%s: resuming at epoch %d", out, state["train"].get("epoch", 0))
+    label_info = {} if labels is None else {"labels": str(Path(labels).resolve()),
+                                            "labels_sha256": labels_digest(labels)}
+    if state is not None and (state.get("info") or {}).get("labels_sha256") != label_info.get("labels_sha256"):
+        was = (state.get("info") or {}).get("labels") or "the dataset's own labels"
+        raise InputError(f"{out}: was trained on {was}, not on "
+                         f"{label_info.get('labels') or 'the dataset labels'}; "
+                         "train into a new --out (or pass --restart)")
     total_epochs = int(epochs if epochs is not None else cfg.epochs)
     dataset = SceneGraspDataset(data, cfg, seed=seed, scenes=scenes,
-                                progress=(lambda d, t: on_progress("load", d, t)) if on_progress else None)
+                                progress=(lambda d, t: on_progress("load", d, t)) if on_progress else None,
+                                labels=run_labels(labels) if labels is not None else None,
+                                labels_run=None if labels is None else str(labels))
     if cfg.n_types and not cfg.type_dofs:
         cfg = cfg.replace(n_types=len(dataset.type_spreads),
                           type_spreads=tuple(float(s) for s in dataset.type_spreads),
@@ -231,7 +267,7 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
         history = list(state["train"].get("history", []))
         if "rng" in state["train"]:
             gen.set_state(state["train"]["rng"])
-    info = {"data": str(Path(data).resolve()), "seed": seed, "n_items": len(dataset),
+    info = {"data": str(Path(data).resolve()), "seed": seed, "n_items": len(dataset), **label_info,
             **({"val_data": str(Path(val.data).resolve())} if val is not None else {})}
     t_start = time.perf_counter()
     seconds_before = float(history[-1]["seconds"]) if history else 0.0
@@ -303,6 +339,7 @@ def _train_model(cfg: ModelConfig, data: str | os.PathLike, out: str | os.PathLi
             log.info("epoch %d validation: %s", epoch + 1, figures)
             save(epoch + 1, step)  # the same weights, the history with the figures
             write_validation(out, history)
+            _keep_if_best(out, history)
         _write_curves(out, history)
         log.info("epoch %d/%d: %s", epoch + 1, total_epochs, {k: round(v, 4) for k, v in last.items()})
         if stop:

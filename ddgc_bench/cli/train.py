@@ -10,12 +10,13 @@ from rich.console import Console
 from ddgc_bench.cli.checks import dataset_exists
 from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
+from ddgc_bench.errors import InputError
 from ddgc_bench.signals import terminate_as_interrupt
 
 out = Console(soft_wrap=True, highlight=False)
 
 
-def _check(method: str, data: Path, val_data: Path | None = None, **_) -> None:
+def _check(method: str, data: Path, val_data: Path | None = None, labels: Path | None = None, **_) -> None:
     """The names and paths, before the method's module (torch...) is imported."""
     from ddgc_bench.methods.registry import check_trainable_name
 
@@ -23,6 +24,9 @@ def _check(method: str, data: Path, val_data: Path | None = None, **_) -> None:
     dataset_exists(data, "--data", "--set train")
     if val_data is not None:
         dataset_exists(val_data, "--val-data", "--set train --seed 1")
+    if labels is not None and not (labels / "run.json").is_file():
+        raise InputError(f"--labels {labels}: no run.json there; pass the --out folder of a "
+                         f"`ddgc-bench run` made on {data}")
 
 
 @click.command("train", cls=Command, precheck=_check)
@@ -45,16 +49,21 @@ def _check(method: str, data: Path, val_data: Path | None = None, **_) -> None:
 @click.option("--restart", is_flag=True, help="Ignore an existing checkpoint at --out (overwrite it).")
 @click.option("--val-data", type=click.Path(path_type=Path), default=None,
               help="Held-out dataset scored by the harness during training (as `ddgc-bench run` "
-                   "scores it); figures to <out>.val.csv and <out>.val.png.")
+                   "scores it); figures to <out>.val.csv and <out>.val.png, and the best "
+                   "validated epoch's checkpoint to <out>.best.pt.")
 @click.option("--val-every", type=click.IntRange(1), default=5, show_default=True,
               help="Validate every N epochs (and after the last).")
 @click.option("--val-targets", type=click.IntRange(1), default=20, show_default=True,
               help="Validation targets: the first M of --val-data.")
 @click.option("--val-grasps", type=click.IntRange(1), default=20, show_default=True,
               help="Grasps per validation target (run seed 0).")
+@click.option("--labels", type=click.Path(file_okay=False, path_type=Path), default=None,
+              help="Learn from the best-scored grasps of a `ddgc-bench run` folder made on --data "
+                   "(its stored top grasps with a positive score) instead of the dataset's labels.")
 def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: int | None,
           max_minutes: float | None, device: str, seed: int, threads: int | None, restart: bool,
-          val_data: Path | None, val_every: int, val_targets: int, val_grasps: int) -> None:
+          val_data: Path | None, val_every: int, val_targets: int, val_grasps: int,
+          labels: Path | None) -> None:
     """Train METHOD on a dataset; writes the checkpoint after every epoch (Ctrl-C keeps the last
     one, the same command resumes), plus <out>.losses.csv and <out>.losses.png; with --val-data
     also validation figures (top-10 ε, collision-free, below the table) every --val-every
@@ -78,7 +87,7 @@ def train(method: str, data: Path, out_path: Path | None, preset: str, epochs: i
 
         result = train_model(cfg, data, out_path, epochs=epochs, device=device, seed=seed,
                              max_minutes=max_minutes, resume=not restart, on_progress=progress,
-                             threads=threads,
+                             threads=threads, labels=labels,
                              val=Validation(str(val_data), val_every, val_targets, val_grasps)
                              if val_data is not None else None)
     last = ", ".join(f"{k} {v:.4g}" for k, v in result.last.items())

@@ -25,6 +25,18 @@ def test_train_missing_data_names_the_gen_command(capsys, tmp_path):
     assert code == 2 and "ddgc-bench gen" in err and len(err.strip().splitlines()) == 1
 
 
+def test_train_labels_that_are_no_run_folder_is_one_line(capsys, tmp_path):
+    from ddgc_bench.data import GenConfig, generate_dataset
+
+    generate_dataset(tmp_path / "ds", GenConfig(object_set="household", levels=(1,), scenes_per_level=1,
+                                                image_size=32, scenes_per_shard=1, grasps=False))
+    code, _, err = run(["train", "--data", str(tmp_path / "ds"), "--labels", str(tmp_path),
+                        "--out", str(tmp_path / "c.pt")], capsys)
+    assert code == 2 and len(err.strip().splitlines()) == 1
+    assert f"--labels {tmp_path}: no run.json there" in err and "ddgc-bench run" in err
+    assert not (tmp_path / "c.pt").exists()
+
+
 def test_train_a_method_that_does_not_train_is_one_line(capsys, tmp_path):
     from ddgc_bench.data import GenConfig, generate_dataset
 

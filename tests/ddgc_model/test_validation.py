@@ -30,3 +30,18 @@ def test_two_epochs_validated_every_epoch_write_two_finite_rows(dataset, tmp_pat
     from ddgc_model.method import _loaded
 
     assert not [k for k in _loaded if k[0] == str(out.resolve())]  # no model kept per validation
+
+
+def test_the_best_validated_epoch_is_kept_beside_the_checkpoint(dataset, tmp_path):
+    from ddgc_model.train import best_path
+
+    out = tmp_path / "b.pt"
+    cfg = model_config("ddgc", "cpu-small", **SMALL)
+    train_model(cfg, dataset, out, epochs=3, seed=2, val=Validation(str(dataset), every=1, targets=2, grasps=4))
+    hist = load_checkpoint(out)["train"]["history"]
+    eps = [h["val_top10_epsilon"] for h in hist]
+    best = load_checkpoint(best_path(out))
+    want = 1 + eps.index(max(eps))  # the first epoch with the highest figure
+    assert best["train"]["epoch"] == want
+    assert best["train"]["history"][-1]["val_top10_epsilon"] == max(eps)
+    assert best_path(out).name == "b.best.pt"
