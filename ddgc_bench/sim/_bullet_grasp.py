@@ -16,7 +16,7 @@ import os
 
 import numpy as np
 
-from ddgc_bench.geometry.se3 import invert_pose, make_pose, matrix_to_quat_xyzw, quat_xyzw_to_matrix
+from ddgc_bench.geometry.se3 import invert_pose, make_pose, matrix_to_quat_xyzw
 from ddgc_bench.hand.model import BARRETT
 from ddgc_bench.hand.urdf import revolute_joint_name, urdf_path
 from ddgc_bench.pybullet_client import _silence_c_output, p
@@ -68,7 +68,12 @@ def pose_change(before: np.ndarray, after: np.ndarray) -> np.ndarray:
 
 
 def _pose(pos, quat) -> np.ndarray:
-    return make_pose(quat_xyzw_to_matrix(np.asarray(quat, np.float64))[0], np.asarray(pos, np.float64))
+    """A PyBullet (position, quaternion) -> ``(4, 4)`` (PyBullet's own conversion: this runs
+    every few steps, where the batched numpy one costs more than the physics)."""
+    T = np.eye(4)
+    T[:3, :3] = np.reshape(p.getMatrixFromQuaternion(quat), (3, 3))
+    T[:3, 3] = pos
+    return T
 
 
 def _pq(T: np.ndarray) -> tuple[list[float], list[float]]:
@@ -121,6 +126,13 @@ class _Objects:
     def pose(self, k: int) -> np.ndarray:
         return _pose(*p.getBasePositionAndOrientation(self.bodies[k], physicsClientId=self.cid)) @ self.inertial_T_object[k]
 
+    def at_rest(self, speed: float, angular_speed: float) -> bool:
+        for b in self.bodies:
+            lin, ang = p.getBaseVelocity(b, physicsClientId=self.cid)
+            if math.hypot(*lin) > speed or math.hypot(*ang) > angular_speed:
+                return False
+        return True
+
     def com(self, k: int) -> np.ndarray:
         return np.asarray(p.getBasePositionAndOrientation(self.bodies[k], physicsClientId=self.cid)[0])
 
@@ -153,6 +165,7 @@ class _Hand:
         ppos, pquat = _pq(self.inertial_T_palm)
         self.constraint = p.createConstraint(self.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], ppos, pos,
                                              pquat, quat, physicsClientId=cid)
+        self._quat = quat
         p.changeConstraint(self.constraint, pos, quat, maxForce=config.hand_max_force, physicsClientId=cid)
         self.torque = np.empty(8)
         self.torque[list(SPREAD_JOINTS)] = config.spread_torque
@@ -177,8 +190,14 @@ class _Hand:
             self.servo(j, joints[j])
 
     def move_to(self, world_T_palm: np.ndarray) -> None:
-        pos, quat = _pq(world_T_palm)
-        p.changeConstraint(self.constraint, pos, quat, maxForce=self.config.hand_max_force, physicsClientId=self.cid)
+        """Set the constraint's target to the palm pose ``world_T_palm`` (4, 4)."""
+        self._quat = _pq(world_T_palm)[1]
+        self.move_palm_to(world_T_palm[:3, 3])
+
+    def move_palm_to(self, position: np.ndarray) -> None:
+        """Move the constraint's target to ``position`` (3,), the orientation kept."""
+        p.changeConstraint(self.constraint, position.tolist(), self._quat, maxForce=self.config.hand_max_force,
+                           physicsClientId=self.cid)
 
     def palm(self) -> np.ndarray:
         return _pose(*p.getBasePositionAndOrientation(self.body, physicsClientId=self.cid)) @ self.inertial_T_palm
@@ -207,7 +226,7 @@ class _Hand:
 class _Trial:
     def __init__(self, meshes, W, table_height, target, H, dofs, config, frictions):
         self.c = config
-        self.W0, self.target, self.H = W, target, H
+        self.target, self.H = target, H
         f_obj, f_hand, f_table = frictions
         cid = self.cid = _client()
         p.resetSimulation(physicsClientId=cid)
@@ -223,6 +242,13 @@ class _Trial:
         p.changeDynamics(self.table, -1, lateralFriction=f_table, physicsClientId=cid)
         self.objects = _Objects(cid, meshes, W, config.density, f_obj)
         self.target_body = self.objects.bodies[target]
+        self.steps = 0
+        self.out = {"failure": "", "phase": "pregrasp", "target_lift": 0.0, "target_offset": [0.0, 0.0],
+                    "close_contacts": 0, "close_parts": 0, "end_contacts": 0, "approach_detail": "",
+                    "settle_steps": 0}
+        self.settle()
+        #: the poses the trial's motions are measured from: the scene after the settle
+        self.W_start = self.objects.poses()
         start = np.zeros(8)
         start[list(SPREAD_JOINTS)] = dofs[0]
         if config.approach_flexion == "given":
@@ -234,9 +260,7 @@ class _Trial:
         self.pregrasp = H.copy()
         self.pregrasp[:3, 3] -= config.pregrasp_offset * self.approach_dir
         self.hand = _Hand(cid, self.pregrasp, start, config, f_hand)
-        self.steps = 0
-        self.out = {"failure": "", "phase": "pregrasp", "target_lift": 0.0, "target_offset": [0.0, 0.0],
-                    "close_contacts": 0, "close_parts": 0, "end_contacts": 0, "approach_detail": ""}
+        self.touched: set[int] = set()  # objects the hand touched during the approach
 
     def step(self, force: np.ndarray | None = None) -> None:
         if force is not None:
@@ -249,20 +273,35 @@ class _Trial:
         return max(1, int(math.ceil(seconds / self.c.time_step - 1e-9)))
 
     # ------------------------------------------------------------------ phases
+    def settle(self) -> None:
+        """The objects alone, until all rest or ``settle_time`` is spent (a stored scene may hold
+        an object still rocking; the trial should not blame that on the hand)."""
+        c = self.c
+        n = int(round(c.settle_time / c.time_step))
+        for i in range(1, n + 1):
+            self.step()
+            if i % c.check_every == 0 and self.objects.at_rest(c.rest_speed, c.rest_angular_speed):
+                break
+        self.out["settle_steps"] = self.steps
+
     def approach_problem(self, commanded: np.ndarray | None) -> str:
         c = self.c
         for ct in self.hand.contacts():
             if ct[8] < -c.approach_penetration:
                 what = "the table" if ct[2] == self.table else f"object {self.objects.bodies.index(ct[2])}"
                 return f"hand penetrates {what} by {-ct[8]:.4f} m"
+            if ct[2] != self.table:
+                self.touched.add(self.objects.bodies.index(ct[2]))
         if commanded is not None:
             lag = float(np.linalg.norm(self.hand.palm()[:3, 3] - commanded[:3, 3]))
             if lag > c.approach_track_tolerance:
                 return f"palm {lag:.4f} m off its approach path"
-        moved = pose_change(self.W0, self.objects.poses())
-        for k, (t, r) in enumerate(moved):
-            if t > c.approach_object_translation or r > c.approach_object_rotation:
-                return f"object {k} moved {t:.4f} m, {math.degrees(r):.1f} deg"
+        if self.touched:
+            moved = pose_change(self.W_start, self.objects.poses())
+            for k in sorted(self.touched):
+                t, r = moved[k]
+                if t > c.approach_object_translation or r > c.approach_object_rotation:
+                    return f"object {k} pushed {t:.4f} m, {math.degrees(r):.1f} deg"
         return ""
 
     def approach(self) -> bool:
@@ -275,7 +314,7 @@ class _Trial:
             cmd = self.pregrasp.copy()
             for i in range(1, n + 1):
                 cmd[:3, 3] = self.pregrasp[:3, 3] + (i / n) * c.pregrasp_offset * self.approach_dir
-                self.hand.move_to(cmd)
+                self.hand.move_palm_to(cmd[:3, 3])
                 self.step()
                 if i % c.check_every == 0 or i == n:
                     problem = self.approach_problem(cmd)
@@ -340,7 +379,7 @@ class _Trial:
         ok = True
         for i in range(1, n + 1):
             cmd[2, 3] = start[2, 3] + (i / n) * c.lift_height
-            self.hand.move_to(cmd)
+            self.hand.move_palm_to(cmd[:3, 3])
             self.step()
             if (i % c.check_every == 0 or i == n) and not self.held():
                 ok = False
@@ -386,8 +425,8 @@ class _Trial:
         dofs[0] = 0.5 * (q[SPREAD_JOINTS[0]] + q[SPREAD_JOINTS[1]])
         for f in range(3):
             dofs[1 + f] = max(q[PROXIMAL_JOINTS[f]], q[DISTAL_JOINTS[f]] / _DISTAL_RATIO)
-        self.out.update(final_world_T_object=self.objects.poses(), final_dofs=dofs, final_joints=q,
-                        steps=self.steps)
+        self.out.update(start_world_T_object=self.W_start, final_world_T_object=self.objects.poses(),
+                        final_dofs=dofs, final_joints=q, steps=self.steps)
         return self.out
 
 

@@ -4,29 +4,32 @@ One trial, :func:`execute_grasp`, builds the scene from nothing on this process'
 (``resetSimulation`` first, so a trial depends only on its inputs), then runs these phases at a fixed
 time step (:class:`ExecutionConfig` holds every number, with units and why):
 
+0. **Settle**: the table and the objects alone, stepped until every object rests (at most
+   ``settle_time``): a stored scene may hold an object still rocking, and that motion is not the
+   grasp's. Object motions below are measured from the poses after it.
 1. **Pre-grasp**: the open hand (flexions 0, or the given ones with ``approach_flexion="given"``;
    the spread always the grasp's) is placed ``pregrasp_offset`` back along its approach axis
-   (palm +z) from ``world_T_hand``. A hand that already penetrates the table or an object there by
-   more than ``approach_penetration`` fails at once (``"approach_collision"``).
+   (palm +z) from ``world_T_hand``. A hand that penetrates the table or an object there by more
+   than ``approach_penetration`` fails at once (``"approach_collision"``).
 2. **Approach**: the palm is moved in a straight line at ``approach_speed`` to ``world_T_hand``,
    driven by a fixed constraint to the world (no arm: a free-floating hand) whose target pose
    moves and whose force is limited to ``hand_max_force``. The approach fails
    (``"approach_collision"``) when the palm falls behind its target by more than
    ``approach_track_tolerance`` (something stops it), a hand link penetrates the table or an object
-   by more than ``approach_penetration``, or any object, the target included, is pushed by more
-   than ``approach_object_translation`` / ``approach_object_rotation``.
+   by more than ``approach_penetration``, or an object the hand touched, the target included, has
+   been pushed by more than ``approach_object_translation`` / ``approach_object_rotation``.
 3. **Close**: the spread is held by a position servo; each flexion closes under a velocity-limited
    position servo towards its limit with a torque limit: the proximal joint at ``close_speed``
    (``proximal_torque``), the distal joint at 0.333333333 of it (``distal_torque``), the BH8-280's
-   coupling (:mod:`ddgc_bench.hand.model`). Breakaway as :mod:`ddgc_bench.sim.autograsp` defines it
-   (``docs/reference/barrett-bh8-280.md`` §10): a proximal link stopped by contact leaves its distal
-   joint closing (the two servos are separate, so this happens by itself); a distal link that
-   touches while its proximal joint still moves stops the proximal joint there (its servo then
-   holds that angle). The fingers keep their torque for the rest of the trial: that is the grip.
-   Closing ends when every flexion joint has been still for ``close_still_time`` (after
-   ``close_min_time``), or after ``close_max_time``. The target touched then by fewer than two of
-   the hand's four parts (the palm and the three fingers; one part alone cannot hold it) is
-   ``"missed"``.
+   coupling (:mod:`ddgc_bench.hand.model`), up to the coupled limits (140° and 46.7°). Breakaway
+   as :mod:`ddgc_bench.sim.autograsp` defines it (``docs/reference/barrett-bh8-280.md`` §10): a
+   proximal link stopped by contact leaves its distal joint closing (the two servos are separate,
+   so this happens by itself); a distal link that touches while its proximal joint still moves
+   stops the proximal joint there (its servo then holds that angle). The fingers keep their torque
+   for the rest of the trial: that is the grip. Closing ends when every flexion joint has been
+   still for ``close_still_time`` (after ``close_min_time``), or after ``close_max_time``. The
+   target touched then by fewer than two of the hand's four parts (the palm and the three
+   fingers; one part alone cannot hold it) is ``"missed"``.
 4. **Lift**: the palm is raised ``lift_height`` (0.20 m) straight up in world z at ``lift_speed``;
 5. **Hold**: for ``hold_time``;
 6. **Shake**: an external force of ``shake_acceleration`` × the target's mass pushes the target's
@@ -34,27 +37,30 @@ time step (:class:`ExecutionConfig` holds every number, with units and why):
    hand holds still (the disturbance test of the DexGraspNet / BODex family of benchmarks; the
    magnitude and durations here are this module's own choice).
 
-**Held** means the target's pose relative to the palm is within ``success_translation`` (m) and
-``success_rotation`` (rad) of what it was at the end of closing. Not held after the lift or the
-hold is ``"slipped"``, after the shake ``"shaken_off"``; held after everything is success. Every
-other object that moved (start to end of the trial) by more than ``disturbed_translation`` or
-``disturbed_rotation`` is listed in ``disturbed``. A failed phase ends the trial there.
+**Held** means the target's pose relative to the palm is within ``success_translation`` (2 cm)
+and ``success_rotation`` (15°) of what it was at the end of closing; it is checked every
+``check_every`` steps from the lift on, and the trial ends at the first check that fails: not held
+during the lift or the hold is ``"slipped"``, during the shake ``"shaken_off"``; held to the end
+is success. Every other object that moved (start to end of the trial) by more than
+``disturbed_translation`` (1 cm) or ``disturbed_rotation`` (10°) is listed in ``disturbed``.
 
 Physics choices: objects are single convex hulls of their meshes (as the scene settle uses, so a
 settled scene stays at rest; a concave object, a mug or a bowl, is filled in: a finger cannot enter
-its cavity), masses and inertias from the mesh volume and ``density``; the table is a static box.
-The hand is the URDF of :mod:`ddgc_bench.hand.urdf` with its link meshes as convex-hull collision
-shapes (PyBullet's treatment of a mesh collision shape), GraspIt! masses and centres of gravity,
-no self-collision (the fingers and palm do not collide with each other, as in the static
-autograsp). Friction is Coulomb with a cone; the combined coefficient of a contact is the product
-of the two bodies' coefficients (Bullet's rule), so the bodies get coefficients that make each
-pair's product the configured one (:func:`body_frictions`).
+its cavity), masses and inertias (principal axes) from the mesh's volume at ``density``; the table
+is a static box, lowered by the hull margin as in the scene settle. The hand is the URDF of
+:mod:`ddgc_bench.hand.urdf` with its link meshes as convex-hull collision shapes (PyBullet's
+treatment of a mesh collision shape), GraspIt! masses and centres of gravity, no self-collision
+(fingers and palm pass through each other, as in the static autograsp). Friction is Coulomb with
+a cone; the combined coefficient of a contact is the product of the two bodies' coefficients
+(Bullet's rule), so the bodies get coefficients whose products are the configured pairs
+(:func:`body_frictions`).
 
-Limitations: no arm (a free-floating hand, so nothing of an arm's reach or its collisions); convex
-hulls for objects; the BH8-280's worm-gear non-backdrivability is modelled by servos with torque
-limits, not by the drive itself; the torque figures are approximate (see :class:`ExecutionConfig`).
-Results are deterministic: the same inputs give bit-identical results in any process (the
-``seed`` is recorded; the protocol draws nothing at random).
+Limitations: no arm (a free-floating hand, so nothing of an arm's reach or its collisions); one
+convex hull per object; the BH8-280's worm-gear drive (which does not back-drive) is modelled by
+servos with torque limits, so the fingers give way under a torque above their limit in either
+direction; the torque figures are approximate (see :class:`ExecutionConfig`). Results are
+deterministic: the same inputs give bit-identical results in any process (the ``seed`` is
+recorded; the protocol draws nothing at random).
 """
 
 from __future__ import annotations
@@ -63,7 +69,7 @@ import dataclasses
 import logging
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Sequence
 
 import numpy as np
@@ -143,10 +149,18 @@ class ExecutionConfig:
             stopped by a collision.
         approach_penetration: a hand–scene contact deeper than 3 mm during the approach (or at
             the pre-grasp pose) is a collision.
-        approach_object_translation, approach_object_rotation: any object pushed more than
-            5 mm or 5° during the approach is a collision.
+        approach_object_translation, approach_object_rotation: an object that the hand touched
+            during the approach and that has moved more than 5 mm or 5° (since the settle) is a
+            collision.
         contact_distance: a hand–target contact point at most this far apart (m; Bullet reports
             points within its contact margin) counts as touching (for ``"missed"``).
+
+    Settle
+        settle_time: before the hand is added the objects alone are stepped until all rest, at
+            most this long (s): a stored scene may hold an object still rocking (the scene settle
+            ends after 0.5 s whatever), and its motion is not the grasp's.
+        rest_speed, rest_angular_speed: all objects slower than 2 mm/s and 0.02 rad/s rest (the
+            scene settle's thresholds; checked every ``check_every`` steps).
 
     Simulation
         time_step: 1/240 s (PyBullet's default step; the scene settle's).
@@ -192,6 +206,10 @@ class ExecutionConfig:
     approach_object_rotation: float = 5.0 * _DEG
     contact_distance: float = 0.002
 
+    settle_time: float = 0.5
+    rest_speed: float = 2.0e-3
+    rest_angular_speed: float = 2.0e-2
+
     time_step: float = 1.0 / 240.0
     solver_iterations: int = 50
     check_every: int = 4
@@ -206,7 +224,7 @@ class ExecutionConfig:
             if not getattr(self, name) > 0:
                 raise InputError(f"ExecutionConfig.{name}: must be > 0, got {getattr(self, name)}")
         nonneg = ("mu_table", "mu_objects", "pregrasp_offset", "close_min_time", "lift_height",
-                  "hold_time", "shake_acceleration", "shake_time", "close_still_time")
+                  "hold_time", "shake_acceleration", "shake_time", "close_still_time", "settle_time")
         for name in nonneg:
             if not getattr(self, name) >= 0:
                 raise InputError(f"ExecutionConfig.{name}: must be >= 0, got {getattr(self, name)}")
@@ -232,9 +250,11 @@ class ExecutionResult:
     phase: the last phase run: ``"pregrasp"``, ``"approach"``, ``"close"``, ``"lift"``,
         ``"hold"``, ``"shake"`` (a failure ends the trial in its phase).
     disturbed: indices of the non-target objects that moved more than the ``disturbed_*``
-        thresholds between the start and the end of the trial.
-    object_motion: ``(K, 2) float64`` per object, start to end: translation (m) of its centre of
-        mass and rotation angle (rad).
+        thresholds between the start (after the settle) and the end of the trial.
+    object_motion: ``(K, 2) float64`` per object, start (after the settle) to end: translation
+        (m) of its frame origin (its centre of mass) and rotation angle (rad).
+    settle_motion: ``(K, 2) float64`` the same from the given poses to the start: how far the
+        stored scene was from rest (zeros for a scene at rest).
     final_world_T_object: ``(K, 4, 4) float64`` object poses at the end.
     final_dofs: ``(4,) float64`` (spread, f1, f2, f3) at the end; each flexion DOF is the lead of
         its finger, max(proximal, distal / 0.333333333), as the breakaway DOF of GraspIt!;
@@ -248,6 +268,7 @@ class ExecutionResult:
         below 2).
     end_contacts: hand links touching the target at the end of the trial.
     approach_detail: why the approach failed (``""`` otherwise), e.g. ``"object 2 moved 0.012 m"``.
+    settle_steps: physics steps of the settle (included in sim_steps).
     sim_steps: physics steps taken; sim_time: s simulated; wall_s: s of wall-clock time.
     seed: the trial's seed (recorded; nothing is drawn at random).
     """
@@ -257,6 +278,7 @@ class ExecutionResult:
     phase: str
     disturbed: list[int]
     object_motion: np.ndarray
+    settle_motion: np.ndarray
     final_world_T_object: np.ndarray
     final_dofs: np.ndarray
     final_joints: np.ndarray
@@ -266,11 +288,11 @@ class ExecutionResult:
     close_parts: int
     end_contacts: int
     approach_detail: str
+    settle_steps: int
     sim_steps: int
     sim_time: float
     wall_s: float
     seed: int = 0
-    extra: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         """JSON-able dict (arrays as nested lists of floats)."""
@@ -327,18 +349,19 @@ def execute_grasp(meshes: Sequence, world_T_object, table_height: float, target:
     out = run_trial(list(meshes), W, float(table_height), target, H, d, config, body_frictions(config))
     wall = time.perf_counter() - t0
     final = out["final_world_T_object"]
-    motion = pose_change(W, final)
+    motion = pose_change(out["start_world_T_object"], final)
     disturbed = [k for k in range(len(W)) if k != target and (
         motion[k, 0] > config.disturbed_translation or motion[k, 1] > config.disturbed_rotation)]
     failure = out["failure"]
     res = ExecutionResult(
         success=failure == "", failure=failure, phase=out["phase"], disturbed=disturbed,
-        object_motion=motion, final_world_T_object=final, final_dofs=out["final_dofs"],
+        object_motion=motion, settle_motion=pose_change(W, out["start_world_T_object"]),
+        final_world_T_object=final, final_dofs=out["final_dofs"],
         final_joints=out["final_joints"], target_lift=float(out["target_lift"]),
         target_offset=np.asarray(out["target_offset"], np.float64),
         close_contacts=int(out["close_contacts"]), close_parts=int(out["close_parts"]),
         end_contacts=int(out["end_contacts"]),
-        approach_detail=out["approach_detail"], sim_steps=int(out["steps"]),
+        approach_detail=out["approach_detail"], settle_steps=int(out["settle_steps"]), sim_steps=int(out["steps"]),
         sim_time=float(out["steps"] * config.time_step), wall_s=wall, seed=int(seed))
     log.debug("execute_grasp target %d: %s (%s) in %d steps, %.2f s", target,
               "success" if res.success else res.failure, res.phase, res.sim_steps, wall)

@@ -171,3 +171,23 @@ def test_bad_inputs_are_named():
         ExecutionConfig(approach_flexion="closed")
     with pytest.raises(InputError, match="density"):
         ExecutionConfig(density=0.0)
+
+
+def test_a_scene_not_at_rest_settles_before_the_hand_comes():
+    """The box stored 5 mm above the table falls onto it before the approach: that motion is
+    reported as settle_motion, not blamed on the hand, and the grasp still lifts it."""
+    meshes, W = box_scene([(BOX, (0.0, 0.0))])
+    W[0, 2, 3] += 0.005
+    r = execute_grasp(meshes, W, 0.0, 0, top_grasp(), [0.0, 0.0, 0.0, 0.0])
+    assert r.settle_steps > 0
+    assert r.settle_motion[0, 0] == pytest.approx(0.005, abs=0.001)
+    assert r.success, r.failure
+
+
+def test_closing_from_given_flexions():
+    """``approach_flexion="given"``: the fingers approach half closed and close on from there."""
+    meshes, W = box_scene([(BOX, (0.0, 0.0))])
+    cfg = ExecutionConfig(approach_flexion="given")
+    r = execute_grasp(meshes, W, 0.0, 0, top_grasp(), [0.0, 0.4, 0.4, 0.4], config=cfg)
+    assert r.success, r.failure
+    assert r.target_lift > 0.18
