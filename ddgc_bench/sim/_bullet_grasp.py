@@ -277,7 +277,7 @@ class _Trial:
         """The objects alone, until all rest or ``settle_time`` is spent (a stored scene may hold
         an object still rocking; the trial should not blame that on the hand)."""
         c = self.c
-        n = int(round(c.settle_time / c.time_step))
+        n = round(c.settle_time / c.time_step)
         for i in range(1, n + 1):
             self.step()
             if i % c.check_every == 0 and self.objects.at_rest(c.rest_speed, c.rest_angular_speed):
@@ -336,7 +336,7 @@ class _Trial:
         flex = list(PROXIMAL_JOINTS + DISTAL_JOINTS)
         n_max = self.n_steps(c.close_max_time)
         n_min = self.n_steps(c.close_min_time) if c.close_min_time > 0 else 0
-        still_needed = max(1, int(round(c.close_still_time / c.time_step)))
+        still_needed = max(1, round(c.close_still_time / c.time_step))
         still = 0
         for i in range(1, n_max + 1):
             self.step()

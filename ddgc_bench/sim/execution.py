@@ -70,15 +70,16 @@ import logging
 import math
 import time
 from dataclasses import dataclass
-from typing import Sequence
+from collections.abc import Sequence
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import InputError
 from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.hand.model import BARRETT, check_dofs
 
-__all__ = ["DEFAULT_EXECUTION", "ExecutionConfig", "ExecutionResult", "FAILURES", "body_frictions", "execute_grasp"]
+__all__ = ["DEFAULT_EXECUTION", "FAILURES", "ExecutionConfig", "ExecutionResult", "body_frictions", "execute_grasp"]
 
 log = logging.getLogger(__name__)
 
@@ -105,7 +106,9 @@ class ExecutionConfig:
             GraspIt!'s rubber on wood), so execution and the ε metric assume the same friction.
         mu_table: object–table friction. 0.64 = 0.8 × 0.8, what the scene settle's objects and
             table combine to, so a settled scene stays settled.
-        mu_objects: object–object friction; 0.64 for the same reason.
+        mu_objects: object–object friction; 0.64 for the same reason. Hand–table friction
+            follows from the three (Bullet multiplies per-body coefficients, see
+            :func:`body_frictions`): ``mu_hand · mu_table / mu_objects`` = 1.0.
         table_size, table_thickness: the static table box (m), top face at ``table_height``;
             ``Table``'s defaults.
 
@@ -120,8 +123,8 @@ class ExecutionConfig:
         spread_torque: torque limit of the two spread joints, 2.0 N·m (the real spread is
             worm-driven and does not give way under grasp forces; large enough that it holds).
         close_speed: proximal joint speed while closing, rad/s (the distal joint moves at
-            0.333333333 of it, the coupling). 2.0 rad/s: the 140° stroke in 1.2 s, about the
-            real hand's close time.
+            0.333333333 of it, the coupling). 2.0 rad/s: the 140° stroke in 1.2 s (an assumed
+            close time of about a second; not a sourced figure).
         servo_position_gain, servo_velocity_gain: PyBullet's position-servo gains (kp, kd) of all
             finger joints: velocity demand = kp · error / time_step, clamped to the joint's speed.
         hand_max_force: the force limit (N, and N·m for its rotation) of the constraint that
@@ -169,7 +172,7 @@ class ExecutionConfig:
     """
 
     density: float = 500.0
-    mu_hand: float = 1.0
+    mu_hand: float = DEFAULT_QUALITY.mu
     mu_table: float = 0.64
     mu_objects: float = 0.64
     table_size: tuple[float, float] = (0.8, 0.8)
@@ -216,14 +219,14 @@ class ExecutionConfig:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "table_size", tuple(float(x) for x in self.table_size))
-        positive = ("density", "mu_hand", "table_thickness", "proximal_torque", "distal_torque",
+        positive = ("density", "mu_hand", "mu_objects", "table_thickness", "proximal_torque", "distal_torque",
                     "spread_torque", "close_speed", "hand_max_force", "approach_speed",
                     "close_max_time", "lift_speed", "success_translation", "success_rotation",
                     "time_step")
         for name in positive:
             if not getattr(self, name) > 0:
                 raise InputError(f"ExecutionConfig.{name}: must be > 0, got {getattr(self, name)}")
-        nonneg = ("mu_table", "mu_objects", "pregrasp_offset", "close_min_time", "lift_height",
+        nonneg = ("mu_table", "pregrasp_offset", "close_min_time", "lift_height",
                   "hold_time", "shake_acceleration", "shake_time", "close_still_time", "settle_time")
         for name in nonneg:
             if not getattr(self, name) >= 0:
@@ -259,15 +262,15 @@ class ExecutionResult:
     final_dofs: ``(4,) float64`` (spread, f1, f2, f3) at the end; each flexion DOF is the lead of
         its finger, max(proximal, distal / 0.333333333), as the breakaway DOF of GraspIt!;
     final_joints: ``(8,) float64`` the joint values at the end (the model's joint order).
-    target_lift: m the target's centre of mass rose between the start and the end of the lift
-        (0 when the trial ended before it).
+    target_lift: m the target's centre of mass rose from the start of the lift to its end (or
+        to the check at which it was lost; 0 when the trial ended before the lift).
     target_offset: ``(2,)`` the target's pose relative to the palm at the end against that at the
         end of closing: translation (m), rotation (rad) (zeros before closing ends).
     close_contacts: hand links touching the target at the end of closing; close_parts: of the
         hand's four parts (palm, fingers 1-3), how many of them touch it then (``"missed"``
         below 2).
     end_contacts: hand links touching the target at the end of the trial.
-    approach_detail: why the approach failed (``""`` otherwise), e.g. ``"object 2 moved 0.012 m"``.
+    approach_detail: why the approach failed (``""`` otherwise), e.g. ``"object 2 pushed 0.0061 m, 3.1 deg"``.
     settle_steps: physics steps of the settle (included in sim_steps).
     sim_steps: physics steps taken; sim_time: s simulated; wall_s: s of wall-clock time.
     seed: the trial's seed (recorded; nothing is drawn at random).
@@ -307,7 +310,7 @@ def body_frictions(config: ExecutionConfig) -> tuple[float, float, float]:
     """Per-body friction coefficients ``(objects, hand, table)`` whose pairwise products (Bullet's
     combined friction) are ``mu_objects`` (object–object), ``mu_hand`` (hand–object) and
     ``mu_table`` (object–table); hand–table is then ``mu_hand · mu_table / mu_objects``."""
-    a = math.sqrt(config.mu_objects) if config.mu_objects > 0 else 1.0
+    a = math.sqrt(config.mu_objects)
     return a, config.mu_hand / a, config.mu_table / a
 
 
