@@ -88,11 +88,10 @@ def test_hand_5cm_off_the_object_misses():
 def test_object_too_heavy_for_the_torque_limit_slips():
     """Torques cut to a tenth (0.05 N·m proximal, 0.025 N·m distal) and the box at 10,000 kg/m³
     (2.5 kg, 24.5 N). Friction must carry the weight: the fingers must press with at least
-    m·g/μ = 24.5 N in all. The contacts lie 5–10 cm below the proximal axes (the box is held by
-    the fingertips), so even at a generous 2 cm lever arm for every joint the three fingers press
-    with at most 3 × (0.05 + 0.025) / 0.02 = 11 N, less than half of what it takes: it must slip.
-    With the default torques the same grasp holds a 0.5 kg box (``test_two_opposing...`` holds
-    0.125 kg)."""
+    m·g/μ = 24.5 N in all. The fingertips touch the box's side faces 5–10 cm below the proximal
+    axes; crediting every joint with a lever arm of only 2 cm (an estimate, generous to the grip),
+    the three fingers press with at most 3 × (0.05 + 0.025) / 0.02 = 11 N, less than half of
+    what it takes: it must slip. With the default torques the same grasp holds a 0.5 kg box."""
     meshes, W = box_scene([(BOX, (0.0, 0.0))])
     cfg = ExecutionConfig(density=10000.0, proximal_torque=0.05, distal_torque=0.025)
     weight = cfg.density * np.prod(BOX) * 9.81
@@ -106,6 +105,17 @@ def test_object_too_heavy_for_the_torque_limit_slips():
     light = execute_grasp(meshes, W, 0.0, 0, top_grasp(), [0.0, 0.0, 0.0, 0.0],
                           config=ExecutionConfig(density=2000.0))
     assert light.success  # 0.5 kg with the default torques
+
+
+def test_a_weak_grip_lifts_the_box_and_loses_it_in_the_shake():
+    """A tenth of the torque holds the 0.125 kg box against gravity (1.2 N) through the lift and
+    the hold, not against the shake's extra half of its weight (it goes in the third direction,
+    +y: across the fingers)."""
+    meshes, W = box_scene([(BOX, (0.0, 0.0))])
+    cfg = ExecutionConfig(proximal_torque=0.05, distal_torque=0.025)
+    r = execute_grasp(meshes, W, 0.0, 0, top_grasp(), [0.0, 0.0, 0.0, 0.0], config=cfg)
+    assert r.target_lift > 0.18
+    assert not r.success and r.failure == "shaken_off" and r.phase == "shake"
 
 
 _SUBPROCESS = """
