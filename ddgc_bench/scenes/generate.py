@@ -11,13 +11,15 @@ inputs give bit-identical arrays in any process and whatever it generated before
 
 from __future__ import annotations
 
+import dataclasses
 import logging
+from dataclasses import dataclass
 
 import numpy as np
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.objects import ObjectSet
-from ddgc_bench.rendering import image_intrinsics, orbit_camera
+from ddgc_bench.rendering import Camera, image_intrinsics, orbit_camera
 
 from .assets import object_assets
 from .config import DEFAULT_SCENE_CONFIG, SceneConfig
@@ -50,15 +52,20 @@ def make_table(config: SceneConfig) -> Table:
 
 def _looks(placement: Placement, config: SceneConfig, rng: np.random.Generator
            ) -> tuple[Look, list[Look]]:
+    return _looks_of(placement.records, config, rng)
+
+
+def _looks_of(records: list, config: SceneConfig, rng: np.random.Generator) -> tuple[Look, list[Look]]:
+    """The table's and each object's look, drawn from ``rng`` in object order."""
     if not config.textures:
         table = Look(rgba=(0.72, 0.72, 0.72, 1.0), name="flat")
         objs = [Look(rgba=(*FLAT_COLOURS[k % len(FLAT_COLOURS)], 1.0), name=f"flat:{k}")
-                for k in range(len(placement.records))]
+                for k in range(len(records))]
         return table, objs
     w = int(rng.integers(N_WOOD))
     table = Look(texture=texture_file("wood", w), name=f"wood:{w}")
     objs = []
-    for rec in placement.records:
+    for rec in records:
         a = object_assets(rec)
         if a.texture is not None and a.vis_uvs is not None:
             objs.append(Look(texture=a.texture, uvs=a.vis_uvs, name=f"own:{a.texture.name}"))
@@ -172,3 +179,90 @@ def generate_scene(object_set: ObjectSet, level: int, seed: int, index: int = 0,
                  world_T_object=np.asarray(settled, np.float64), table=table,
                  intrinsics=image_intrinsics(cam, world.hardware), world_T_camera=np.asarray(cam.world_T_camera),
                  rgb=rgb, depth=depth, masks=masks, stats=stats, info=info)
+
+
+# --------------------------------------------------------------------------- rendering again
+
+@dataclass(frozen=True)
+class SceneView:
+    """What it takes to render a generated scene again, with some of its objects only (the
+    clearance protocol's observation after each removal): the objects' records, the table, the
+    looks generation drew (table, per object), the camera and the settings.
+
+    ``looks_recovered``: the looks are the ones generation drew (recovered from the scene's seed
+    and checked against its recorded texture names); False: they could not be, and each object
+    is drawn in the flat colour of its index instead (:func:`scene_view` logs why).
+    """
+
+    records: tuple
+    table: Table
+    table_look: Look
+    object_looks: tuple
+    camera: Camera
+    config: SceneConfig
+    renderer: str
+    looks_recovered: bool
+
+
+def _kept_attempt_candidates(scene: Scene, config: SceneConfig) -> list[int]:
+    """The generation attempts that may have made ``scene``: the last one when it was within
+    tolerance (generation stops at the first such attempt), else any."""
+    stats = scene.stats or {}
+    attempts = int(stats.get("attempts", 0) or 0)
+    if attempts >= 1 and not int(stats.get("over_tolerance", 0) or 0):
+        return [attempts - 1]
+    return list(range(config.max_redraws + 1))
+
+
+def scene_view(object_set: ObjectSet, scene: Scene, config: SceneConfig = DEFAULT_SCENE_CONFIG) -> SceneView:
+    """The :class:`SceneView` of ``scene``, generated from ``object_set`` with ``config``.
+
+    The looks are a pure function of the scene's seed, its kept generation attempt and its
+    objects (module notes), so they are drawn again and accepted when their names equal the
+    recorded ``info["object_textures"]`` and ``info["table_texture"]``; the camera is the
+    scene's orbit camera at its recorded azimuth (else its stored pose and intrinsics).
+    """
+    records = tuple(object_set.get(oid) for oid in scene.object_ids)
+    info = scene.info or {}
+    want_objs = list(info.get("object_textures") or [])
+    want_table = info.get("table_texture")
+    looks = None
+    for attempt in _kept_attempt_candidates(scene, config):
+        table_look, objs = _looks_of(list(records), config, stream(scene.seed, attempt, _LOOKS))
+        if [lk.name for lk in objs] == want_objs and table_look.name == want_table:
+            looks = (table_look, objs)
+            break
+    recovered = looks is not None
+    if not recovered:
+        log.warning("scene %d: the looks generation drew could not be recovered (recorded %s, "
+                    "table %s); re-rendered in flat colours", scene.index, want_objs, want_table)
+        flat = dataclasses.replace(config, textures=False)
+        looks = _looks_of(list(records), flat, np.random.default_rng(0))
+    azimuth = info.get("camera_azimuth_deg")
+    h = int(np.asarray(scene.rgb).shape[0]) if np.asarray(scene.rgb).ndim == 3 else config.image_size
+    if azimuth is not None:
+        cam = orbit_camera([0.0, 0.0, scene.table.height + config.camera_target_z], config.camera_distance,
+                           config.camera_elevation_deg, float(azimuth), size=h,
+                           fov_deg=config.camera_fov_deg)
+    else:  # a scene recorded without its azimuth: its stored camera pose
+        fy = float(np.asarray(scene.intrinsics)[1, 1])
+        cam = Camera(h, h, float(np.degrees(2.0 * np.arctan(0.5 * h / fy))),
+                     np.asarray(scene.world_T_camera, np.float64), near=0.01,
+                     far=max(5.0, 4 * config.camera_distance))
+    renderer = "tiny" if info.get("renderer", "tiny") == "tiny" else config.renderer
+    return SceneView(records, scene.table, looks[0], tuple(looks[1]), cam, config, renderer, recovered)
+
+
+def render_view(view: SceneView, keep, world_T_object: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Render the table and the objects ``keep`` (indices into the scene's objects, in the order
+    given) at ``world_T_object (len(keep), 4, 4)`` with their looks and the scene's camera:
+    ``rgb (H, W, 3) uint8``, ``depth (H, W) float32``, ``masks (H, W) int16`` (k for the k-th
+    kept object, -2 table, -1 background), as :meth:`BulletWorld.render`. Nothing is simulated:
+    the objects are drawn where they are given."""
+    world = get_world(view.renderer)
+    world.reset(view.config)
+    world.add_table(view.table, view.config, view.table_look)
+    poses = np.asarray(world_T_object, np.float64).reshape(-1, 4, 4)
+    for k, T in zip(keep, poses):
+        world.add_object(object_assets(view.records[int(k)]), T, view.config, view.object_looks[int(k)])
+    return world.render(view.camera, view.config)
