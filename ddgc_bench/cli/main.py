@@ -30,6 +30,7 @@ def cli(verbose: int) -> None:
       ddgc-bench objects import egad /data/egad  # use real meshes where you have them
       ddgc-bench gen --set egad-val              # 400 scenes with labelled grasps
       ddgc-bench run --method ddgc               # benchmark a method (graspit, multifingan, ...)
+      ddgc-bench clear --method ddgc             # clear 4-object scenes in simulation (Table II)
       ddgc-bench train --method ddgc --data datasets/train
       ddgc-bench report results/*                # Table I, Fig. 4 plots, renders
     """
@@ -39,6 +40,7 @@ def cli(verbose: int) -> None:
 
 
 def _register() -> None:
+    from ddgc_bench.cli.clear import clear
     from ddgc_bench.cli.data import info, show, verify
     from ddgc_bench.cli.gen import gen
     from ddgc_bench.cli.objects import objects
@@ -47,7 +49,7 @@ def _register() -> None:
     from ddgc_bench.cli.train import train
 
     cli.add_command(objects)
-    for command in (gen, info, verify, show, run, train, report):
+    for command in (gen, info, verify, show, run, clear, train, report):
         cli.add_command(command)
 
 

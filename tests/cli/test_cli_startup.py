@@ -15,13 +15,19 @@ from tests.conftest import REPO_ROOT
 
 HEAVY = ("torch", "pybullet", "numba", "trimesh", "h5py", "scipy", "matplotlib")
 HELP = [["--help"], ["gen", "--help"], ["info", "--help"], ["verify", "--help"], ["show", "--help"],
-        ["run", "--help"], ["train", "--help"], ["report", "--help"], ["objects", "--help"],
+        ["run", "--help"], ["clear", "--help"], ["train", "--help"], ["report", "--help"], ["objects", "--help"],
         ["objects", "list", "--help"], ["objects", "show", "--help"],
         ["objects", "import", "--help"], ["objects", "sets", "--help"]]
 ERRORS = [(["run", "--method", "nosuch"], "unknown method 'nosuch'"),
           (["run", "--method", "ddcg", "--data", "{tmp}"], "did you mean 'ddgc'"),
           (["run", "--method", "ddgc", "--data", "{tmp}/nonexistent"], "--data"),
           (["run", "--method", "random", "--workers", "2", "--scheduler", "tcp://x:1"], "give one of"),
+          (["clear", "--method", "nosuch"], "unknown method 'nosuch'"),
+          (["clear", "--method", "ddcg", "--data", "{tmp}"], "did you mean 'ddgc'"),
+          (["clear", "--method", "random", "--data", "{tmp}/nonexistent"], "--data"),
+          (["clear", "--method", "random", "--data", "{tmp}", "--levels", "0"], "--levels"),
+          (["clear", "--method", "random", "--data", "{tmp}", "--quality", "paper-code"], "ranks grasps by ε"),
+          (["clear", "--method", "random", "--workers", "2", "--scheduler", "tcp://x:1"], "give one of"),
           (["gen", "--set", "nosuch"], "unknown object set 'nosuch'"),
           (["gen", "--levels", "0"], "--levels"),
           (["info", "{tmp}/nonexistent"], "no dataset there"),
@@ -75,4 +81,4 @@ def test_every_command_checks_before_its_heavy_imports():
             yield from leaves(cmd) if hasattr(cmd, "commands") else [cmd]
 
     kinds = [(c.name, type(c)) for c in leaves(cli)]
-    assert len(kinds) == 11 and all(issubclass(t, Command) for _, t in kinds), kinds
+    assert len(kinds) == 12 and all(issubclass(t, Command) for _, t in kinds), kinds
