@@ -83,7 +83,7 @@ def clear(method: str, set_name: str, data: Path | None, budget_factor: float, n
 
     Per attempt: render the scene as it is now, ask METHOD for grasps on every remaining object,
     score them as `run` does, execute the collision-free grasp of highest epsilon in the dynamic
-    simulation (lift and hold) and remove the object if it stays in the hand; disturbed
+    simulation (approach, close, lift, hold, shake) and remove the object if it is held; disturbed
     neighbours (and a failed target) are put back where they were, as in the paper. Records per
     attempt: target, grasp, epsilon, result, failure kind, times. Running the same command again
     resumes (finished scenes are kept).

@@ -21,7 +21,8 @@ def _check(results: tuple[Path, ...], quality: str | None = None, **_) -> None:
         quality_config(quality)
     for path in results:
         if not path.exists():
-            raise InputError(f"{path}: no such results folder; give folders made by `ddgc-bench run`")
+            raise InputError(f"{path}: no such results folder; give folders made by `ddgc-bench run` "
+                             "or `ddgc-bench clear`")
 
 
 @click.command("report", cls=Command, precheck=_check, context_settings={"show_default": True})
@@ -31,7 +32,7 @@ def _check(results: tuple[Path, ...], quality: str | None = None, **_) -> None:
 @click.option("--seed", default=0, type=click.IntRange(0), help="Seed of the bootstrap resampling.")
 @click.option("--bootstrap", "n_boot", default=2000, type=click.IntRange(1),
               help="Bootstrap resamples per confidence interval (95%).")
-@click.option("--renders", default=3, type=click.IntRange(0), help="Example grasp renders per method (0: none).")
+@click.option("--renders", default=3, type=click.IntRange(0), help="Example grasp renders per method (0: none, and no clearance render strips).")
 @click.option("--benchmark-md", type=click.Path(dir_okay=False, path_type=Path), default=None,
               help="Also regenerate this file's section between <!-- report:begin --> and <!-- report:end -->.")
 @click.option("--quality", default=None, metavar="NAME",
@@ -39,12 +40,16 @@ def _check(results: tuple[Path, ...], quality: str | None = None, **_) -> None:
                    "paper-code).  [default: any; runs of different qualities are labelled]")
 def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, renders: int,
            benchmark_md: Path | None, quality: str | None = None) -> None:
-    """Write the report of RESULTS (run folders made by `ddgc-bench run`, or folders holding them).
+    """Write the report of RESULTS (folders made by `ddgc-bench run` or `ddgc-bench clear`, or
+    folders holding them).
 
     The paper's Table I layout (method x object set, with target counts and bootstrap 95% CIs),
     Fig. 4a (top-10 epsilon vs objects in the scene) and Fig. 4b (finger spread) as PNGs, the
     fractions collision-free and below the table, example grasp renders, and the commands,
     seeds, versions and object provenance behind every number, next to the paper's figures.
+    Clear folders add the simulated Table II (clearance and grasp success rates, times) beside
+    the paper's real-robot figures, grasp success against epsilon (PNG) and one episode's render
+    strip per method.
     """
     from ddgc_bench.report import write_report
 
@@ -61,10 +66,19 @@ def report(results: tuple[Path, ...], out_dir: Path, seed: int, n_boot: int, ren
         if pc and pc["mean"] is not None:
             shown += f", top-{k} paper-code value {pc['mean']:.4g} (compatibility)"
         out.print(f"{c['method']} on {c['object_set']}: {c['targets']} targets, {shown}", markup=False)
+    for c in rep["table2"]["cells"]:
+        shown = [f"{c['scenes']} scenes, {c['attempts']} attempts"]
+        for key, name in (("clearance_rate", "clearance"), ("grasp_success_rate", "grasp success")):
+            if c[key]["mean"] is not None:
+                shown.append(f"{name} {100 * c[key]['mean']:.1f}%")
+        out.print(f"{c['method']} clearing {c['object_set']}: " + ", ".join(shown), markup=False)
     for what in ("fig4a", "fig4b"):
         if rep[what]["skipped"]:
             out.print(f"{what}: not drawn: {rep[what]['skipped']}", markup=False)
     for s in rep["renders"]["skipped"]:
         out.print(f"no renders of {s['method']}: {s['reason']}", markup=False)
+    if rep["table2"]["cells"] and rep["success_vs_epsilon"]["skipped"]:
+        out.print(f"success vs epsilon: not drawn: {rep['success_vs_epsilon']['skipped']}", markup=False)
     out.print(f"{out_dir}: report.md, report.json, {len(rep['renders']['items'])} renders"
+              + (f", {len(rep['clear_strips']['items'])} clearance strips" if rep["table2"]["cells"] else "")
               + (f"; {benchmark_md} updated" if benchmark_md else ""), markup=False)

@@ -163,10 +163,13 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
              f"\"{NOT_RUN}\" marks a method or set without results. Metric definitions: BENCHMARK.md.", ""]
     notes = _size_notes(report)
     incomplete = [r for r in report["runs"] if not r["complete"]]
-    if notes or incomplete:
+    unfinished = [r for r in report.get("clearances", []) if not r["complete"]]
+    if notes or incomplete or unfinished:
         lines += [f"{h}# Run size", ""] + notes
         lines += [f"* {r['path']}: only {r['shards_finished']} of {r['shards_total']} shards finished "
                   "(rerun its command to finish it)." for r in incomplete]
+        lines += [f"* {r['path']}: only {r['scenes_finished']} of {r['scenes_total']} scenes cleared "
+                  "(rerun its command to finish it)." for r in unfinished]
         lines.append("")
     lines += [f"{h}# Table I (our runs)", ""] + _table1(report["table1"]["cells"]) + [""]
     lines += ["Quality `exact`: GraspIt!'s ε with the exact hull; `graspit`: GraspIt!'s own qhull call "
@@ -232,12 +235,135 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
                   "* versions: " + ", ".join(f"{k} {val}" for k, val in v.items()), ""]
     if not report["runs"]:
         lines.append("No runs.")
+    if report.get("table2", {}).get("cells"):
+        lines += _clearance(report, link_prefix, h)
+        return "\n".join(lines) + "\n"
     lines += [f"{h}# Paper reference: Table II (real robot; no counterpart here)", "",
               f"{paper.CITATION}, Table II: 7 real scenes of 4 objects, 8 grasps each.", ""]
-    lines += _table(["figure"] + list(paper.PAPER_METHODS.values()),
-                    [[title] + [pfmt(paper.TABLE2[m][key]) for m in paper.PAPER_METHODS]
-                     for key, title in paper.TABLE2_ROWS.items()])
+    lines += _paper_table2()
     return "\n".join(lines) + "\n"
+
+
+def _paper_table2() -> list[str]:
+    return _table(["figure"] + list(paper.PAPER_METHODS.values()),
+                  [[title] + [pfmt(paper.TABLE2[m][key]) for m in paper.PAPER_METHODS]
+                   for key, title in paper.TABLE2_ROWS.items()])
+
+
+def _pct(st: dict | None) -> str:
+    """A rate as a percentage with its interval."""
+    if not st or st.get("mean") is None:
+        return "—"
+    lo, hi = st["ci"]
+    return f"{100 * st['mean']:.1f} [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def _execution_line(settings: dict) -> str:
+    """The execution settings of a clearance that differ from today's defaults (all of them are
+    in report.json)."""
+    try:
+        from ddgc_bench.sim.execution import ExecutionConfig
+
+        default = ExecutionConfig().to_dict()
+    except ImportError:  # pragma: no cover - the physics is part of the package
+        default = {}
+    differ = {k: v for k, v in sorted(settings.items()) if default.get(k) != v}
+    if not differ:
+        return "`ExecutionConfig` defaults (every setting in report.json)"
+    return ("`ExecutionConfig` defaults except " + ", ".join(f"{k} = {v}" for k, v in differ.items())
+            + " (every setting in report.json)")
+
+
+def _clearance(report: dict, link_prefix: str, h: str) -> list[str]:
+    """The clearance sections: the simulated Table II beside the paper's, the outcomes, grasp
+    success against ε, the render strips and the clear folders' provenance."""
+    from ddgc_bench.report.clearance import OUTCOMES
+
+    cells = report["table2"]["cells"]
+    conf = int(report["confidence"] * 100)
+    lines = [f"{h}# Table II in simulation (clearance), beside the paper's real robot", "",
+             "Per scene: until it is empty or its budget (budget factor × objects) is spent, the "
+             "method is asked for grasps on every remaining object in the scene as it is now "
+             "(re-rendered after each removal), the harness scores them as `run` does, the "
+             "collision-free grasp of highest ε is executed in the dynamic simulation (approach, "
+             "close, lift, hold, shake), and a held object is removed; disturbed neighbours, and "
+             "a failed target, are put back where they were (as the paper's experimenters did). "
+             "*Clearance rate* = "
+             "objects removed / objects per scene, averaged over scenes; *grasp success rate* = "
+             "successful attempts / attempts over all attempts (an attempt without a feasible grasp "
+             f"counts as failed); {conf}% bootstrap intervals resample scenes (times: attempts). "
+             f"Paper: {paper.CITATION}, Table II, a real Panda with the Barrett hand, 7 scenes of 4 "
+             "objects, 8 grasps each; simulation and hardware are not like for like.", ""]
+    header = ["method · set", "clearance rate (%)", "paper (real)", "grasp success rate (%)", "paper (real)",
+              "grasp sampling for 10 grasps (s)", "paper (real)", "time per attempt (s)", "behind each figure"]
+    rows = []
+    for c in cells:
+        ref = paper.TABLE2.get(c["method"].split(" (")[0])
+        size = (f"{c['scenes']} scenes of {'/'.join(map(str, c['scene_levels']))} objects, {c['attempts']} "
+                f"attempts, budget × {'/'.join(f'{b:g}' for b in c['budget_factor'])}, "
+                f"{'/'.join(map(str, c['n_grasps']))} grasps per object"
+                + (f", {c['errors']} scenes ended in an error" if c["errors"] else "")
+                + ("" if c["n_timing"] == [10] else f", timed on {'/'.join(map(str, c['n_timing']))} grasps"))
+        rows.append([f"{c['method']} · {_set_label(c['object_set'])}", _pct(c["clearance_rate"]),
+                     pfmt(ref["clearance_rate_pct"]) if ref else "—", _pct(c["grasp_success_rate"]),
+                     pfmt(ref["grasp_success_rate_pct"]) if ref else "—", _stat(c["time_n_timing_s"]),
+                     pfmt(ref["time_n_timing_s"]) if ref else "—", _stat(c["time_per_attempt_s"]), size])
+    for m, name in paper.PAPER_METHODS.items():
+        if not any(c["method"].split(" (")[0] == m for c in cells):
+            ref = paper.TABLE2[m]
+            rows.append([f"{m} ({name}; not run here)", NOT_RUN, pfmt(ref["clearance_rate_pct"]), NOT_RUN,
+                         pfmt(ref["grasp_success_rate_pct"]), NOT_RUN, pfmt(ref["time_n_timing_s"]), NOT_RUN, "—"])
+    lines += _table(header, rows) + [""]
+    lines += ["Paper, Table II (real robot):", ""] + _paper_table2() + [""]
+    kinds = list(OUTCOMES) + sorted({k for c in cells for k in c["outcomes"]} - set(OUTCOMES))
+    lines += [f"{h}# Clearance attempts by outcome", "",
+              "`approach_collision`, `missed`, `slipped`, `shaken_off`: the physics' failure kinds; "
+              "`no_feasible_grasp`: no collision-free grasp on any remaining object, nothing executed; "
+              "`method_error`: the method failed on every remaining object. *Disturbed*: executed "
+              "attempts that moved a neighbour (which was then put back).", ""]
+    rows = [[f"{c['method']} · {_set_label(c['object_set'])}", str(c["attempts"])]
+            + [str(c["outcomes"].get(k, 0)) for k in kinds]
+            + [f"{c['disturbing_attempts']} of {c['executed']}"] for c in cells]
+    lines += _table(["method · set", "attempts", *kinds, "disturbed"], rows) + [""]
+    sve = report["success_vs_epsilon"]
+    lines += [f"{h}# Clearance: grasp success against ε", ""]
+    lines += _image("grasp success rate per ε bin of the executed grasp", sve["file"], link_prefix, sve.get("skipped"))
+    if sve["series"]:
+        labels = [b["label"] for b in sve["series"][0]["bins"]]
+        rows = [[s["method"]] + [f"{100 * b['mean']:.0f}% (n={b['attempts']})" if b["mean"] is not None else "—"
+                                 for b in s["bins"]] for s in sve["series"]]
+        lines += ["", "Executed attempts binned by the harness's ε of the executed grasp (ε ≤ 0: "
+                      "no force closure); success rate and attempts per bin.", ""]
+        lines += _table(["method", *labels], rows)
+    lines.append("")
+    strips = report["clear_strips"]
+    lines += [f"{h}# One clearance episode per method", ""]
+    if strips["items"]:
+        lines += ["The scene before each attempt, as the method saw it (re-rendered after each removal), "
+                  "with the executed grasp drawn in (green: held, red: failed; grey frame: nothing "
+                  "executed).", ""]
+    for it in strips["items"]:
+        lines += [f"{it['method']} · {it['object_set']}, scene {it['scene']}: {it['removed']} of "
+                  f"{it['objects']} objects removed in {it['attempts']} attempts:", "",
+                  f"![{it['method']} clearance of scene {it['scene']}]({link_prefix}{it['file']})", ""]
+    for s in strips["skipped"]:
+        lines.append(f"* {s['method']}: no strip — {s['reason']}.")
+    if not strips["items"] and not strips["skipped"]:
+        lines.append("No strips drawn (`--renders 0`).")
+    lines += ["", f"{h}# Provenance of the clearances", ""]
+    for r in report["clearances"]:
+        ds = r["dataset"]
+        lines += [f"**{r['label']} on {r['object_set']}** — `{r['path']}`: {r['scenes_finished']}/"
+                  f"{r['scenes_total']} scenes.", "", "```bash"]
+        if ds["gen_command"]:
+            lines.append(ds["gen_command"])
+        lines += [r["command"], "```", ""]
+        if r.get("command_note"):
+            lines.append(f"* note: {r['command_note']}")
+        lines += [f"* seeds: run {r['seed']}, dataset {ds['seed'] if ds['seed'] is not None else 'unknown'}",
+                  f"* made {r['created']} at commit {r['git_commit']}",
+                  f"* execution: {_execution_line(r.get('execution') or {})}", ""]
+    return lines
 
 
 def update_benchmark_md(path, report_markdown: str) -> bool:

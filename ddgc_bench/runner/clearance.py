@@ -19,7 +19,7 @@ rounded up; the paper's 2 × 4 = 8) is spent, one **attempt**:
    so it is not used. No collision-free grasp at all: the attempt fails as
    ``no_feasible_grasp``, nothing is executed (it still spends one of the budget);
 5. **execute** the chosen grasp in the dynamic simulation
-   (:func:`ddgc_bench.sim.execution.execute_grasp`): lift and hold;
+   (:func:`ddgc_bench.sim.execution.execute_grasp`): approach, close, lift, hold, shake;
 6. **reset** as the paper's experimenters did ("if an object in the scene was accidentally moved
    or dropped, it was manually reset to its original pose"): every non-target object back to its
    pose (its disturbance is recorded), the target too when the grasp failed; a successful target
