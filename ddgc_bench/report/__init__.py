@@ -1,7 +1,8 @@
 """The benchmark report: the paper's Table I layout, Fig. 4a/4b plots, example grasp renders and
-provenance from ``ddgc-bench run`` folders, beside the paper's published figures.
+provenance from ``ddgc-bench run`` folders, and the simulated Table II, success against ε and an
+episode's render strip from ``ddgc-bench clear`` folders, beside the paper's published figures.
 
-* :func:`write_report` — run folders → ``report.md``, ``report.json``, PNGs;
+* :func:`write_report` — run and clear folders → ``report.md``, ``report.json``, PNGs;
 * :func:`update_benchmark_md` — regenerate BENCHMARK.md's section between the report markers;
 * :func:`load_results`, :func:`cell_table` — the numbers alone.
 """

@@ -244,12 +244,11 @@ def plot_success_vs_epsilon(series: list[dict], path: Path) -> str | None:
     labels = epsilon_bin_labels()
     fig, ax = plt.subplots(figsize=(6.4, 3.8))
     others: dict = {}
-    width = 0.8 / max(1, len(series))
     for j, s in enumerate(series):
         pts = [b for b in s["bins"] if b["mean"] is not None]
         if not pts:
             continue
-        x = np.array([b["bin"] for b in pts], float) + (j - (len(series) - 1) / 2) * width * 0.5
+        x = np.array([b["bin"] for b in pts], float) + (j - (len(series) - 1) / 2) * 0.12
         y = np.array([b["mean"] for b in pts])
         ci = np.array([b["ci"] for b in pts]).reshape(-1, 2)
         ax.errorbar(x, 100 * y, yerr=100 * np.abs(ci.T - y), marker="o", capsize=3,
@@ -291,8 +290,10 @@ def _caption(image: np.ndarray, lines: list[str], colour) -> np.ndarray:
     canvas.paste(Image.fromarray(image), (3, band + 3))
     draw = ImageDraw.Draw(canvas)
     for i, text in enumerate(lines):
-        while len(text) > 4 and draw.textlength(text, font=font) > w:  # cut to the frame's width
-            text = text[:-2] + "…" if not text.endswith("…") else text[:-2] + "…"
+        if draw.textlength(text, font=font) > w:  # cut to the frame's width
+            while len(text) > 1 and draw.textlength(text + "..", font=font) > w:
+                text = text[:-1]
+            text += ".."
         draw.text((3, 2 + 14 * i), text, fill=(0, 0, 0), font=font)
     return np.asarray(canvas, np.uint8)
 
