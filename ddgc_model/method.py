@@ -148,6 +148,11 @@ class DDGCMethod(GraspMethod):
         self._model()
         return {"checkpoint": self._state["file_sha"]}
 
+    def input_files(self) -> dict[str, str]:
+        """``{"checkpoint": path}``: the checkpoint file (given or shipped), sent to workers that
+        do not share this machine's disk."""
+        return {"checkpoint": str(self.checkpoint or default_checkpoint(self.name))}
+
     def sample(self, scene: SceneInput, n: int, rng: np.random.Generator) -> MethodOutput:
         from ddgc_model.data import object_samples, scene_image
 

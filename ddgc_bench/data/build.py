@@ -25,6 +25,7 @@ from ddgc_bench.jobs.ledger import commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
 
 from . import schema
+from .canonical import CANONICAL_DIR, canonical_file, read_canonical
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
                        scene_level, scene_seed, set_digest)
 from .shards import ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats, write_shard
@@ -111,15 +112,18 @@ def _jsonable(value: Any) -> Any:
 
 
 def _remove_own_files(directory: Path) -> None:
-    """Delete what ``gen`` writes in ``directory`` (manifest, shards, temporary files) only."""
+    """Delete what ``gen`` writes in ``directory`` (manifest, shards, canonical grasp files,
+    temporary files) only."""
     for pattern in (schema.MANIFEST_FILE, schema.SHARD_GLOB, f".{schema.SHARD_GLOB}.*.tmp",
-                    f".{schema.MANIFEST_FILE}.*.tmp"):
+                    f".{schema.MANIFEST_FILE}.*.tmp", f"{CANONICAL_DIR}/*.h5",
+                    f"{CANONICAL_DIR}/.*.h5.*.tmp"):
         for p in directory.glob(pattern):
             p.unlink()
 
 
 def _remove_temp_files(directory: Path) -> None:
-    for pattern in (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp"):
+    for pattern in (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp",
+                    f"{CANONICAL_DIR}/.*.h5.*.tmp"):
         for p in directory.glob(pattern):
             with contextlib.suppress(OSError):
                 p.unlink()
@@ -222,32 +226,115 @@ def _open_manifest(directory: Path, config: GenConfig, set_name: str, set_manife
 
 
 def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
-              scene_fn: Callable | None = None) -> list[ShardJob]:
-    """The jobs that make shards ``todo`` of ``manifest``."""
+              scene_fn: Callable | None = None, canonical_dir: str | None = None) -> list[ShardJob]:
+    """The jobs that make shards ``todo`` of ``manifest``, each given the dataset's canonical
+    grasp files (read from ``canonical_dir`` where set, else sent as shared bytes)."""
     cfg = manifest.config
     attrs = {schema.A_PACKAGE_VERSION: manifest.package_version,
              schema.A_GIT_COMMIT: manifest.git_commit, schema.A_CREATED: now_iso(),
              schema.A_CONFIG: cfg.to_json(), schema.A_OBJECT_SET: manifest.set_name,
              schema.A_OBJECT_SET_MANIFEST: manifest.set_manifest}
     digest = set_digest(manifest.set_manifest)
+    canonical = ({oid: (e["key"], e["sha256"]) for oid, e in sorted(manifest.canonical.items())}
+                 if cfg.grasps else {})
     jobs = []
     for i in todo:
         start, stop = manifest.shards[i]["scenes"]
         scenes = tuple((k, scene_level(cfg, k), scene_seed(cfg.seed, k)) for k in range(start, stop))
         jobs.append(ShardJob(i, scenes, cfg.object_set, digest, attrs, scene_config, scene_fn,
-                             cfg.grasps, cfg.grasp_params))
+                             cfg.grasps, cfg.grasp_params, canonical=canonical,
+                             canonical_dir=canonical_dir))
     return jobs
 
 
-def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int) -> list[tuple[str, str, int]]:
-    """One job per object of the set, when the remaining scenes will use most of the set (a
-    large set with few scenes makes its objects' grasps on demand in the shard jobs instead)."""
+def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int,
+                    only: set[str] | None = None) -> list[tuple[str, str, int, dict]]:
+    """One job per object of the set that the artifact lacks, when the remaining scenes will use
+    most of the set (a large set with few scenes makes its objects' grasps on demand in the
+    shard jobs instead, and the dataset's artifact gets them from there); ``only``: these object
+    ids, whatever the number of scenes."""
+    if not manifest.config.grasps:
+        return []
     placements = todo_scenes * sum(manifest.config.levels) / len(manifest.config.levels)
-    if not manifest.config.grasps or len(objset) > placements:
+    if only is None and len(objset) > placements:
         return []
     digest = set_digest(manifest.set_manifest)
     params = manifest.config.grasp_params
-    return [(manifest.config.object_set, digest, i, params) for i in range(len(objset))]
+    return [(manifest.config.object_set, digest, i, params) for i, rec in enumerate(objset)
+            if rec.id not in manifest.canonical and (only is None or rec.id in only)]
+
+
+def _check_canonical(manifest: Manifest, directory: Path) -> list[str]:
+    """Drop the artifact entries whose file is missing or corrupt (they are made again);
+    returns a warning line per dropped file."""
+    notes = []
+    for oid, entry in sorted(manifest.canonical.items()):
+        path = directory / entry["file"]
+        problem = unit_problem(path, entry.get("sha256"), "the manifest")
+        if problem is not None:
+            notes.append(f"{path}: {problem}, remaking the canonical grasps of {oid}")
+            del manifest.canonical[oid]
+    return notes
+
+
+def _commit_canonical(directory: Path, manifest: Manifest, object_id: str, key: str, data: bytes,
+                      n_grasps: int) -> None:
+    """Write one canonical grasp file atomically, then record it (with its sha256) in the manifest."""
+    entry = {"file": canonical_file(key), "key": key}
+
+    def save() -> None:
+        manifest.canonical[object_id] = entry
+        manifest.save(directory)
+
+    commit_unit(directory / entry["file"], data, entry, save, write_shard, grasps=int(n_grasps))
+
+
+def _used_objects(manifest: Manifest, directory: Path) -> set[str]:
+    """The object ids the finished shards' scenes hold."""
+    used: set[str] = set()
+    for entry in manifest.finished():
+        f, _ = open_shard_file(directory / entry["file"])
+        with f:
+            for g in f[schema.G_SCENES].values():
+                used.update(s.decode() if isinstance(s, bytes) else str(s)
+                            for s in g[schema.D_OBJECT_IDS][()])
+    return used
+
+
+def _run_canonical(ex, jobs: list, directory: Path, manifest: Manifest, summary: BuildSummary,
+                   on_start, on_advance) -> None:
+    """Make the canonical grasps of ``jobs`` (one job per object) into the artifact."""
+    from .grasping import canonical_job
+
+    t1 = time.perf_counter()
+    if on_start is not None:
+        on_start("grasps", len(jobs), 0)
+    for _, result in ex.run(canonical_job, jobs):
+        _commit_canonical(directory, manifest, result.object_id, result.key, result.data, result.n)
+        summary.grasp_objects += 1
+        if on_advance is not None:
+            on_advance(1)
+    summary.grasp_seconds += time.perf_counter() - t1
+
+
+def _complete_canonical(ex, directory: Path, manifest: Manifest, objset, summary: BuildSummary,
+                        on_start, on_advance) -> None:
+    """Once every shard is made: the artifact holds exactly the objects the scenes use (those
+    missing are made, e.g. for a dataset made before datasets carried the artifact; those made
+    up front but used by no scene are removed), so it is the same whatever was resumed."""
+    used = _used_objects(manifest, directory)
+    missing = _canonical_jobs(manifest, objset, 0, only=used - set(manifest.canonical))
+    if missing:
+        log.info("%s: making the canonical grasps of %d objects for the dataset's artifact",
+                 directory, len(missing))
+        _run_canonical(ex, missing, directory, manifest, summary, on_start, on_advance)
+    unused = sorted(set(manifest.canonical) - used)
+    if unused:
+        files = [directory / manifest.canonical.pop(oid)["file"] for oid in unused]
+        manifest.save(directory)
+        for path in files:
+            with contextlib.suppress(FileNotFoundError):
+                path.unlink()
 
 
 def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *,
@@ -276,7 +363,7 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
     """
     from ddgc_bench.objects import get_object_set
 
-    from .grasping import canonical_job, grasps_available
+    from .grasping import grasps_available
 
     t0 = time.perf_counter()
     directory = Path(out)
@@ -300,22 +387,25 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
         summary = BuildSummary(directory, manifest.n_scenes, skipped=kept, regenerated=notes,
                                executor=getattr(ex, "description", type(ex).__name__))
         done = sum(manifest.shards[i]["scenes"][1] - manifest.shards[i]["scenes"][0] for i in kept)
-        jobs = plan_jobs(manifest, todo, scene_config, scene_fn)
-        grasp_jobs = _canonical_jobs(manifest, objset, manifest.n_scenes - done) if jobs else []
+        for note in _check_canonical(manifest, directory):
+            log.warning("%s", note)
+        todo_scenes = manifest.n_scenes - done if todo else 0
+        grasp_jobs = _canonical_jobs(manifest, objset, todo_scenes) if todo else []
         if grasp_jobs:
-            t1 = time.perf_counter()
-            if on_start is not None:
-                on_start("grasps", len(grasp_jobs), 0)
-            for _ in ex.run(canonical_job, grasp_jobs):
-                summary.grasp_objects += 1
-                if on_advance is not None:
-                    on_advance(1)
-            summary.grasp_seconds = time.perf_counter() - t1
+            _run_canonical(ex, grasp_jobs, directory, manifest, summary, on_start, on_advance)
+        ship = not getattr(ex, "shares_files", True)
+        jobs = plan_jobs(manifest, todo, scene_config, scene_fn,
+                         canonical_dir=None if ship else str(directory.resolve()))
+        shared = ({oid: read_canonical(directory, e) for oid, e in sorted(manifest.canonical.items())}
+                  if ship and config.grasps and manifest.canonical and jobs else None)
         t2 = time.perf_counter()
         if on_start is not None:
             on_start("scenes", manifest.n_scenes, done)
-        for job, result in ex.run(make_shard, jobs) if jobs else ():
+        for job, result in ex.run(make_shard, jobs, shared=shared) if jobs else ():
             entry = manifest.shards[job.index]
+            for oid, (key, data, n) in sorted(result.canonical.items()):
+                if oid not in manifest.canonical:
+                    _commit_canonical(directory, manifest, oid, key, data, n)
             commit_unit(directory / entry["file"], result.data, entry, lambda: manifest.save(directory),
                         write_shard, bytes=len(result.data), stats=result.stats, finished=now_iso())
             summary.made.append(job.index)
@@ -323,6 +413,8 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
             if on_advance is not None:
                 on_advance(result.n_scenes)
         summary.scene_seconds = time.perf_counter() - t2
+        if config.grasps and len(manifest.finished()) == len(manifest.shards):
+            _complete_canonical(ex, directory, manifest, objset, summary, on_start, on_advance)
     for entry in manifest.finished():
         merge_stats(summary.stats, entry["stats"] or {})
     summary.seconds = time.perf_counter() - t0

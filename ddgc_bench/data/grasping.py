@@ -1,8 +1,8 @@
-"""Grasps for dataset scenes: each object's canonical grasps (cached per object), transferred into
-the scene and labelled there exactly as the benchmark harness scores them (closed from open with
-the table and the other objects stopping the fingers; see
-:func:`ddgc_bench.grasps.transfer.label_in_scene`), and the conversion between stored fields and
-a ``GraspSet``.
+"""Grasps for dataset scenes: each object's canonical grasps (the dataset's artifact,
+:mod:`ddgc_bench.data.canonical`, or made here), transferred into the scene and labelled there
+exactly as the benchmark harness scores them (closed from open with the table and the other
+objects stopping the fingers; see :func:`ddgc_bench.grasps.transfer.label_in_scene`), and the
+conversion between stored fields and a ``GraspSet``.
 """
 
 from __future__ import annotations
@@ -10,17 +10,59 @@ from __future__ import annotations
 import dataclasses
 import logging
 import time
+from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from ddgc_bench.errors import DataError
+from ddgc_bench.io import sha256_bytes
 from ddgc_bench.scenes.scene import Scene
 
+from .canonical import grasp_set_bytes, grasp_set_from_bytes
 from .manifest import worker_object_set
 
 log = logging.getLogger(__name__)
 
 _CANONICAL: dict[tuple, Any] = {}  # per process: (object id, params) -> canonical GraspSet
+_BY_KEY: dict[str, Any] = {}       # per process: canonical content key -> GraspSet of the artifact
+
+
+@dataclass
+class CanonicalSupply:
+    """The canonical grasps a shard job is given, and those it had to make.
+
+    entries: ``{object id: (content key, sha256 of the file)}`` of the dataset's artifact;
+    data: their file bytes by object id (sent to workers without the dataset's disk), or None
+    to read them from ``directory`` (the dataset folder, on a shared disk); made: ``{object id:
+    (key, file bytes, number of grasps)}`` of the objects this job computed itself (not in
+    ``entries``), returned to the client, which adds them to the artifact.
+    """
+
+    entries: dict[str, tuple[str, str]] = field(default_factory=dict)
+    data: dict[str, bytes] | None = None
+    directory: str | None = None
+    made: dict[str, tuple[str, bytes, int]] = field(default_factory=dict)
+
+    def file_bytes(self, object_id: str) -> bytes:
+        from .canonical import canonical_file
+
+        key, sha = self.entries[object_id]
+        if self.data is not None:
+            data = self.data.get(object_id)
+            where = f"canonical grasps of {object_id} (sent by the client)"
+        else:
+            path = Path(self.directory or ".") / canonical_file(key)
+            where = str(path)
+            try:
+                data = path.read_bytes()
+            except OSError:
+                data = None
+        if data is None or sha256_bytes(data) != sha:
+            raise DataError(f"{where}: missing or corrupt (sha256 differs from the manifest); "
+                            "run the same `ddgc-bench gen` command again to remake it")
+        return data
 
 
 def grasps_available() -> bool:
@@ -43,34 +85,79 @@ def canonical_params(params: dict | None = None) -> dict:
     return {k: (list(v) if isinstance(v, tuple) else v) for k, v in dataclasses.asdict(p).items()}
 
 
-def canonical_for(rec, params: dict | None = None) -> Any:
+def _params(params: dict | None) -> dict:
+    return {k: (tuple(v) if isinstance(v, list) else v) for k, v in (params or {}).items()}
+
+
+def canonical_key_for(rec, params: dict | None = None) -> str:
+    """The content key of the canonical grasps of ``rec`` with ``params`` (the artifact's file
+    name; :func:`ddgc_bench.grasps.canonical.canonical_key`)."""
+    from ddgc_bench.grasps.canonical import CanonicalParams, canonical_key
+
+    return canonical_key(rec, CanonicalParams(**_params(params)))
+
+
+def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | None = None) -> Any:
     """The canonical ``GraspSet`` of object record ``rec`` made with ``params`` (CanonicalParams
-    fields; content-keyed disk cache, then memory)."""
+    fields): from ``supply`` (the dataset's artifact) where it has the object, checked against
+    the content key this process computes for it; otherwise made here (the user cache and this
+    process's memory are accelerators only: the grasps are a function of the key) and, with a
+    ``supply``, recorded in its ``made``."""
     from ddgc_bench.grasps.canonical import CanonicalParams, canonical_grasps
 
-    kw = {k: (tuple(v) if isinstance(v, list) else v) for k, v in (params or {}).items()}
-    key = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())))
-    if key not in _CANONICAL:
-        _CANONICAL[key] = canonical_grasps(rec, CanonicalParams(**kw))
-    return _CANONICAL[key]
+    kw = _params(params)
+    if supply is not None and rec.id in supply.entries:
+        key, _ = supply.entries[rec.id]
+        own = canonical_key_for(rec, params)
+        if own != key:
+            raise DataError(f"object {rec.id}: its canonical grasps in the dataset have content key "
+                            f"{key[:12]}, this process computes {own[:12]} (another mesh or "
+                            "another ddgc-bench version); install the same ddgc-bench and the "
+                            "same imported meshes on every worker")
+        if key not in _BY_KEY:
+            _BY_KEY[key] = grasp_set_from_bytes(supply.file_bytes(rec.id),
+                                                f"canonical grasps of {rec.id}", key)
+        return _BY_KEY[key]
+    memo = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())))
+    if memo not in _CANONICAL:
+        _CANONICAL[memo] = canonical_grasps(rec, CanonicalParams(**kw))
+    if supply is not None and rec.id not in supply.made:
+        key = canonical_key_for(rec, params)
+        supply.made[rec.id] = (key, grasp_set_bytes(_CANONICAL[memo], rec.id, key), len(_CANONICAL[memo]))
+    return _CANONICAL[memo]
 
 
-def canonical_job(job: tuple[str, str, int, dict]) -> tuple[int, int, float]:
-    """Executor job ``(set name, set digest, object index, grasp params)``: make (and cache)
-    that object's canonical grasps; returns ``(object index, number of grasps, seconds)``."""
+@dataclass(frozen=True)
+class CanonicalResult:
+    """A made canonical grasp set: the object, its content key, the file image, its size."""
 
+    index: int
+    object_id: str
+    key: str
+    data: bytes
+    n: int
+    seconds: float
+
+
+def canonical_job(job: tuple[str, str, int, dict]) -> CanonicalResult:
+    """Executor job ``(set name, set digest, object index, grasp params)``: make that object's
+    canonical grasps and return their file image (:mod:`ddgc_bench.data.canonical`)."""
     t0 = time.perf_counter()
     name, digest, i, params = job
     rec = worker_object_set(name, digest)[i]
-    n = len(canonical_for(rec, params))
-    return i, n, time.perf_counter() - t0
+    gs = canonical_for(rec, params)
+    key = canonical_key_for(rec, params)
+    return CanonicalResult(i, rec.id, key, grasp_set_bytes(gs, rec.id, key), len(gs),
+                           time.perf_counter() - t0)
 
 
-def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Scene:
+def add_scene_grasps(scene: Scene, object_set, params: dict | None = None,
+                     supply: CanonicalSupply | None = None) -> Scene:
     """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled as
     the harness scores them (:func:`~ddgc_bench.grasps.transfer.label_in_scene`: in-scene DOFs,
     joints, ε and collision-free; the object-alone values in ``extra``); the canonical poses are
-    kept as ``extra["object_T_hand"]``. params: CanonicalParams fields."""
+    kept as ``extra["object_T_hand"]``. params: CanonicalParams fields; supply: the dataset's
+    canonical grasps (:func:`canonical_for`)."""
     from ddgc_bench.grasps.canonical import CanonicalParams
     from ddgc_bench.grasps.transfer import label_in_scene
     from ddgc_bench.metrics.scene import object_geometry
@@ -80,7 +167,7 @@ def add_scene_grasps(scene: Scene, object_set, params: dict | None = None) -> Sc
     same_field = canonical_params(params)["sdf_resolution"] == CanonicalParams().sdf_resolution
     grasps = {}
     for k, rec in enumerate(recs):
-        canon = canonical_for(rec, params)
+        canon = canonical_for(rec, params, supply)
         world = label_in_scene(canon, scene.world_T_object, k, scene.table.height, geometry,
                                start_prune=same_field)
         grasps[k] = dataclasses.replace(world, extra={**world.extra, "object_T_hand": canon.poses})

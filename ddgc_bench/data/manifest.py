@@ -147,19 +147,52 @@ def set_digest(set_manifest: list[dict]) -> str:
 _WORKER_SETS: dict[str, Any] = {}
 
 
-def worker_object_set(name: str, digest: str | None = None):
+def set_difference(ours: list[dict], theirs: list[dict], limit: int = 3) -> str:
+    """What differs between two object-set manifests, for an error line: ``"3 objects real
+    (imported) there, stand-ins here: egad:val:A0, egad:val:A1, egad:val:A2"``, ..."""
+    mine = {(o.get("stands_in_for") or o["id"]): o for o in ours}
+    there = {(o.get("stands_in_for") or o["id"]): o for o in theirs}
+    imported = [k for k, o in there.items() if o.get("real") and not (mine.get(k) or {}).get("real")]
+    extra = [k for k, o in mine.items() if o.get("real") and not (there.get(k) or {}).get("real")]
+    parts = []
+    for ids, what in ((imported, "imported there but not in this worker's object library "
+                                 "(stand-ins here)"),
+                      (extra, "imported in this worker's library but stand-ins there")):
+        if ids:
+            more = f" and {len(ids) - limit} more" if len(ids) > limit else ""
+            parts.append(f"{len(ids)} objects {what}: {', '.join(ids[:limit])}{more}")
+    if not parts:
+        gone = sorted(set(there) ^ set(mine))
+        parts.append(f"other objects ({', '.join(gone[:limit])}{' ...' if len(gone) > limit else ''})"
+                     if gone else "other object ids or sources (another ddgc-bench version)")
+    return "; ".join(parts)
+
+
+def worker_object_set(name: str, digest: str | None = None, expected: list[dict] | None = None):
     """The object set ``name``, loaded once per process (the one cache of gen's and run's
     workers); with ``digest`` checked against the parent's manifest (:func:`set_digest`), so a
-    worker with other meshes fails with one line instead of making other data."""
+    worker with other meshes fails with one line instead of making other data: with the
+    parent's set manifest ``expected`` the line names the objects that differ (typically
+    meshes imported with ``ddgc-bench objects import`` on the client but not on the worker)."""
+    import socket
+
     from ddgc_bench.objects import get_object_set
 
     if name not in _WORKER_SETS:
-        _WORKER_SETS[name] = get_object_set(name)
+        try:
+            _WORKER_SETS[name] = get_object_set(name)
+        except InputError as exc:
+            raise InputError(f"object set '{name}' on {socket.gethostname()} (a worker): {exc}; a "
+                             "set file and its meshes must be at the same path on every worker"
+                             ) from None
     objset = _WORKER_SETS[name]
     if digest is not None and set_digest(objset.manifest()) != digest:
-        raise DataError(f"object set '{name}' differs in this worker from the one in the "
-                        "manifest (other imported meshes or another ddgc-bench version); make the "
-                        "workers' object libraries match")
+        what = (set_difference(objset.manifest(), expected) if expected is not None else
+                "other imported meshes or another ddgc-bench version")
+        raise DataError(f"object set '{name}' differs on {socket.gethostname()} (a worker) from the "
+                        f"one in the manifest ({what}); import the same objects on every worker "
+                        "(`ddgc-bench objects import`, or one DDGC_BENCH_HOME on a shared disk) "
+                        "or run with --workers on this machine")
     return objset
 
 
@@ -186,6 +219,9 @@ class Manifest:
     shards: per shard ``{"index", "file", "scenes": [start, stop], "sha256": str | None,
     "bytes": int | None, "stats": dict | None, "finished": iso time | None}``; a shard is
     finished when its ``sha256`` is set.
+    canonical: the canonical grasp artifact (:mod:`ddgc_bench.data.canonical`), per object id
+    ``{"file": "canonical/<key>.h5", "key", "sha256", "grasps": n}``; empty in a dataset
+    without grasps or made before datasets carried it.
     """
 
     config: GenConfig
@@ -197,6 +233,7 @@ class Manifest:
     package_version: str = __version__
     git_commit: str = ""
     schema_version: int = SCHEMA_VERSION
+    canonical: dict = field(default_factory=dict)
     #: what :func:`load_manifest` found wrong in the file itself (digest, layout); not written
     problems: list[str] = field(default_factory=list)
     #: read from a manifest written before manifests carried their digest
@@ -227,7 +264,8 @@ class Manifest:
                 "created": self.created, "updated": self.updated,
                 "config": self.config.to_json(),
                 "object_set": {"name": self.set_name, "objects": self.set_manifest},
-                "n_scenes": self.n_scenes, "shards": self.shards}
+                "n_scenes": self.n_scenes, "shards": self.shards,
+                "canonical": {k: self.canonical[k] for k in sorted(self.canonical)}}
 
     def save(self, directory: Path) -> None:
         """Write ``directory/manifest.json`` atomically."""
@@ -284,7 +322,11 @@ def load_manifest(directory: Path) -> Manifest:
                      set_manifest=d["object_set"]["objects"], shards=list(d["shards"]),
                      created=d.get("created", ""), updated=d.get("updated", ""),
                      package_version=d.get("package_version", ""),
-                     git_commit=d.get("git_commit", ""), schema_version=d["schema_version"])
+                     git_commit=d.get("git_commit", ""), schema_version=d["schema_version"],
+                     canonical=dict(d.get("canonical") or {}))
+        for oid, e in m.canonical.items():
+            if not (isinstance(e, dict) and isinstance(e.get("file"), str) and isinstance(e.get("key"), str)):
+                raise TypeError(f"canonical entry {oid!r}: {e!r} is not {{file, key, sha256, grasps}}")
         for e in m.shards:
             scenes = e.get("scenes") if isinstance(e, dict) else None
             if not (isinstance(scenes, list) and len(scenes) == 2

@@ -42,7 +42,10 @@ class ShardJob:
     TOML path); set_digest: sha256 of the set's manifest, checked in the worker; file_attrs: the
     shard's file attributes (config, versions, set manifest); scene_config: the scene generator's
     settings; scene_fn: the scene generator (None: :func:`ddgc_bench.scenes.generate.generate_scene`);
-    grasps: also make each object's grasps, sampled with grasp_params (CanonicalParams fields).
+    grasps: also make each object's grasps, sampled with grasp_params (CanonicalParams fields);
+    canonical: ``{object id: (content key, sha256)}`` of the dataset's canonical grasp files
+    (:mod:`ddgc_bench.data.canonical`), read from ``canonical_dir`` (the dataset folder, when the
+    worker shares its disk) or given to :func:`make_shard` as shared bytes by object id.
     """
 
     index: int
@@ -54,6 +57,8 @@ class ShardJob:
     scene_fn: Callable | None = None
     grasps: bool = False
     grasp_params: dict = field(default_factory=dict)
+    canonical: dict = field(default_factory=dict)
+    canonical_dir: str | None = None
 
     @property
     def start(self) -> int:
@@ -66,13 +71,16 @@ class ShardJob:
 
 @dataclass
 class ShardResult:
-    """A made shard: the HDF5 file image and what generation counted."""
+    """A made shard: the HDF5 file image, what generation counted, and the canonical grasp
+    files ``{object id: (key, bytes, grasps)}`` the job made itself (objects not in the
+    artifact yet)."""
 
     index: int
     data: bytes
     n_scenes: int
     stats: dict = field(default_factory=dict)
     seconds: float = 0.0
+    canonical: dict = field(default_factory=dict)
 
 
 def merge_stats(total: dict, stats: dict) -> dict:
@@ -93,13 +101,21 @@ def _default_scene_fn() -> Callable:
     return generate_scene
 
 
-def make_shard(job: ShardJob) -> ShardResult:
-    """Make the scenes of ``job`` and return the shard file image (pure function of ``job``)."""
+def make_shard(job: ShardJob, shared: dict | None = None) -> ShardResult:
+    """Make the scenes of ``job`` and return the shard file image (pure function of ``job``).
+    shared: the canonical grasp files' bytes by object id (workers without the dataset's disk)."""
     t0 = time.perf_counter()
-    objset = worker_object_set(job.set_name, job.set_digest)
+    objset = worker_object_set(job.set_name, job.set_digest,
+                               job.file_attrs.get(schema.A_OBJECT_SET_MANIFEST))
     scene_fn = job.scene_fn or _default_scene_fn()
     kwargs = {} if job.scene_config is None else {"config": job.scene_config}
     grasp_fn = _grasp_fn() if job.grasps else None
+    supply = None
+    if grasp_fn is not None:
+        from .grasping import CanonicalSupply
+
+        supply = CanonicalSupply({k: tuple(v) for k, v in job.canonical.items()}, shared,
+                                 job.canonical_dir)
     stats: dict = {}
     buf = io.BytesIO()
     with h5py.File(buf, "w", libver=("earliest", "v110")) as f:
@@ -110,12 +126,12 @@ def make_shard(job: ShardJob) -> ShardResult:
         for index, level, seed in job.scenes:
             scene = scene_fn(objset, level, seed, index=index, **kwargs)
             if grasp_fn is not None:
-                scene = grasp_fn(scene, objset, job.grasp_params)
+                scene = grasp_fn(scene, objset, job.grasp_params, supply)
             schema.write_scene(f, scene)
             merge_stats(stats, scene.stats)
     stats["scenes"] = len(job.scenes)
     return ShardResult(job.index, buf.getvalue(), len(job.scenes), stats,
-                       time.perf_counter() - t0)
+                       time.perf_counter() - t0, dict(supply.made) if supply is not None else {})
 
 
 def open_shard_file(path: Path) -> tuple[h5py.File, dict[str, Any]]:
@@ -150,7 +166,7 @@ def read_shard_stats(path: Path) -> dict:
 
 
 def _grasp_fn() -> Callable:
-    """``(scene, object_set) -> scene`` with grasps added."""
+    """``(scene, object_set, params, supply) -> scene`` with grasps added."""
     from ddgc_bench.data.grasping import add_scene_grasps
 
     return add_scene_grasps

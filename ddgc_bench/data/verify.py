@@ -12,9 +12,10 @@ from typing import Any
 import h5py
 
 from ddgc_bench.errors import DataError, DdgcBenchError
-from ddgc_bench.io import sha256_file
+from ddgc_bench.io import sha256_bytes, sha256_file
 
 from . import schema
+from .canonical import CANONICAL_DIR, CANONICAL_GLOB
 from .manifest import Manifest, describe_mismatch, identity_of, load_manifest
 from .shards import open_shard_file
 
@@ -191,12 +192,48 @@ def verify_dataset(path: str | os.PathLike, checksums: bool = True,
             continue
         report.shards_ok += 1
         report.scenes_ok += entry["scenes"][1] - entry["scenes"][0]
+    report.problems += _canonical_problems(manifest, directory, checksums)
+    if manifest.config.grasps and not manifest.canonical and report.shards_ok:
+        report.notes.append(f"{directory}: no canonical grasp artifact ({CANONICAL_DIR}/, made by "
+                            "an older ddgc-bench); the same `ddgc-bench gen` command adds it")
     report.problems += _manifest_vs_shards(manifest, mpath, recorded)
     report.problems += [f"{p}; {REBUILD}" for p in manifest.problems]
     for p in sorted(directory.glob(schema.SHARD_GLOB)):
         if p.name not in listed:
             report.notes.append(f"{p}: not listed in the manifest (ignored)")
+    artifact = {e["file"] for e in manifest.canonical.values()}
+    for p in sorted(directory.glob(CANONICAL_GLOB)):
+        if f"{CANONICAL_DIR}/{p.name}" not in artifact:
+            report.notes.append(f"{p}: not listed in the manifest (ignored)")
     return report
+
+
+def _canonical_problems(manifest: Manifest, directory: Path, checksums: bool) -> list[str]:
+    """One line per canonical grasp file the manifest lists that is missing, corrupt or
+    foreign (the file's own schema and key are read)."""
+    from .canonical import grasp_set_from_bytes
+
+    bad = []
+    for oid, entry in sorted(manifest.canonical.items()):
+        path = directory / entry["file"]
+        if not path.is_file():
+            bad.append(f"{path}: canonical grasps of {oid} missing; {REMAKE}")
+            continue
+        if not checksums:
+            continue
+        data = path.read_bytes()
+        if sha256_bytes(data) != entry.get("sha256"):
+            bad.append(f"{path}: canonical grasps of {oid} corrupt (sha256 differs from the "
+                       f"manifest); {REMAKE}")
+            continue
+        try:
+            gs = grasp_set_from_bytes(data, str(path), entry["key"])
+        except DdgcBenchError as exc:
+            bad.append(str(exc))
+            continue
+        if entry.get("grasps") is not None and len(gs) != entry["grasps"]:
+            bad.append(f"{path}: holds {len(gs)} grasps, the manifest says {entry['grasps']}; {REMAKE}")
+    return bad
 
 
 def require_intact(path: str | os.PathLike) -> None:

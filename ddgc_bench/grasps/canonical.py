@@ -51,7 +51,7 @@ from ddgc_bench.paths import cache_dir
 from ddgc_bench.sim.hand_points import hand_asset_hash
 
 __all__ = ["CanonicalParams", "CANONICAL_SCHEMA", "fibonacci_sphere", "approach_poses",
-           "canonical_grasps", "load_or_generate", "canonical_cache_path"]
+           "canonical_grasps", "load_or_generate", "canonical_cache_path", "canonical_key"]
 
 log = logging.getLogger(__name__)
 
@@ -165,6 +165,16 @@ def _cache_key(content_key: str, params: CanonicalParams, tol: Tolerances, quali
                        "hand": hand_asset_hash(), "tolerances": asdict(tol),
                        "quality": asdict(quality), "schema": CANONICAL_SCHEMA}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()
+
+
+def canonical_key(obj, params: CanonicalParams = CanonicalParams(),
+                  tolerances: Tolerances = DEFAULT_TOLERANCES,
+                  quality: QualityConfig = DEFAULT_QUALITY) -> str:
+    """The content key of the canonical grasps of ``obj``: sha256 of the mesh content key, the
+    sampling parameters, the hand asset hash, the tolerances, the quality settings and
+    :data:`CANONICAL_SCHEMA` (equal keys, equal grasps; the cache and datasets name files by it)."""
+    key = obj.content_key if hasattr(obj, "content_key") else _mesh_and_key(obj)[1]
+    return _cache_key(key, params, tolerances, quality)
 
 
 def canonical_cache_path(obj, params: CanonicalParams = CanonicalParams(),

@@ -5,6 +5,18 @@ with its result as it finishes (any order), and the executor is a context manage
 outstanding work on exit, including on Ctrl-C. ``fn`` must be a module-level function and jobs
 and results picklable; results must not depend on which worker ran a job.
 
+``ex.run(fn, jobs, shared={name: value})`` calls ``fn(job, shared)``: values every job may need
+(a checkpoint's bytes, canonical grasp sets) sent to each worker once, not with every job.
+``ex.shares_files`` says whether the workers see this process's file system (this process and
+local workers: True; Dask: False, a cluster is assumed to share no disk), so a job planner
+either names input files by path or carries their bytes.
+
+Every job runs as a *work unit* (:func:`run_unit`): one thread of its own, with BLAS / OpenMP
+(threadpoolctl where installed, and the ``*_NUM_THREADS`` variables for libraries loaded later)
+and torch limited to one thread for the job's duration. PyBullet redirects file descriptors 1
+and 2 and BLAS pools oversubscribe the cores, so a Dask worker must be a process with one
+thread: :class:`DaskExecutor` refuses one with more, naming it and the fix.
+
 This module imports nothing heavy, so worker processes set their thread limits before numpy
 loads.
 """
@@ -16,6 +28,7 @@ import logging
 import multiprocessing
 import os
 import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -46,11 +59,53 @@ def _worker_init() -> None:
         os.environ.setdefault(var, "1")
 
 
+@contextlib.contextmanager
+def single_threaded() -> Iterator[None]:
+    """For the duration of a work unit: BLAS and OpenMP pools of the libraries loaded now
+    limited to one thread (threadpoolctl, when installed), ``OMP/OPENBLAS/MKL_NUM_THREADS=1``
+    for those a unit loads (torch reads it at import), and ``torch.set_num_threads(1)`` when torch
+    is loaded; everything is put back afterwards (this matters for :class:`SerialExecutor`, whose
+    units run in the caller's process). A method option that sets its own threads inside the unit
+    (``--option threads=N``) still wins."""
+    saved_env = {var: os.environ.get(var) for var in _THREAD_VARS}
+    for var in _THREAD_VARS:
+        os.environ[var] = "1"
+    torch = sys.modules.get("torch")
+    torch_threads = torch.get_num_threads() if torch is not None else None
+    if torch is not None and torch_threads != 1:
+        torch.set_num_threads(1)
+    with contextlib.ExitStack() as stack:
+        try:
+            from threadpoolctl import threadpool_limits
+        except ImportError:  # optional: the variables above still cover libraries loaded later
+            threadpool_limits = None
+        if threadpool_limits is not None:
+            stack.enter_context(threadpool_limits(limits=1))
+        try:
+            yield
+        finally:
+            for var, value in saved_env.items():
+                if value is None:
+                    os.environ.pop(var, None)
+                else:
+                    os.environ[var] = value
+            if torch is not None and torch_threads != 1:
+                torch.set_num_threads(torch_threads)
+
+
+def run_unit(fn: Callable[..., R], job: Any, shared: dict | None = None) -> R:
+    """Run one job as a work unit (:func:`single_threaded`): ``fn(job)``, or ``fn(job, shared)``
+    when the executor was given shared values."""
+    with single_threaded():
+        return fn(job) if shared is None else fn(job, shared)
+
+
 class SerialExecutor:
     """Runs jobs one after the other in this process."""
 
     workers = 1
     description = "1 process (this one)"
+    shares_files = True
 
     def __enter__(self) -> SerialExecutor:
         return self
@@ -58,9 +113,10 @@ class SerialExecutor:
     def __exit__(self, *exc) -> None:
         return None
 
-    def run(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[J, R]]:
+    def run(self, fn: Callable[..., R], jobs: Iterable[J],
+            shared: dict | None = None) -> Iterator[tuple[J, R]]:
         for job in jobs:
-            yield job, fn(job)
+            yield job, run_unit(fn, job, shared)
 
 
 class ProcessExecutor:
@@ -72,7 +128,11 @@ class ProcessExecutor:
     modules the fork server imports once so every worker starts warm. A worker that dies (kill
     -9, out of memory) ends the run with one DdgcBenchError; results yielded before stay the
     caller's. On exit after an error or Ctrl-C the workers are terminated, their jobs discarded.
+    The workers share this machine's disk (``shares_files``), so jobs may name files by path;
+    ``shared`` values go with each job.
     """
+
+    shares_files = True
 
     def __init__(self, workers: int, preload: Sequence[str] = ()) -> None:
         self.workers = int(workers)
@@ -122,7 +182,8 @@ class ProcessExecutor:
             conn.close()
         self._workers = []
 
-    def run(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[J, R]]:
+    def run(self, fn: Callable[..., R], jobs: Iterable[J],
+            shared: dict | None = None) -> Iterator[tuple[J, R]]:
         from multiprocessing.connection import wait
 
         pending = list(jobs)[::-1]
@@ -136,7 +197,7 @@ class ProcessExecutor:
         def hand_out(proc, conn) -> None:
             if pending:
                 job = pending.pop()
-                conn.send((fn, job))
+                conn.send((fn, job, shared))
                 busy[conn] = (proc, job)
 
         for proc, conn in self._workers:
@@ -178,9 +239,9 @@ def _worker_main(conn) -> None:
             return
         if msg is None:
             return
-        fn, job = msg
+        fn, job, shared = msg
         try:
-            reply = ("ok", fn(job), "")
+            reply = ("ok", run_unit(fn, job, shared), "")
         except BaseException as exc:  # noqa: BLE001 - every failure goes back to the parent
             reply = ("error", exc, traceback.format_exc())
         try:
@@ -190,17 +251,60 @@ def _worker_main(conn) -> None:
                                                f"its worker: {exc}"), reply[2]))
 
 
+THREADS_FIX = "start each worker as `dask worker ADDRESS --nthreads 1 --nworkers N`"
+
+
+def _thread_problem(name: str, info: dict) -> str | None:
+    """Why the Dask worker ``name`` (its scheduler info) cannot run work units, or None."""
+    nthreads = int(info.get("nthreads", 1) or 1)
+    if nthreads > 1:
+        return (f"Dask worker {name} has {nthreads} threads; ddgc-bench work units need worker "
+                f"processes with one thread each (PyBullet redirects file descriptors 1 and 2, "
+                f"BLAS pools oversubscribe): {THREADS_FIX}")
+    return None
+
+
+def _dask_unit(fn: Callable[..., R], job: Any, shared: dict | None, client: tuple[int, str]) -> R:
+    """A work unit on a Dask worker: refuse a worker with more than one thread or one that runs
+    inside the client's process (a threaded in-process cluster), then :func:`run_unit`."""
+    import socket
+
+    from distributed import get_worker
+
+    worker = get_worker()
+    nthreads = getattr(getattr(worker, "state", None), "nthreads", None) or getattr(worker, "nthreads", 1)
+    problem = _thread_problem(worker.address, {"nthreads": nthreads})
+    if problem is None and (os.getpid(), socket.gethostname()) == tuple(client):
+        problem = (f"Dask worker {worker.address} runs inside the client's process (a threaded "
+                   "cluster, e.g. LocalCluster(processes=False)); ddgc-bench needs worker "
+                   f"processes with one thread each: {THREADS_FIX}")
+    if problem is not None:
+        raise InputError(problem)
+    return run_unit(fn, job, shared)
+
+
 class DaskExecutor:
     """Runs jobs on a Dask distributed cluster (``dask.distributed.Client(address)``).
 
-    The workers need ddgc-bench installed (same version) and the inputs a job names (object-set
-    files); results come back to this process, so they need no access to its output folder.
+    The workers need ddgc-bench installed (same version) and nothing else: they are assumed to
+    share no disk with this process (``shares_files = False``), so jobs carry their inputs and
+    return their outputs, and this process alone writes the output folder. Each worker must be a
+    process with one thread (``dask worker ADDRESS --nthreads 1 --nworkers N``): a worker with
+    more is refused with one line naming it, at connection and again in each work unit (for
+    workers that join later). ``shared`` values are scattered to every worker once per
+    :meth:`run` (replicated, so a worker lost mid-run loses none of them); jobs are submitted
+    as the earlier ones finish, a few per worker at a time, so the client holds only those.
+    A worker that dies mid-job has its job rescheduled by Dask on another worker (a job whose
+    workers die ``distributed.scheduler.allowed-failures`` times, 3 by default, ends the run).
     """
 
-    def __init__(self, address: str, connect_timeout: float = 20.0) -> None:
+    shares_files = False
+
+    def __init__(self, address: str, connect_timeout: float = 20.0, in_flight_per_worker: int = 2) -> None:
         self.address = address
         self._timeout = connect_timeout
         self._client = None
+        self._per_worker = max(1, int(in_flight_per_worker))
         self.description = f"Dask scheduler {address}"
         self.workers = 0
 
@@ -216,10 +320,29 @@ class DaskExecutor:
             raise InputError(f"--scheduler {self.address}: cannot connect to a Dask scheduler "
                              f"({type(exc).__name__}: {exc}); check the address "
                              "(tcp://HOST:8786) and that the scheduler runs") from None
-        with contextlib.suppress(Exception):
-            self.workers = len(self._client.scheduler_info().get("workers", {}))
+        try:
+            self.check_workers()
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
         self.description = f"Dask scheduler {self.address} ({self.workers} workers)"
         return self
+
+    def _worker_info(self) -> dict:
+        try:
+            return dict(self._client.scheduler_info(n_workers=-1).get("workers", {}))
+        except TypeError:  # an older distributed without n_workers
+            return dict(self._client.scheduler_info().get("workers", {}))
+
+    def check_workers(self) -> None:
+        """InputError naming the first connected worker with more than one thread."""
+        info = self._worker_info()
+        self.workers = len(info)
+        for address, w in sorted(info.items()):
+            name = str(w.get("name", ""))
+            problem = _thread_problem(address if name in ("", address) else f"{address} ({name})", w)
+            if problem is not None:
+                raise InputError(f"--scheduler {self.address}: {problem}")
 
     def __exit__(self, exc_type, exc, tb) -> None:
         if self._client is not None:
@@ -227,18 +350,47 @@ class DaskExecutor:
                 self._client.close()
             self._client = None
 
-    def run(self, fn: Callable[[J], R], jobs: Iterable[J]) -> Iterator[tuple[J, R]]:
+    def run(self, fn: Callable[..., R], jobs: Iterable[J],
+            shared: dict | None = None) -> Iterator[tuple[J, R]]:
+        import socket
+
         from dask.distributed import as_completed
 
-        jobs = list(jobs)
-        futures = [self._client.submit(fn, job, pure=False) for job in jobs]
-        by_key = {f.key: job for f, job in zip(futures, jobs)}
+        client = self._client
+        me = (os.getpid(), socket.gethostname())
+        remote_shared = None
+        if shared is not None:  # one replicated copy per worker, not one per job
+            names = list(shared)
+            futures = client.scatter([shared[n] for n in names], broadcast=True, hash=False) if names else []
+            remote_shared = dict(zip(names, futures))
+        pending = iter(jobs)
+        running: dict[str, tuple[Any, J]] = {}
+        done = as_completed(loop=client.loop)
+
+        def submit_next() -> bool:
+            for job in pending:
+                fut = client.submit(_dask_unit, fn, job, remote_shared, me, pure=False)
+                running[fut.key] = (fut, job)
+                done.add(fut)
+                return True
+            return False
+
         try:
-            for fut in as_completed(futures, loop=self._client.loop):
-                yield by_key[fut.key], fut.result()
+            window = self._per_worker * max(1, len(self._worker_info()))
+            while len(running) < window and submit_next():
+                pass
+            for fut in done:
+                _, job = running.pop(fut.key)
+                result = fut.result()
+                yield job, result
+                submit_next()
         finally:
             with contextlib.suppress(Exception):
-                self._client.cancel([f for f in futures if not f.done()])
+                client.cancel([f for f, _ in running.values()])
+            running.clear()
+            if remote_shared:
+                with contextlib.suppress(Exception):
+                    client.cancel(list(remote_shared.values()))
 
 
 def make_executor(workers: int | None = None, scheduler: str | None = None,

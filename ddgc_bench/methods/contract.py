@@ -109,6 +109,15 @@ class GraspMethod:
         """
         return {}
 
+    def input_files(self) -> dict[str, str]:
+        """The files the method reads, ``{option name: path}`` (optional hook, e.g.
+        ``{"checkpoint": "/path/model.pt"}``). A run on workers that do not share this machine's
+        disk (a Dask cluster) sends each file's bytes to the workers, which build the method with
+        that option pointing at their own copy (checked against :meth:`validate_inputs`' sha256
+        there). Default: none (a method that reads a file it does not name here needs that file
+        at the same path on every worker)."""
+        return {}
+
 
 def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None) -> np.ndarray:
     """DOFs ``(m, 4)`` as float64 clamped onto the BH8-280 limits, where each is at most

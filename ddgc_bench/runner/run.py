@@ -12,6 +12,14 @@ the run's one-line error and nothing is written; the sha256 of each input file g
 key (``config.method_inputs`` in ``run.json``), so a checkpoint rewritten at the same path is
 another configuration, refused on resume. A method failing on one target is that target's
 record; a grasp the harness cannot score is that grasp's (see :func:`score_grasps`).
+
+On workers that share this machine's disk (this process, ``--workers N``) a shard job names the
+dataset by path. On a Dask cluster (``executor.shares_files`` False: no shared disk assumed)
+each job carries the scenes of its targets (read here, without their grasp labels) and the
+method's input files (its ``input_files()``, e.g. the checkpoint) go to every worker once as
+bytes, materialised there in a content-addressed temporary folder and checked against the
+sha256 ``validate_inputs`` recorded; the records come back here, and only this process writes
+``--out``. Both give the same records, timings aside.
 """
 
 from __future__ import annotations
@@ -166,6 +174,29 @@ def _method(config: RunConfig):
     return _worker_cache["method"]
 
 
+def _scene_objects(dataset, scene) -> Any:
+    """The object set of ``dataset`` in this process, after checking that it holds every object
+    of ``scene`` (a worker without the meshes imported on the client: the run's one-line error,
+    not a failed target)."""
+    import socket
+
+    from ddgc_bench.data.manifest import set_difference
+
+    name = dataset.config.object_set
+    objset = worker_object_set(name)
+    for oid in scene.object_ids:
+        try:
+            objset.get(oid)
+        except DdgcBenchError:
+            expected = getattr(dataset, "set_manifest", None)
+            what = set_difference(objset.manifest(), expected) if expected else "another object library"
+            raise DataError(f"scene {scene.index}: object {oid} of the dataset is not in object set "
+                            f"'{name}' on {socket.gethostname()} ({what}); import the same objects on "
+                            "every worker (`ddgc-bench objects import`, or one DDGC_BENCH_HOME on a "
+                            "shared disk)") from None
+    return objset
+
+
 def _geometry(object_set, object_id: str):
     from ddgc_bench.metrics.scene import object_geometry
 
@@ -187,8 +218,8 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
                               "object_id": scene.object_ids[target],
                               "object_real": bool(scene.object_real[target]), "quality": config.quality}
     method = _method(config)  # outside the try: a configuration error stops the run, uncached
+    objset = _scene_objects(dataset, scene)  # a missing object stops the run too
     try:
-        objset = worker_object_set(dataset.config.object_set)
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
         ss = target_seed(config.seed, scene.index, target)
@@ -226,24 +257,86 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
 
 
 @dataclass(frozen=True)
+class DatasetFacts:
+    """What a target's evaluation needs of its dataset besides the scene: its configuration and
+    its object-set manifest (a worker without the dataset's files gets these)."""
+
+    config: Any
+    set_manifest: list
+
+
+@dataclass(frozen=True)
 class RunShardJob:
-    """One shard: a fixed list of targets of one dataset."""
+    """One shard: a fixed list of targets of one dataset.
+
+    scenes: None (the worker opens ``config.data``), or the scenes of the targets without their
+    grasp labels, with ``dataset`` their dataset's :class:`DatasetFacts` (a worker that does not
+    share the client's disk)."""
 
     index: int
     config: RunConfig
     targets: tuple[tuple[int, int], ...]
+    scenes: tuple | None = None
+    dataset: DatasetFacts | None = None
 
 
-def run_shard(job: RunShardJob) -> list[dict]:
-    """Evaluate every target of a shard (module level, so executors can pickle it)."""
+#: prefix of the shared values that carry a method's input files: ``input:<option>``
+INPUT_PREFIX = "input:"
+
+
+def method_input_files(method) -> dict[str, str]:
+    """``{option: path}`` of the files the method reads (its optional ``input_files()`` hook)."""
+    hook = getattr(method, "input_files", None)
+    return {str(k): str(v) for k, v in (hook() if callable(hook) else {}).items()}
+
+
+def _localised(config: RunConfig, shared: dict | None) -> RunConfig:
+    """``config`` with each option whose file came as shared bytes pointing at this process's
+    copy (``<tmp>/ddgc-bench-inputs/<sha256>/<name>``, written once, atomically)."""
+    import tempfile
+
+    from ddgc_bench.io import sha256_bytes, sha256_file
+
+    files = {k[len(INPUT_PREFIX):]: v for k, v in (shared or {}).items() if k.startswith(INPUT_PREFIX)}
+    if not files:
+        return config
+    options = dict(config.method_options)
+    for option, (name, data) in sorted(files.items()):
+        sha = sha256_bytes(data)
+        path = Path(tempfile.gettempdir()) / "ddgc-bench-inputs" / sha / Path(name).name
+        if not (path.is_file() and sha256_file(path) == sha):
+            atomic_write_bytes(path, data)
+        options[option] = str(path)
+    return replace(config, method_options=options)
+
+
+def run_shard(job: RunShardJob, shared: dict | None = None) -> list[dict]:
+    """Evaluate every target of a shard (module level, so executors can pickle it). shared: the
+    method's input files as ``{"input:<option>": (file name, bytes)}``, for workers without the
+    client's disk."""
     from ddgc_bench.data.reader import open_dataset
 
+    config = _localised(job.config, shared)
+    if job.scenes is not None:
+        by_index = {int(s.index): s for s in job.scenes}
+        return [evaluate_target(config, job.dataset, by_index[i], k) for i, k in job.targets]
     records = []
-    with open_dataset(job.config.data) as ds:
+    with open_dataset(config.data) as ds:
         for scene_index, target in job.targets:
             scene = ds.scene(scene_index, grasps=False)
-            records.append(evaluate_target(job.config, ds, scene, target))
+            records.append(evaluate_target(config, ds, scene, target))
     return records
+
+
+def _shipped_jobs(config: RunConfig, todo: list[RunShardJob]):
+    """``todo`` with each job carrying its targets' scenes, read as the executor asks for them."""
+    from ddgc_bench.data.reader import open_dataset
+
+    with open_dataset(config.data) as ds:
+        facts = DatasetFacts(ds.config, list(ds.set_manifest))
+        for job in todo:
+            scenes = tuple(ds.scene(i, grasps=False) for i in sorted({i for i, _ in job.targets}))
+            yield replace(job, scenes=scenes, dataset=facts)
 
 
 # --------------------------------------------------------------------------- the run (parent)
@@ -318,7 +411,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                         "scenes": len(ds), "object_set_manifest": ds.set_manifest}
     if not targets:
         raise DataError(f"{config.data}: the dataset holds no scenes yet; run `ddgc-bench gen` first")
-    config, method_config = _configure(config)
+    config, method_config, input_files = _configure(config)
     per = config.targets_per_shard
     shards = [{"index": i, "file": _shard_file(i), "targets": [list(t) for t in targets[s:s + per]],
                "sha256": None} for i, s in enumerate(range(0, len(targets), per))]
@@ -354,7 +447,12 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     executor = executor or SerialExecutor()
     now = 0
     with executor:
-        for job, records in executor.run(run_shard, todo):
+        jobs, shared = todo, None
+        if todo and not getattr(executor, "shares_files", True):
+            jobs = _shipped_jobs(config, todo)
+            shared = {f"{INPUT_PREFIX}{option}": (Path(path).name, Path(path).read_bytes())
+                      for option, path in sorted(input_files.items())}
+        for job, records in executor.run(run_shard, jobs, shared=shared):
             data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
             commit_unit(out / _shard_file(job.index), data, shards[job.index], write_doc, atomic_write_bytes)
             now += 1
@@ -373,14 +471,14 @@ def _quality_doc(name: str) -> dict:
     return {"name": name, "epsilon": asdict(quality_config(name)), "paper_code": asdict(DEFAULT_PAPER_CODE)}
 
 
-def _configure(config: RunConfig) -> tuple[RunConfig, dict]:
+def _configure(config: RunConfig) -> tuple[RunConfig, dict, dict[str, str]]:
     """Check the method's configuration before any shard runs (see :func:`configured_method`):
-    ``(config with its method_inputs, the method's config_dict)``. The checked method is kept
-    for this process's own shards."""
+    ``(config with its method_inputs, the method's config_dict, {option: path} of its input
+    files)``. The checked method is kept for this process's own shards."""
     method, inputs = configured_method(config)
     config = replace(config, method_inputs=inputs)
     _worker_cache.update(method=method, method_key=_method_key(config))
-    return config, method.config_dict()
+    return config, method.config_dict(), method_input_files(method)
 
 
 def _other_configuration(out: Path, there: dict, now: dict) -> InputError:
