@@ -29,6 +29,7 @@ import multiprocessing
 import os
 import signal
 import sys
+import warnings
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from typing import Any, TypeVar
 
@@ -68,29 +69,27 @@ def single_threaded() -> Iterator[None]:
     units run in the caller's process). A method option that sets its own threads inside the unit
     (``--option threads=N``) still wins."""
     saved_env = {var: os.environ.get(var) for var in _THREAD_VARS}
-    for var in _THREAD_VARS:
-        os.environ[var] = "1"
     torch = sys.modules.get("torch")
     torch_threads = torch.get_num_threads() if torch is not None else None
-    if torch is not None and torch_threads != 1:
-        torch.set_num_threads(1)
-    with contextlib.ExitStack() as stack:
-        try:
-            from threadpoolctl import threadpool_limits
-        except ImportError:  # optional: the variables above still cover libraries loaded later
-            threadpool_limits = None
-        if threadpool_limits is not None:
-            stack.enter_context(threadpool_limits(limits=1))
-        try:
-            yield
-        finally:
-            for var, value in saved_env.items():
-                if value is None:
-                    os.environ.pop(var, None)
-                else:
-                    os.environ[var] = value
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # optional: the variables below still cover libraries loaded later
+        threadpool_limits = None
+    try:
+        with threadpool_limits(limits=1) if threadpool_limits is not None else contextlib.nullcontext():
+            for var in _THREAD_VARS:
+                os.environ[var] = "1"
             if torch is not None and torch_threads != 1:
-                torch.set_num_threads(torch_threads)
+                torch.set_num_threads(1)
+            yield
+    finally:  # after threadpoolctl has put back the pools it limited
+        for var, value in saved_env.items():
+            if value is None:
+                os.environ.pop(var, None)
+            else:
+                os.environ[var] = value
+        if torch is not None and torch_threads != 1:
+            torch.set_num_threads(torch_threads)
 
 
 def run_unit(fn: Callable[..., R], job: Any, shared: dict | None = None) -> R:
@@ -264,6 +263,11 @@ def _thread_problem(name: str, info: dict) -> str | None:
     return None
 
 
+def _shared_value(value: Any) -> Any:
+    """A shared value as a Dask task's result (see :meth:`DaskExecutor.run`)."""
+    return value
+
+
 def _dask_unit(fn: Callable[..., R], job: Any, shared: dict | None, client: tuple[int, str]) -> R:
     """A work unit on a Dask worker: refuse a worker with more than one thread or one that runs
     inside the client's process (a threaded in-process cluster), then :func:`run_unit`."""
@@ -291,8 +295,9 @@ class DaskExecutor:
     return their outputs, and this process alone writes the output folder. Each worker must be a
     process with one thread (``dask worker ADDRESS --nthreads 1 --nworkers N``): a worker with
     more is refused with one line naming it, at connection and again in each work unit (for
-    workers that join later). ``shared`` values are scattered to every worker once per
-    :meth:`run` (replicated, so a worker lost mid-run loses none of them); jobs are submitted
+    workers that join later). ``shared`` values are tasks of their own that each worker fetches
+    once per :meth:`run` (the scheduler makes one again when the workers holding it are lost,
+    which scattered data would not survive); jobs are submitted
     as the earlier ones finish, a few per worker at a time, so the client holds only those.
     A worker that dies mid-job has its job rescheduled by Dask on another worker (a job whose
     workers die ``distributed.scheduler.allowed-failures`` times, 3 by default, ends the run).
@@ -358,18 +363,28 @@ class DaskExecutor:
 
         client = self._client
         me = (os.getpid(), socket.gethostname())
+        if not self._worker_info():  # e.g. a batch system still starting them
+            log.info("%s: waiting for a Dask worker", self.address)
+            client.wait_for_workers(1)
+        self.check_workers()
         remote_shared = None
-        if shared is not None:  # one replicated copy per worker, not one per job
-            names = list(shared)
-            futures = client.scatter([shared[n] for n in names], broadcast=True, hash=False) if names else []
-            remote_shared = dict(zip(names, futures))
+        if shared is not None:
+            # each value as a task of its own: a worker fetches it once, whatever its number of
+            # jobs, and the scheduler can make it again if the workers holding it are lost
+            # (scattered data could not be)
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)  # "large object in the graph"
+                remote_shared = {name: client.submit(_shared_value, value, pure=False)
+                                 for name, value in shared.items()}
         pending = iter(jobs)
         running: dict[str, tuple[Any, J]] = {}
         done = as_completed(loop=client.loop)
 
         def submit_next() -> bool:
             for job in pending:
-                fut = client.submit(_dask_unit, fn, job, remote_shared, me, pure=False)
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore", UserWarning)  # a job's scenes in the graph
+                    fut = client.submit(_dask_unit, fn, job, remote_shared, me, pure=False)
                 running[fut.key] = (fut, job)
                 done.add(fut)
                 return True
