@@ -64,7 +64,8 @@ def _check(set_name: str, levels: str, workers: int | None, scheduler: str | Non
 @click.option("--workers", type=click.IntRange(1), default=None,
               help="Local worker processes.  [default: the CPUs, at most 8]")
 @click.option("--scheduler", metavar="ADDRESS", default=None,
-              help="Run the shard jobs on this Dask scheduler (tcp://host:8786) instead.")
+              help="Run the shard jobs on this Dask scheduler (tcp://host:8786) instead; its workers "
+                   "need no shared disk (one thread each: dask worker ADDRESS --nthreads 1).")
 @click.option("--grasps/--no-grasps", default=True,
               help="Also store each object's grasps, transferred into the scene and labelled.")
 @click.option("--renderer", type=click.Choice(["tiny", "egl", "auto"]), default="tiny",

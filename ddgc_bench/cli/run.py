@@ -78,7 +78,8 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
               help="Model checkpoint for a learned method (ddgc, multifingan); same as --option "
                    "checkpoint=PATH.  [default: the checkpoint shipped with the method]")
 @click.option("--workers", type=click.IntRange(1), default=1, help="Local worker processes.")
-@click.option("--scheduler", metavar="ADDRESS", default=None, help="Run the shards on this Dask scheduler instead.")
+@click.option("--scheduler", metavar="ADDRESS", default=None, help="Run the shards on this Dask scheduler (tcp://host:8786) instead; its workers "
+                   "need no shared disk (one thread each: dask worker ADDRESS --nthreads 1).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder.  [default: results/<method>-<set>]")
 def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,

@@ -25,7 +25,7 @@ from ddgc_bench.jobs.ledger import commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
 
 from . import schema
-from .canonical import CANONICAL_DIR, canonical_file, read_canonical
+from .canonical import CANONICAL_DIR, CANONICAL_GLOB, canonical_file, read_canonical
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
                        scene_level, scene_seed, set_digest)
 from .shards import ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats, write_shard
@@ -115,15 +115,15 @@ def _remove_own_files(directory: Path) -> None:
     """Delete what ``gen`` writes in ``directory`` (manifest, shards, canonical grasp files,
     temporary files) only."""
     for pattern in (schema.MANIFEST_FILE, schema.SHARD_GLOB, f".{schema.SHARD_GLOB}.*.tmp",
-                    f".{schema.MANIFEST_FILE}.*.tmp", f"{CANONICAL_DIR}/*.h5",
-                    f"{CANONICAL_DIR}/.*.h5.*.tmp"):
+                    f".{schema.MANIFEST_FILE}.*.tmp", CANONICAL_GLOB,
+                    f"{CANONICAL_DIR}/.*.tmp"):
         for p in directory.glob(pattern):
             p.unlink()
 
 
 def _remove_temp_files(directory: Path) -> None:
     for pattern in (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp",
-                    f"{CANONICAL_DIR}/.*.h5.*.tmp"):
+                    f"{CANONICAL_DIR}/.*.tmp"):
         for p in directory.glob(pattern):
             with contextlib.suppress(OSError):
                 p.unlink()

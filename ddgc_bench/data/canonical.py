@@ -1,4 +1,4 @@
-"""The canonical grasps of a dataset as one of its artifacts: ``canonical/<key>.h5`` per object.
+"""The canonical grasps of a dataset as one of its artifacts: ``canonical/<key>.npz`` per object.
 
 Each object's canonical :class:`~ddgc_bench.grasps.GraspSet` (its own frame, before transfer
 into scenes) is computed once for a dataset, stored in the dataset folder and listed in the
@@ -10,21 +10,24 @@ private HOMEs makes the same dataset as this process. ``key`` is the content key
 the hand, the tolerances, the quality settings, the canonical schema); a worker whose own mesh
 or code gives another key refuses the file with one line instead of making other data.
 
-The file is a function of its grasps alone (no time, host or version in it), so the same
-configuration gives the same bytes on every machine. Layout (``datasets/README.md``)::
+The file is a function of its grasps alone: an uncompressed zip (``numpy.load`` reads it) of
+one ``.npy`` member per field of :meth:`GraspSet.to_dict` in sorted order, with a fixed member
+date and no time, host or version in it, so the same configuration gives the same bytes on
+every machine (HDF5 writers leave uninitialised bytes in their files, and compressors differ
+between zlib builds). Layout (``datasets/README.md``)::
 
-    /           attrs: schema "ddgc-bench/canonical-grasps", schema_version, object_id, key
-    <field>     every field of GraspSet.to_dict (poses, dofs, joints, ..., extra/<name>, frame,
-                meta, schema); text arrays stored as UTF-8 bytes with attribute numpy_dtype
+    __schema__, __schema_version__, __object_id__, __key__    "ddgc-bench/canonical-grasps", 1, ...
+    poses, dofs, joints, epsilon, volume, collision_free, approach, roll, standoff, spread,
+    extra/<name>, frame, meta, schema                          GraspSet.to_dict
 """
 
 from __future__ import annotations
 
 import io
+import zipfile
 from pathlib import Path
 from typing import Any
 
-import h5py
 import numpy as np
 
 from ddgc_bench.errors import DataError
@@ -32,34 +35,32 @@ from ddgc_bench.errors import DataError
 CANONICAL_DIR = "canonical"
 CANONICAL_SCHEMA_NAME = "ddgc-bench/canonical-grasps"
 CANONICAL_FILE_VERSION = 1
-CANONICAL_GLOB = f"{CANONICAL_DIR}/*.h5"
+CANONICAL_SUFFIX = ".npz"
+CANONICAL_GLOB = f"{CANONICAL_DIR}/*{CANONICAL_SUFFIX}"
+_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest a zip member can carry
 
 __all__ = ["CANONICAL_DIR", "canonical_file", "grasp_set_bytes", "grasp_set_from_bytes"]
 
 
 def canonical_file(key: str) -> str:
     """The dataset-relative path of the canonical grasps with content key ``key``."""
-    return f"{CANONICAL_DIR}/{key}.h5"
+    return f"{CANONICAL_DIR}/{key}{CANONICAL_SUFFIX}"
 
 
 def grasp_set_bytes(grasps: Any, object_id: str, key: str) -> bytes:
-    """The HDF5 file image of canonical ``grasps`` (a GraspSet) of object ``object_id`` with
-    content key ``key``; deterministic (same grasps, same bytes)."""
+    """The file image of canonical ``grasps`` (a GraspSet) of object ``object_id`` with content
+    key ``key``; deterministic (same grasps, same bytes)."""
+    fields = {"__schema__": np.array(CANONICAL_SCHEMA_NAME),
+              "__schema_version__": np.array(CANONICAL_FILE_VERSION),
+              "__object_id__": np.array(object_id), "__key__": np.array(key), **grasps.to_dict()}
     buf = io.BytesIO()
-    with h5py.File(buf, "w", libver=("earliest", "v110")) as f:
-        f.attrs["schema"] = CANONICAL_SCHEMA_NAME
-        f.attrs["schema_version"] = CANONICAL_FILE_VERSION
-        f.attrs["object_id"] = object_id
-        f.attrs["key"] = key
-        for name, value in sorted(grasps.to_dict().items()):
-            a = np.asarray(value)
-            text = a.dtype.kind == "U"
-            data = np.char.encode(a, "utf-8") if text else a
-            opts = ({"compression": "gzip", "compression_opts": 4, "shuffle": True}
-                    if data.ndim and data.size > 64 else {})
-            d = f.create_dataset(name, data=data, **opts)
-            if text:
-                d.attrs["numpy_dtype"] = a.dtype.str
+    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as z:
+        for name in sorted(fields):
+            member = io.BytesIO()
+            np.lib.format.write_array(member, np.asarray(fields[name]), allow_pickle=False)
+            info = zipfile.ZipInfo(f"{name}.npy", date_time=_DATE)
+            info.external_attr = 0o644 << 16
+            z.writestr(info, member.getvalue())
     return buf.getvalue()
 
 
@@ -68,32 +69,22 @@ def grasp_set_from_bytes(data: bytes, where: str, key: str | None = None) -> Any
     ``where`` for a foreign, damaged or other-key file."""
     from ddgc_bench.grasps import GraspSet
 
+    remake = "run the same `ddgc-bench gen` command again to remake it"
     try:
-        with h5py.File(io.BytesIO(data), "r") as f:
-            if f.attrs.get("schema") != CANONICAL_SCHEMA_NAME:
-                raise DataError(f"{where}: not a canonical grasp file; run the same `ddgc-bench "
-                                "gen` command again to remake it")
-            if int(f.attrs.get("schema_version", -1)) != CANONICAL_FILE_VERSION:
-                raise DataError(f"{where}: canonical file version {f.attrs.get('schema_version')}, "
-                                f"this ddgc-bench reads {CANONICAL_FILE_VERSION}; run the same "
-                                "`ddgc-bench gen` command again to remake it")
-            if key is not None and f.attrs.get("key") != key:
-                raise DataError(f"{where}: holds the grasps of key {f.attrs.get('key')}, "
-                                f"expected {key}; run the same `ddgc-bench gen` command again")
-            fields: dict[str, np.ndarray] = {}
-
-            def visit(name: str, obj) -> None:
-                if isinstance(obj, h5py.Dataset):
-                    a = np.asarray(obj[()])
-                    if "numpy_dtype" in obj.attrs:
-                        a = np.char.decode(a, "utf-8").astype(obj.attrs["numpy_dtype"])
-                    fields[name] = a
-
-            f.visititems(visit)
-    except OSError as exc:
-        raise DataError(f"{where}: not a readable HDF5 file ({exc}); run the same `ddgc-bench "
-                        "gen` command again to remake it") from None
-    return GraspSet.from_dict(fields)
+        with np.load(io.BytesIO(data), allow_pickle=False) as z:
+            fields = {name: z[name] for name in z.files}
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise DataError(f"{where}: not a readable canonical grasp file ({exc}); {remake}") from None
+    if str(fields.get("__schema__", "")) != CANONICAL_SCHEMA_NAME:
+        raise DataError(f"{where}: not a canonical grasp file; {remake}")
+    version = int(fields["__schema_version__"]) if "__schema_version__" in fields else -1
+    if version != CANONICAL_FILE_VERSION:
+        raise DataError(f"{where}: canonical file version {version}, this ddgc-bench reads "
+                        f"{CANONICAL_FILE_VERSION}; {remake}")
+    if key is not None and str(fields.get("__key__", "")) != key:
+        raise DataError(f"{where}: holds the grasps of key {fields.get('__key__')}, expected "
+                        f"{key}; {remake}")
+    return GraspSet.from_dict({k: v for k, v in fields.items() if not k.startswith("__")})
 
 
 def read_canonical(directory: Path, entry: dict) -> bytes:

@@ -220,7 +220,7 @@ class Manifest:
     "bytes": int | None, "stats": dict | None, "finished": iso time | None}``; a shard is
     finished when its ``sha256`` is set.
     canonical: the canonical grasp artifact (:mod:`ddgc_bench.data.canonical`), per object id
-    ``{"file": "canonical/<key>.h5", "key", "sha256", "grasps": n}``; empty in a dataset
+    ``{"file": "canonical/<key>.npz", "key", "sha256", "grasps": n}``; empty in a dataset
     without grasps or made before datasets carried it.
     """
 

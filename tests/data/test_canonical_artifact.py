@@ -122,5 +122,5 @@ def test_local_workers_read_the_artifact_made_up_front(made, tmp_path, monkeypat
     summary = generate_dataset(tmp_path / "two", cfg, ProcessExecutor(2))
     assert summary.grasp_objects == 2 and sorted(summary.made) == [0, 1]
     assert dataset_content(tmp_path / "two") == dataset_content(path)
-    files = lambda p: {f.name: f.read_bytes() for f in (p / "canonical").glob("*.h5")}  # noqa: E731
+    files = lambda p: {f.name: f.read_bytes() for f in (p / "canonical").glob("*.npz")}  # noqa: E731
     assert files(tmp_path / "two") == files(path)

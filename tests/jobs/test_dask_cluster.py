@@ -109,7 +109,7 @@ def up_front(monkeypatch):
 
 def _canonical_files(path: Path) -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted((path / "canonical").glob("*.h5"))}
+            for p in sorted((path / "canonical").glob("*.npz"))}
 
 
 @pytest.mark.slow
@@ -168,6 +168,22 @@ def test_run_on_private_workers_equals_the_local_run(cluster, local, tmp_path, m
         sha = sha256_file(default_checkpoint("ddgc"))
         sent = {f for files in cluster.client.run(_inputs_on_worker).values() for f in files}
         assert sent == {f"ddgc-bench-inputs/{sha}/ddgc-cpu-small.pt"}
+
+
+@pytest.mark.slow
+def test_run_command_with_scheduler(cluster, local, tmp_path, capsys):
+    """``ddgc-bench run --scheduler``: the command's own path, against the same run here."""
+    from ddgc_bench.runner.run import load_records
+    from tests.cli._util import run
+
+    argv = ["run", "--method", "random", "--data", str(local), "--grasps", "4", "--top-k", "2",
+            "--limit", "3"]
+    code, out, err = run([*argv, "--scheduler", cluster.address, "--out", str(tmp_path / "d")], capsys)
+    assert code == 0, err
+    assert "3 targets scored" in out
+    code, _, err = run([*argv, "--workers", "1", "--out", str(tmp_path / "l")], capsys)
+    assert code == 0, err
+    assert _strip(load_records(tmp_path / "d")) == _strip(load_records(tmp_path / "l"))
 
 
 def _items_digest(path: str) -> str:
