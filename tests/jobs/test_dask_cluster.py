@@ -186,6 +186,38 @@ def test_run_command_with_scheduler(cluster, local, tmp_path, capsys):
     assert _strip(load_records(tmp_path / "d")) == _strip(load_records(tmp_path / "l"))
 
 
+def _keep_only_two_objects(name: str, keep: bool) -> None:
+    """On a worker: object set ``name`` cut to its first two objects (as on a machine without
+    some objects), or back to the real set."""
+    from ddgc_bench.data import manifest
+    from ddgc_bench.objects import get_object_set
+    from ddgc_bench.objects.sets import ObjectSet
+
+    real = get_object_set(name)
+    manifest._WORKER_SETS[name] = ObjectSet(name, real.records[:2]) if keep else real
+
+
+@pytest.mark.slow
+def test_a_worker_without_an_object_stops_the_run_with_one_line(cluster, local, tmp_path):
+    from ddgc_bench.errors import DataError
+    from ddgc_bench.runner.run import RunConfig, run_benchmark
+
+    cluster.client.run(_keep_only_two_objects, "household", True)
+    try:
+        with pytest.raises(DataError) as exc:
+            run_benchmark(tmp_path / "r", RunConfig(method="random", data=str(local), n_grasps=2),
+                          make_executor(scheduler=cluster.address))
+        with pytest.raises(DataError) as gen_exc:
+            generate_dataset(tmp_path / "g", CFG, make_executor(scheduler=cluster.address))
+    finally:
+        cluster.client.run(_keep_only_two_objects, "household", False)
+    for msg in (str(exc.value), str(gen_exc.value)):
+        assert "\n" not in msg and "object set 'household'" in msg
+        assert "import the same objects on every worker" in msg
+    assert "is not in object set" in str(exc.value) and "pyb-household:" in str(exc.value)
+    assert "differs on" in str(gen_exc.value) and "pyb-household:" in str(gen_exc.value)
+
+
 def _items_digest(path: str) -> str:
     """sha256 over every training item of the dataset at ``path`` (epoch 0)."""
     from ddgc_model.config import ddgc_config
