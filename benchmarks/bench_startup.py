@@ -27,6 +27,7 @@ ERROR_GOAL_S = 1.0
 HELP_CASES = [
     [], ["gen"], ["info"], ["verify"], ["show"], ["run"], ["train"], ["report"],
     ["objects"], ["objects", "list"], ["objects", "show"], ["objects", "import"], ["objects", "sets"],
+    ["score"], ["export"], ["check-method"],
 ]
 ERROR_CASES = [
     ["run", "--method", "nosuch"],
@@ -36,6 +37,9 @@ ERROR_CASES = [
     ["show", "/nonexistent"],
     ["train", "--data", "/nonexistent"],
     ["report", "/nonexistent"],
+    ["score", "--data", "/nonexistent", "--grasps", "/nonexistent.csv"],
+    ["export", "--format", "acronym", "--out", "/tmp/x"],
+    ["check-method", "nosuch"],
 ]
 
 _ENTRY = "import sys; from ddgc_bench.cli.main import main; sys.argv[0] = 'ddgc-bench'; main()"

@@ -33,6 +33,9 @@ def cli(verbose: int) -> None:
       ddgc-bench clear --method ddgc             # clear 4-object scenes in simulation (Table II)
       ddgc-bench train --method ddgc --data datasets/train
       ddgc-bench report results/*                # Table I, Fig. 4 plots, renders
+      ddgc-bench score --data D --grasps g.csv   # score your own grasps with the same harness
+      ddgc-bench export --format csv --run R     # GraspIt! worlds, ACRONYM HDF5, CSV / Parquet
+      ddgc-bench check-method NAME               # the conformance check of a (plug-in) method
     """
     # Nothing here: this runs before a subcommand parses its arguments (so before its --help).
     # A command sets up logging when it is invoked and imports trimesh once its arguments are
@@ -40,16 +43,19 @@ def cli(verbose: int) -> None:
 
 
 def _register() -> None:
+    from ddgc_bench.cli.check_method import check_method
     from ddgc_bench.cli.clear import clear
     from ddgc_bench.cli.data import info, show, verify
+    from ddgc_bench.cli.export import export
     from ddgc_bench.cli.gen import gen
     from ddgc_bench.cli.objects import objects
     from ddgc_bench.cli.report import report
     from ddgc_bench.cli.run import run
+    from ddgc_bench.cli.score import score
     from ddgc_bench.cli.train import train
 
     cli.add_command(objects)
-    for command in (gen, info, verify, show, run, clear, train, report):
+    for command in (gen, info, verify, show, run, score, clear, train, report, export, check_method):
         cli.add_command(command)
 
 

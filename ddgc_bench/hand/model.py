@@ -118,6 +118,8 @@ class HandModel:
     links: tuple[Link, ...]
     approach_direction: tuple[float, float, float]  # in the palm frame
     palm_link: int = 0
+    #: the name people know the hand by, for messages (``"BH8-280"``); ``name`` when empty
+    label: str = ""
 
     # ---- array views (computed once) ----
     dof_lower = _array_view("dofs", "lower", "``(4,) float64`` DOF lower limits.")
@@ -150,6 +152,21 @@ class HandModel:
             if link.joint >= 0:
                 out[link.joint] = i
         return out
+
+    @property
+    def display_name(self) -> str:
+        """The hand's name in messages: :attr:`label`, else :attr:`name`."""
+        return self.label or self.name
+
+    @property
+    def n_dofs(self) -> int:
+        """Number of DOFs (the width of every ``dofs`` array of this hand)."""
+        return len(self.dofs)
+
+    @property
+    def dof_names(self) -> list[str]:
+        """DOF names in order (for the BH8-280 ``spread, f1, f2, f3``)."""
+        return [d.name for d in self.dofs]
 
     @property
     def link_names(self) -> list[str]:
@@ -224,7 +241,7 @@ def _build() -> HandModel:
         L("c2_proximal", "proximal", 6, 2, 0.1, prox_cog),
         L("c2_distal", "distal", 7, 2, 0.1, dist_cog),
     )
-    return HandModel("BarrettBH8_280", dofs, joints, chains, links, (0.0, 0.0, 1.0))
+    return HandModel("BarrettBH8_280", dofs, joints, chains, links, (0.0, 0.0, 1.0), label="BH8-280")
 
 
 #: The BH8-280 as GraspIt! evaluates it (proximal offset dropped).

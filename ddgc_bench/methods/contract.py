@@ -5,8 +5,10 @@ them: the harness times the call, closes the fingers where the method leaves cle
 (autograsp), removes grasps that collide with the table or the other objects, and computes every
 metric itself.
 
-Conventions: metres and radians; ``world_T_hand`` is the palm frame of the BH8-280 (approach
-direction = palm +z) in the world; DOFs are ``(spread, f1, f2, f3)``.
+Conventions: metres and radians; ``world_T_hand`` is the palm frame of the hand (approach
+direction = palm +z) in the world; DOFs are the hand's, in its model's order: for the BH8-280
+(the default, :data:`~ddgc_bench.hand.model.BARRETT`) ``(spread, f1, f2, f3)``. The output check
+reads the DOF count and limits from the hand model it is given.
 """
 
 from __future__ import annotations
@@ -110,30 +112,41 @@ class GraspMethod:
         return {}
 
 
-def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None) -> np.ndarray:
-    """DOFs ``(m, 4)`` as float64 clamped onto the BH8-280 limits, where each is at most
-    ``slack`` rad (default :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) outside them; raise
-    :class:`MethodError` naming the first DOF further outside."""
+def _hand(hand):
+    """``hand``, or the BH8-280 (:data:`~ddgc_bench.hand.model.BARRETT`) when None."""
+    if hand is not None:
+        return hand
     from ddgc_bench.hand.model import BARRETT  # lazy: the CLI's name checks import this package
 
+    return BARRETT
+
+
+def limit_dofs(dofs: np.ndarray, method: str, slack: float | None = None, hand=None) -> np.ndarray:
+    """DOFs ``(m, D)`` (D = the hand's DOFs, 4 for the BH8-280) as float64 clamped onto the
+    limits of ``hand`` (a :class:`~ddgc_bench.hand.model.HandModel`, default the BH8-280), where
+    each is at most ``slack`` rad (default :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) outside
+    them; raise :class:`MethodError` naming the first DOF further outside."""
+    hand = _hand(hand)
     d = np.asarray(dofs, dtype=np.float64)
     slack = DOF_LIMIT_SLACK if slack is None else float(slack)
-    lo, hi = BARRETT.dof_lower, BARRETT.dof_upper
+    lo, hi = hand.dof_lower, hand.dof_upper
     far = (d < lo - slack) | (d > hi + slack)
     if far.any():
         i, k = np.argwhere(far)[0]
-        raise MethodError(f"method '{method}': grasp {i} has {BARRETT.dofs[k].name} = {d[i, k]:.6g} rad, "
-                          f"outside the BH8-280 limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than "
+        raise MethodError(f"method '{method}': grasp {i} has {hand.dofs[k].name} = {d[i, k]:.6g} rad, "
+                          f"outside the {hand.display_name} limits [{lo[k]:.6g}, {hi[k]:.6g}] by more than "
                           f"{slack:g} rad ({int(far.any(axis=1).sum())} grasps); return DOFs within the limits")
     return np.clip(d, lo, hi)
 
 
-def check_output(out: Any, n: int, method: str) -> MethodOutput:
-    """Validate a method's return value for a request of ``n`` grasps; raise
-    :class:`MethodError` saying what is wrong. A method may return fewer than ``n`` (a planner
-    whose best list holds fewer unique grasps); the harness charges the missing ones as 0."""
-    from ddgc_bench.geometry.se3 import is_rigid  # lazy, as BARRETT above
+def check_structure(out: Any, n: int, method: str, hand=None) -> tuple[np.ndarray, np.ndarray, Closing]:
+    """The part of :func:`check_output` before the joint limits: ``out`` is a
+    :class:`MethodOutput` of at most ``n`` rigid, finite poses ``(m, 4, 4)`` with DOFs ``(m, D)``
+    (D = ``hand``'s DOFs) and a known closing; returns ``(world_T_hand, dofs, closing)`` as
+    float64 arrays. Raises :class:`MethodError` saying what is wrong."""
+    from ddgc_bench.geometry.se3 import is_rigid  # lazy, as the hand model above
 
+    hand = _hand(hand)
     if not isinstance(out, MethodOutput):
         raise MethodError(f"method '{method}' returned {type(out).__name__}, expected MethodOutput")
     T = np.asarray(out.world_T_hand, dtype=np.float64)
@@ -141,12 +154,12 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
     if T.ndim != 3 or T.shape[1:] != (4, 4) or len(T) > n:
         raise MethodError(f"method '{method}': world_T_hand has shape {T.shape}, expected (m, 4, 4) "
                           f"with m <= {n}")
-    if d.shape != (len(T), 4):
-        raise MethodError(f"method '{method}': dofs has shape {d.shape}, expected ({len(T)}, 4)")
-    n = len(T)
+    if d.shape != (len(T), hand.n_dofs):
+        raise MethodError(f"method '{method}': dofs has shape {d.shape}, expected ({len(T)}, {hand.n_dofs}) "
+                          f"({', '.join(hand.dof_names)} of the {hand.display_name})")
     if not (np.isfinite(T).all() and np.isfinite(d).all()):
         raise MethodError(f"method '{method}': grasps contain NaN or infinite values")
-    if n and not is_rigid(T).all():
+    if len(T) and not is_rigid(T).all():
         raise MethodError(f"method '{method}': world_T_hand holds {int((~is_rigid(T)).sum())} "
                           "non-rigid transforms")
     try:
@@ -154,4 +167,14 @@ def check_output(out: Any, n: int, method: str) -> MethodOutput:
     except ValueError:
         raise MethodError(f"method '{method}': closing {out.closing!r} is not one of "
                           f"{', '.join(c.value for c in Closing)}") from None
-    return MethodOutput(T, limit_dofs(d, method), closing, dict(out.info))
+    return T, d, closing
+
+
+def check_output(out: Any, n: int, method: str, hand=None) -> MethodOutput:
+    """Validate a method's return value for a request of ``n`` grasps of ``hand`` (a
+    :class:`~ddgc_bench.hand.model.HandModel`, default the BH8-280: its DOF count and limits come
+    from the model, nothing here is specific to one hand); raise :class:`MethodError` saying
+    what is wrong. A method may return fewer than ``n`` (a planner whose best list holds fewer
+    unique grasps); the harness charges the missing ones as 0."""
+    T, d, closing = check_structure(out, n, method, hand)
+    return MethodOutput(T, limit_dofs(d, method, hand=hand), closing, dict(out.info))

@@ -15,8 +15,16 @@ def _q(*parts) -> str:
 
 
 def run_command(r: RunResult) -> str:
-    """The ``ddgc-bench run`` command that makes (or resumes) this run folder exactly."""
+    """The ``ddgc-bench run`` command that makes (or resumes) this run folder exactly; for a
+    folder made by ``ddgc-bench score`` (its config names a grasps file), that command."""
     c = r.config
+    if c.get("grasps_file"):
+        argv = ["ddgc-bench", "score", "--data", c["data"], "--grasps", c["grasps_file"],
+                "--name", c["method"].removeprefix("file:"), "--top-k", c["top_k"],
+                "--targets-per-shard", c["targets_per_shard"]]
+        argv += ["--quality", c["quality"]] if c.get("quality", "exact") != "exact" else []
+        argv += ["--closing", c["closing"]] if c.get("closing", "open") != "open" else []
+        return _q(*argv, "--out", r.path)
     argv = ["ddgc-bench", "run", "--method", c["method"], "--data", c["data"], "--grasps", c["n_grasps"],
             "--seed", c["seed"], "--top-k", c["top_k"], "--targets-per-shard", c["targets_per_shard"]]
     if c.get("limit"):
@@ -32,6 +40,9 @@ def run_command(r: RunResult) -> str:
 def command_note(r: RunResult) -> str | None:
     """What the command cannot say: settings only the library sets."""
     n = r.config.get("n_timing", 10)
+    if r.config.get("grasps_file"):
+        return (f"grasps scored from a file (sha256 {str(r.config.get('grasps_sha256'))[:12]}); no "
+                "method ran, so there are no sampling times")
     if n != 10:
         return (f"timed with {n} grasps (RunConfig.n_timing, set through the library; the CLI "
                 "always times 10), so the command above does not resume this folder")

@@ -32,7 +32,9 @@ Given the N grasps a method returned for one target, in this order:
    table top; the fraction is over all N grasps.
 
 DOFs a float32 step past a limit (within :data:`~ddgc_bench.config.DOF_LIMIT_SLACK`) are clamped
-onto it first. A grasp whose closing, collision check or interpenetration raises on its own fails
+onto it first; the DOF count and limits are read from the hand model
+(:func:`~ddgc_bench.methods.contract.limit_dofs` with :data:`~ddgc_bench.hand.model.BARRETT`, the
+hand the evaluator simulates), not written here. A grasp whose closing, collision check or interpenetration raises on its own fails
 alone (ε −1, score 0, reason ``"harness_error"``, its message in the target's ``grasp_failures``);
 the target's other grasps are scored as they would be without it.
 """
@@ -167,14 +169,14 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
     obj_T_world, target, obstacles = target_frame(world_T_obj, k, scene.table_height, geometry)
     world_T_hand = np.asarray(out.world_T_hand, dtype=np.float64)
     obj_T_hand = obj_T_world[None] @ world_T_hand
-    dofs_in = limit_dofs(np.asarray(out.dofs, dtype=np.float64).reshape(n, 4), method)
+    dofs_in = limit_dofs(np.asarray(out.dofs, dtype=np.float64).reshape(n, BARRETT.n_dofs), method, hand=BARRETT)
     others = [j for j in range(len(geometry)) if j != k]
     if rank_by not in ("epsilon", "paper-code"):
         raise ValueError(f"rank_by {rank_by!r}: expected 'epsilon' or 'paper-code'")
     if n == 0:
         empty = np.zeros(0)
         return TargetScores(empty, empty.astype(bool), empty.astype(bool), empty,
-                            np.zeros(0, int), empty, np.zeros((0, 4)), top_k, 0.0, None,
+                            np.zeros(0, int), empty, np.zeros((0, BARRETT.n_dofs)), top_k, 0.0, None,
                             paper_code=empty, paper_code_parts=np.zeros(0, int), rank_by=rank_by)
     failures: dict[int, str] = {}
     everyone = np.arange(n)

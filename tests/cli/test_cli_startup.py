@@ -17,7 +17,8 @@ HEAVY = ("torch", "pybullet", "numba", "trimesh", "h5py", "scipy", "matplotlib")
 HELP = [["--help"], ["gen", "--help"], ["info", "--help"], ["verify", "--help"], ["show", "--help"],
         ["run", "--help"], ["clear", "--help"], ["train", "--help"], ["report", "--help"], ["objects", "--help"],
         ["objects", "list", "--help"], ["objects", "show", "--help"],
-        ["objects", "import", "--help"], ["objects", "sets", "--help"]]
+        ["objects", "import", "--help"], ["objects", "sets", "--help"],
+        ["score", "--help"], ["export", "--help"], ["check-method", "--help"]]
 ERRORS = [(["run", "--method", "nosuch"], "unknown method 'nosuch'"),
           (["run", "--method", "ddcg", "--data", "{tmp}"], "did you mean 'ddgc'"),
           (["run", "--method", "ddgc", "--data", "{tmp}/nonexistent"], "--data"),
@@ -35,7 +36,16 @@ ERRORS = [(["run", "--method", "nosuch"], "unknown method 'nosuch'"),
           (["show", "{tmp}/nonexistent"], "no dataset there"),
           (["train", "--data", "{tmp}/nonexistent"], "ddgc-bench gen --set train"),
           (["train", "--method", "nosuch", "--data", "{tmp}"], "unknown trainable method"),
-          (["report", "{tmp}/nonexistent"], "no such results folder")]
+          (["report", "{tmp}/nonexistent"], "no such results folder"),
+          (["score", "--data", "{tmp}", "--grasps", "{tmp}/grasps.txt"], "unknown grasps file type"),
+          (["score", "--data", "{tmp}", "--grasps", "{tmp}/missing.npz"], "no such file"),
+          (["score", "--data", "{tmp}", "--grasps", "{tmp}/grasps.csv", "--quality", "exakt"], "quality"),
+          (["export", "--format", "acronym", "--out", "{tmp}/x"], "give --data"),
+          (["export", "--format", "csv", "--run", "{tmp}", "--out", "{tmp}/x"], "no run.json"),
+          (["export", "--format", "graspit-world", "--data", "{tmp}/nonexistent", "--out", "{tmp}/x"], "--data"),
+          (["check-method", "nosuch"], "unknown method 'nosuch'"),
+          (["check-method", "ddcg"], "did you mean 'ddgc'"),
+          (["check-method", ":Thing"], "module:Class")]
 
 
 def _fill(argv, tmp) -> list[str]:
@@ -81,4 +91,4 @@ def test_every_command_checks_before_its_heavy_imports():
             yield from leaves(cmd) if hasattr(cmd, "commands") else [cmd]
 
     kinds = [(c.name, type(c)) for c in leaves(cli)]
-    assert len(kinds) == 12 and all(issubclass(t, Command) for _, t in kinds), kinds
+    assert len(kinds) == 15 and all(issubclass(t, Command) for _, t in kinds), kinds

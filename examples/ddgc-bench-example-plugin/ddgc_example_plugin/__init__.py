@@ -1,0 +1,1 @@
+"""An example ddgc-bench method plug-in (see README.md): :class:`.planner.TopDownPlanner`."""
