@@ -211,8 +211,9 @@ def _interface(cls: type, registered: str | None, options: dict | None) -> tuple
     if not callable(sample):
         return None, problems + ["the class has no sample(scene, n, rng) method"]
     try:
-        params = list(inspect.signature(sample).parameters)
-        if len([p for p in params if p != "self"]) < 3:
+        params = inspect.signature(sample).parameters.values()
+        varargs = any(p.kind is inspect.Parameter.VAR_POSITIONAL for p in params)
+        if not varargs and len([p for p in params if p.name != "self"]) < 3:
             problems.append(f"sample{inspect.signature(sample)} does not take (scene, n, rng)")
     except (TypeError, ValueError):
         pass
