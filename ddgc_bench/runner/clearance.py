@@ -442,20 +442,41 @@ def episode_observations(data: str | os.PathLike, scene_index: int, remainings) 
 
 @dataclass(frozen=True)
 class ClearSceneJob:
-    """One unit of work: one scene's episode."""
+    """One unit of work: one scene's episode. scene_record: None (the worker opens
+    ``config.data``), or the scene itself without its grasp labels, with ``dataset`` its
+    dataset's :class:`~ddgc_bench.runner.run.DatasetFacts` (a worker that does not share the
+    client's disk), as ``run``'s shard jobs carry theirs."""
 
     index: int
     config: ClearConfig
     scene: int
+    scene_record: Any = None
+    dataset: Any = None
 
 
-def run_clear_scene(job: ClearSceneJob) -> dict:
-    """The episode of one scene (module level, so executors can pickle it)."""
+def run_clear_scene(job: ClearSceneJob, shared: dict | None = None) -> dict:
+    """The episode of one scene (module level, so executors can pickle it). shared: the
+    method's input files as bytes, for workers without the client's disk (as ``run``'s)."""
     from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.runner.run import _localised
 
-    with open_dataset(job.config.data) as ds:
+    config = _localised(job.config, shared)
+    if job.scene_record is not None:
+        return clear_scene(config, job.dataset, job.scene_record)
+    with open_dataset(config.data) as ds:
         scene = ds.scene(job.scene, grasps=False)
-        return clear_scene(job.config, ds, scene)
+        return clear_scene(config, ds, scene)
+
+
+def _shipped_jobs(config: ClearConfig, todo: list[ClearSceneJob]):
+    """``todo`` with each job carrying its scene, read as the executor asks for them."""
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.runner.run import DatasetFacts
+
+    with open_dataset(config.data) as ds:
+        facts = DatasetFacts(ds.config, list(ds.set_manifest))
+        for job in todo:
+            yield replace(job, scene_record=ds.scene(job.scene, grasps=False), dataset=facts)
 
 
 # --------------------------------------------------------------------------- the run (parent)
@@ -516,7 +537,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.runner.run import _configure, _quality_doc, package_versions
+    from ddgc_bench.runner.run import INPUT_PREFIX, _configure, _quality_doc, package_versions
 
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
@@ -530,7 +551,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
                         f"(it holds {have or 'no scenes yet'}); choose --levels among those")
     config = replace(config, execution=_jsonable(asdict(execution_config(
         {**_scene_execution_defaults(scene_cfg), **config.execution}))))
-    config, method_config = _configure(config)
+    config, method_config, input_files = _configure(config)
     units = [{"index": i, "scene": s, "file": _scene_file(s), "sha256": None} for i, s in enumerate(scenes)]
     doc = _load_clear(out)
     if doc is not None:
@@ -564,7 +585,12 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     executor = executor or SerialExecutor()
     now = 0
     with executor:
-        for job, record in executor.run(run_clear_scene, todo):
+        jobs, shared = todo, None
+        if todo and not getattr(executor, "shares_files", True):
+            jobs = _shipped_jobs(config, todo)
+            shared = {f"{INPUT_PREFIX}{option}": (Path(path).name, Path(path).read_bytes())
+                      for option, path in sorted(input_files.items())}
+        for job, record in executor.run(run_clear_scene, jobs, shared=shared):
             data = json.dumps({"scene": job.scene, "record": _jsonable(record)}, sort_keys=True).encode("utf-8")
             commit_unit(out / _scene_file(job.scene), data, units[job.index], write_doc, atomic_write_bytes)
             now += 1

@@ -171,6 +171,27 @@ def test_run_on_private_workers_equals_the_local_run(cluster, local, tmp_path, m
 
 
 @pytest.mark.slow
+def test_clear_on_private_workers_equals_the_local_episodes(cluster, local, tmp_path):
+    """``clear`` on workers without the client's disk: each job carries its scene and the
+    checkpoint's bytes; the episodes equal this process's, timings aside."""
+    from ddgc_bench.runner.clearance import ClearConfig, clear_benchmark, load_episodes
+
+    def content(value):
+        if isinstance(value, dict):
+            return {k: content(v) for k, v in value.items() if not k.endswith("_s")}
+        return [content(v) for v in value] if isinstance(value, list) else value
+
+    config = ClearConfig(method="ddgc", data=str(local), n_grasps=3, n_timing=1, levels=(2,),
+                         scenes_per_level=2)
+    here = clear_benchmark(tmp_path / "here", config)
+    there = clear_benchmark(tmp_path / "there", config, make_executor(scheduler=cluster.address))
+    assert here.scenes_done_now == there.scenes_done_now == 2
+    episodes = load_episodes(tmp_path / "there")
+    assert all(e["ok"] for e in episodes) and all(e["n_attempts"] >= 1 for e in episodes)
+    assert content(episodes) == content(load_episodes(tmp_path / "here"))
+
+
+@pytest.mark.slow
 def test_run_command_with_scheduler(cluster, local, tmp_path, capsys):
     """``ddgc-bench run --scheduler``: the command's own path, against the same run here."""
     from ddgc_bench.runner.run import load_records
