@@ -20,7 +20,7 @@ from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_write_bytes, sha256_bytes, sha256_file
 from ddgc_bench.signals import interrupts_deferred
 
-__all__ = ["unit_problem", "commit_unit", "read_unit"]
+__all__ = ["unit_problem", "commit_unit", "read_unit", "read_units"]
 
 
 def unit_problem(path: Path, sha256: str | None, record: str = "the record") -> str | None:
@@ -57,3 +57,9 @@ def read_unit(path: Path, sha256: str | None, remedy: str) -> bytes:
     if data is None or sha256_bytes(data) != sha256:
         raise DataError(f"{path}: missing or corrupt; {remedy}")
     return data
+
+
+def read_units(folder: Path, entries: list[dict[str, Any]], remedy: str) -> list[bytes]:
+    """The bytes of every finished unit of ``entries`` (the document's list; unfinished ones are
+    skipped), in their order, each checked as :func:`read_unit` checks it."""
+    return [read_unit(Path(folder) / e["file"], e["sha256"], remedy) for e in entries if e.get("sha256")]

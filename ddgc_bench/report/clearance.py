@@ -23,7 +23,7 @@ import numpy as np
 
 from ddgc_bench.errors import InputError
 from ddgc_bench.report import paper
-from ddgc_bench.report.tables import bootstrap_mean, cell_rng, method_label
+from ddgc_bench.report.tables import ResultFolder, bootstrap_mean, cell_rng
 
 log = logging.getLogger(__name__)
 
@@ -37,36 +37,12 @@ OUTCOMES = ("success", "approach_collision", "missed", "slipped", "shaken_off", 
 
 
 @dataclass
-class ClearResult:
+class ClearResult(ResultFolder):
     """One clear folder: its ``clear.json`` (``doc``) and finished episodes."""
 
     path: Path
     doc: dict
     episodes: list[dict]
-
-    @property
-    def config(self) -> dict:
-        return self.doc["config"]
-
-    @property
-    def method(self) -> str:
-        return self.config["method"]
-
-    @property
-    def label(self) -> str:
-        return method_label(self.config)
-
-    @property
-    def quality(self) -> str:
-        return str(self.config.get("quality", "exact"))
-
-    @property
-    def object_set(self) -> str:
-        return str(self.doc["dataset"]["object_set"])
-
-    @property
-    def dataset_path(self) -> str:
-        return str(self.doc["dataset"]["path"])
 
     @property
     def scenes_finished(self) -> int:

@@ -32,13 +32,10 @@ SPREAD_BIN_EDGES_DEG = tuple(range(0, 181, 18))
 NOT_RUN = "not run"
 
 
-@dataclass
-class RunResult:
-    """One run folder: its ``run.json`` (``doc``) and finished target records."""
+class ResultFolder:
+    """What run and clear folders share: their document (``doc``) and its configuration."""
 
-    path: Path
     doc: dict
-    records: list[dict]
 
     @property
     def config(self) -> dict:
@@ -54,7 +51,7 @@ class RunResult:
 
     @property
     def quality(self) -> str:
-        """The run's ``--quality`` (runs made before the option existed: ``"exact"``)."""
+        """The ``--quality`` (folders made before the option existed: ``"exact"``)."""
         return str(self.config.get("quality", "exact"))
 
     @property
@@ -64,6 +61,15 @@ class RunResult:
     @property
     def dataset_path(self) -> str:
         return str(self.doc["dataset"]["path"])
+
+
+@dataclass
+class RunResult(ResultFolder):
+    """One run folder: its ``run.json`` (``doc``) and finished target records."""
+
+    path: Path
+    doc: dict
+    records: list[dict]
 
     @property
     def shards_finished(self) -> int:

@@ -61,7 +61,7 @@ import numpy as np
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_unit, unit_problem
+from ddgc_bench.jobs.ledger import commit_unit, read_units, unit_problem
 
 log = logging.getLogger(__name__)
 
@@ -618,15 +618,8 @@ def load_clear(out: str | os.PathLike) -> dict:
 
 def load_episodes(out: str | os.PathLike) -> list[dict]:
     """All finished scene episodes of a clear folder, in scene order."""
-    out = Path(out)
-    doc = load_clear(out)
-    episodes = []
-    for u in doc["scenes"]:
-        if not u.get("sha256"):
-            continue
-        data = read_unit(out / u["file"], u["sha256"], "rerun the same `ddgc-bench clear` to redo it")
-        episodes.append(json.loads(data)["record"])
-    return episodes
+    units = read_units(Path(out), load_clear(out)["scenes"], "rerun the same `ddgc-bench clear` to redo it")
+    return [json.loads(data)["record"] for data in units]
 
 
 def summarise_episodes(episodes: list[dict]) -> dict:

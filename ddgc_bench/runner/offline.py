@@ -24,7 +24,7 @@ import json
 import logging
 import os
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
@@ -270,13 +270,12 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
 
 def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_info: dict,
            dataset_targets: int, executor, on_planned, on_shard) -> ScoreSummary:
-    from ddgc_bench.config import DEFAULT_PAPER_CODE, quality_config
     from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
     from ddgc_bench.jobs.executors import SerialExecutor
     from ddgc_bench.jobs.ledger import commit_unit, unit_problem
-    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, load_records, load_run,
-                                       package_versions)
+    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, _quality_doc, load_records,
+                                       load_run, package_versions)
 
     t_start = time.perf_counter()
     per = config.targets_per_shard
@@ -303,8 +302,7 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
         doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": key,
                "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
                "dataset": dataset_info, "method_config": {"source": "file", "format": Path(config.grasps_file).suffix},
-               "quality": {"name": config.quality, "epsilon": asdict(quality_config(config.quality)),
-                           "paper_code": asdict(DEFAULT_PAPER_CODE)}}
+               "quality": _quality_doc(config.quality)}
     doc["shards"] = shards
 
     def write_doc() -> None:

@@ -39,7 +39,7 @@ import numpy as np
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_unit, unit_problem
+from ddgc_bench.jobs.ledger import commit_unit, read_units, unit_problem
 from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
@@ -509,15 +509,8 @@ def load_run(out: str | os.PathLike) -> dict:
 
 def load_records(out: str | os.PathLike) -> list[dict]:
     """All finished target records of a run, in target order."""
-    out = Path(out)
-    doc = load_run(out)
-    records = []
-    for s in doc["shards"]:
-        if not s.get("sha256"):
-            continue
-        data = read_unit(out / s["file"], s["sha256"], "rerun the same `ddgc-bench run` to redo it")
-        records.extend(json.loads(data)["records"])
-    return records
+    units = read_units(Path(out), load_run(out)["shards"], "rerun the same `ddgc-bench run` to redo it")
+    return [r for data in units for r in json.loads(data)["records"]]
 
 
 def aggregate(records: list[dict]) -> dict:
