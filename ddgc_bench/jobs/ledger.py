@@ -20,7 +20,7 @@ from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_write_bytes, sha256_bytes, sha256_file
 from ddgc_bench.signals import interrupts_deferred
 
-__all__ = ["unit_problem", "commit_unit", "read_unit", "read_units"]
+__all__ = ["unit_problem", "commit_unit", "read_unit", "read_units", "read_document"]
 
 
 def unit_problem(path: Path, sha256: str | None, record: str = "the record") -> str | None:
@@ -63,3 +63,24 @@ def read_units(folder: Path, entries: list[dict[str, Any]], remedy: str) -> list
     """The bytes of every finished unit of ``entries`` (the document's list; unfinished ones are
     skipped), in their order, each checked as :func:`read_unit` checks it."""
     return [read_unit(Path(folder) / e["file"], e["sha256"], remedy) for e in entries if e.get("sha256")]
+
+
+def read_document(path: Path, schema: str, version: int, kind: str) -> dict | None:
+    """The job document at ``path`` (None when there is none), or DataError naming the file when
+    it is unreadable, of another schema, or of another schema version; ``kind`` names the
+    document in those errors (e.g. ``"run"``, ``"clearance"``)."""
+    import json
+
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        doc = json.loads(path.read_text())
+    except (OSError, ValueError) as exc:
+        raise DataError(f"{path}: not a readable {kind} file ({exc}); remove it or choose another --out") from None
+    if doc.get("schema") != schema:
+        raise DataError(f"{path}: not a ddgc-bench {kind} file; choose another --out")
+    if doc.get("schema_version") != version:
+        raise DataError(f"{path}: {kind} schema version {doc.get('schema_version')} is not "
+                        f"{version}; choose another --out")
+    return doc

@@ -61,7 +61,7 @@ import numpy as np
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_units, unit_problem
+from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
 
 log = logging.getLogger(__name__)
 
@@ -486,20 +486,7 @@ def _scene_file(scene: int) -> str:
 
 
 def _load_clear(out: Path) -> dict | None:
-    path = out / CLEAR_FILE
-    if not path.exists():
-        return None
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: not a readable clearance file ({exc}); remove it or choose "
-                        "another --out") from None
-    if doc.get("schema") != CLEAR_SCHEMA:
-        raise DataError(f"{path}: not a ddgc-bench clearance file; choose another --out")
-    if doc.get("schema_version") != CLEAR_SCHEMA_VERSION:
-        raise DataError(f"{path}: clearance schema version {doc.get('schema_version')} is not "
-                        f"{CLEAR_SCHEMA_VERSION}; choose another --out")
-    return doc
+    return read_document(out / CLEAR_FILE, CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION, "clearance")
 
 
 @dataclass
@@ -534,10 +521,9 @@ def clear_benchmark(out: str | os.PathLike, config: ClearConfig, executor=None,
 
 def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_planned) -> ClearSummary:
     from ddgc_bench.data.build import scene_config_for
-    from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.runner.run import INPUT_PREFIX, _configure, _quality_doc, package_versions
+    from ddgc_bench.runner.run import INPUT_PREFIX, _configure, new_document
 
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
@@ -568,10 +554,8 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
                 log.warning("%s is %s; it will be recomputed", f, problem)
     else:
         check_writable(out)
-        doc = {"schema": CLEAR_SCHEMA, "schema_version": CLEAR_SCHEMA_VERSION, "config": config.key(),
-               "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
-               "dataset": dataset_info, "method_config": method_config,
-               "quality": _quality_doc(config.quality)}
+        doc = new_document(CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION, config.key(), dataset_info, method_config,
+                           config.quality)
     doc["scenes"] = units
 
     def write_doc() -> None:

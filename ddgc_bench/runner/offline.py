@@ -270,12 +270,10 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
 
 def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_info: dict,
            dataset_targets: int, executor, on_planned, on_shard) -> ScoreSummary:
-    from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
     from ddgc_bench.jobs.executors import SerialExecutor
     from ddgc_bench.jobs.ledger import commit_unit, unit_problem
-    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, _quality_doc, load_records,
-                                       load_run, package_versions)
+    from ddgc_bench.runner.run import RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, load_records, load_run, new_document
 
     t_start = time.perf_counter()
     per = config.targets_per_shard
@@ -299,10 +297,8 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
                 log.warning("%s is %s; it will be scored again", out / s["file"], problem)
     else:
         check_writable(out)
-        doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": key,
-               "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
-               "dataset": dataset_info, "method_config": {"source": "file", "format": Path(config.grasps_file).suffix},
-               "quality": _quality_doc(config.quality)}
+        doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, key, dataset_info,
+                           {"source": "file", "format": Path(config.grasps_file).suffix}, config.quality)
     doc["shards"] = shards
 
     def write_doc() -> None:

@@ -39,7 +39,7 @@ import numpy as np
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_units, unit_problem
+from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
 from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
@@ -346,19 +346,7 @@ def _shard_file(i: int) -> str:
 
 
 def _load_run(out: Path) -> dict | None:
-    path = out / RUN_FILE
-    if not path.exists():
-        return None
-    try:
-        doc = json.loads(path.read_text())
-    except (OSError, ValueError) as exc:
-        raise DataError(f"{path}: not a readable run file ({exc}); remove it or choose another --out") from None
-    if doc.get("schema") != RUN_SCHEMA:
-        raise DataError(f"{path}: not a ddgc-bench run file; choose another --out")
-    if doc.get("schema_version") != RUN_SCHEMA_VERSION:
-        raise DataError(f"{path}: run schema version {doc.get('schema_version')} is not "
-                        f"{RUN_SCHEMA_VERSION}; choose another --out")
-    return doc
+    return read_document(out / RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, "run")
 
 
 @dataclass
@@ -399,7 +387,6 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
 def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_shard: Callable[[int], None] | None = None,
                    on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
-    from ddgc_bench.data.manifest import git_commit, now_iso
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.jobs.executors import SerialExecutor
 
@@ -430,9 +417,8 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                 log.warning("%s is %s; it will be recomputed", f, problem)
     else:
         check_writable(out)
-        doc = {"schema": RUN_SCHEMA, "schema_version": RUN_SCHEMA_VERSION, "config": config.key(),
-               "created": now_iso(), "git_commit": git_commit(), "versions": package_versions(),
-               "dataset": dataset_info, "method_config": method_config}
+        doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, config.key(), dataset_info, method_config,
+                           config.quality)
     doc.setdefault("quality", _quality_doc(config.quality))
     doc["shards"] = shards
 
@@ -461,6 +447,18 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
+
+
+def new_document(schema: str, version: int, key: dict, dataset_info: dict, method_config: dict,
+                 quality: str) -> dict:
+    """A new results folder's document (``run.json``, ``clear.json``): schema, the configuration
+    key, provenance (time, git commit, package versions), the dataset, the method's config and
+    the quality it is scored with. The job adds its list of units."""
+    from ddgc_bench.data.manifest import git_commit, now_iso
+
+    return {"schema": schema, "schema_version": version, "config": key, "created": now_iso(),
+            "git_commit": git_commit(), "versions": package_versions(), "dataset": dataset_info,
+            "method_config": method_config, "quality": _quality_doc(quality)}
 
 
 def _quality_doc(name: str) -> dict:
