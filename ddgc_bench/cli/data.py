@@ -84,36 +84,73 @@ def verify(path: Path) -> None:
                     "`ddgc-bench gen` command again to remake them")
 
 
-def _check_show(path: Path, out_path: Path, **_) -> None:
+#: ``show``'s formats by the suffix of ``--out`` (any other suffix: the PNG montage).
+SHOW_FORMATS = {".glb": "glb", ".html": "html", ".htm": "html"}
+
+
+def show_format(path: Path) -> str:
+    """``"png"``, ``"glb"`` or ``"html"``: what ``show --out path`` writes; InputError for a
+    3D format it does not write."""
+    from ddgc_bench.errors import InputError
+
+    suffix = path.suffix.lower()
+    if suffix == ".gltf":
+        raise InputError(f"--out {path}: show writes binary glTF (.glb), not .gltf; "
+                         "name the file .glb, or .html for the viewer page")
+    return SHOW_FORMATS.get(suffix, "png")
+
+
+def _check_show(path: Path, out_paths: tuple[Path, ...], **_) -> None:
     dataset_exists(path)
-    output_file_writable(out_path)
+    for out_path in out_paths:
+        show_format(out_path)
+        output_file_writable(out_path)
 
 
 @click.command("show", cls=Command, precheck=_check_show)
 @click.argument("path", type=_PATH)
 @click.option("--scene", "index", default=0, type=click.IntRange(0), help="Scene index.")
-@click.option("--out", "out_path", type=click.Path(dir_okay=False, path_type=Path),
-              default="scene.png", help="PNG file to write.")
+@click.option("--out", "out_paths", type=click.Path(dir_okay=False, path_type=Path), multiple=True,
+              default=["scene.png"],
+              help="File to write; its suffix says what: .glb a binary glTF 2.0 of the scene (table, "
+                   "objects, the grasps as posed hands; nodes table, object-<k>, grasp-<i> with ε in "
+                   "their extras), .html one page with that scene and a WebGL viewer (works "
+                   "offline), any other the PNG. Repeat it to write several.")
 @click.option("--grasps", "n_grasps", default=2, type=click.IntRange(0),
-              help="Grasps to draw, spread over the objects (collision-free first), see-through "
-                   "with an outline: green collision-free, red in collision.")
-def show(path: Path, index: int, out_path: Path, n_grasps: int) -> None:
+              help="Grasps to show, spread over the objects (collision-free first): in the PNG "
+                   "see-through with an outline, green collision-free, red in collision; in 3D "
+                   "the posed hand in the same colours.")
+def show(path: Path, index: int, out_paths: tuple[Path, ...], n_grasps: int) -> None:
     """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth, and a
-    legend of the colours."""
+    legend of the colours; or the scene in 3D (--out scene.glb, --out scene.html)."""
     from ddgc_bench.data import open_dataset
     from ddgc_bench.errors import InputError
+    from ddgc_bench.io import atomic_write_bytes, atomic_write_text
 
+    out_paths = tuple(dict.fromkeys(out_paths))  # each file once, in the order given
+    formats = [show_format(p) for p in out_paths]
     with open_dataset(path) as ds:
         if index not in set(ds.indices):
             raise InputError(f"--scene {index}: {path} has scenes "
                              f"{ds.indices[0] if ds.indices else 0}..{ds.n_planned - 1}"
                              + ("" if ds.complete else " (some not made yet)"))
         scene = ds.scene(index)
-    _write_png(scene, out_path, n_grasps)
+        object_set = ds.config.object_set
+    grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
+    if {"glb", "html"} & set(formats):
+        glb, page = _scene_3d(scene, object_set, grasps, n_grasps, path)
+    for out_path, fmt in zip(out_paths, formats):
+        if fmt == "png":
+            _write_png(scene, out_path, n_grasps)
+        elif fmt == "glb":
+            atomic_write_bytes(out_path, glb)
+        else:
+            atomic_write_text(out_path, page)
     n = sum(len(g["collision_free"] if isinstance(g, dict) else g.collision_free)
             for g in scene.grasps.values())
     out.print(f"scene {index} (level {scene.level}, seed {scene.seed}): "
-              f"{', '.join(scene.object_ids)}; {n} grasps → {out_path}", markup=False)
+              f"{', '.join(scene.object_ids)}; {n} grasps → {', '.join(map(str, out_paths))}",
+              markup=False)
 
 
 def _write_png(scene, out_path: Path, n_grasps: int) -> None:
@@ -122,3 +159,20 @@ def _write_png(scene, out_path: Path, n_grasps: int) -> None:
 
     grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
     save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps, legend=True))
+
+
+def _scene_3d(scene, object_set: str, grasps, n_grasps: int, path: Path) -> tuple[bytes, str]:
+    """The GLB and the viewer page of ``scene``, with the meshes of the dataset's object set."""
+    from ddgc_bench.errors import DdgcBenchError, InputError
+    from ddgc_bench.objects import get_object_set
+    from ddgc_bench.scenes.scene3d import scene_3d_files
+
+    try:
+        objset = get_object_set(object_set)  # the set's name, or the TOML file it was made from
+        meshes = [objset.get(oid).mesh() for oid in scene.object_ids]
+    except DdgcBenchError as exc:
+        raise InputError(f"scene {scene.index} of {path}: {exc}; the 3D scene needs the object set "
+                         "and meshes the dataset was made from on this machine (a PNG does not)") from None
+    return scene_3d_files(scene, meshes, grasps, n_grasps,
+                          info={"dataset": str(path.resolve())},
+                          title=f"{path.name} scene {scene.index}")

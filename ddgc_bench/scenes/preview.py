@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
@@ -73,39 +74,82 @@ def _field(g, *names):
     return None
 
 
-def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``world_T_hand (n, 4, 4)``, ``dofs (n, 4)`` and ``collision_free (n,)`` (1 free, 0 in
-    collision, -1 not labelled) from grasps given as a ``(poses, dofs)`` pair,
-    a world-frame :class:`~ddgc_bench.grasps.grasp_set.GraspSet` (``poses``, ``dofs``,
-    ``collision_free``: collision-free ones first) or a dict with those keys (``world_T_hand``
-    also accepted), or a mapping of any of these (e.g. ``scene.grasps``), at most ``max_grasps``
-    spread over the entries."""
+@dataclass(frozen=True)
+class PickedGrasps:
+    """The grasps a preview shows, best first: ``world_T_hand (n, 4, 4)``, ``dofs (n, 4)``,
+    ``collision_free (n,) int8`` (1 free, 0 in collision, -1 not labelled), ``epsilon (n,)`` and
+    ``score (n,)`` (NaN where not given; ε -1: no force closure) and ``object_index (n,)`` (the
+    key of the mapping entry a grasp came from, -1 when not given by object)."""
+
+    world_T_hand: np.ndarray
+    dofs: np.ndarray
+    collision_free: np.ndarray
+    epsilon: np.ndarray
+    score: np.ndarray
+    object_index: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.world_T_hand)
+
+    def take(self, index) -> PickedGrasps:
+        return PickedGrasps(*(getattr(self, f.name)[index] for f in fields(self)))
+
+    @staticmethod
+    def concatenate(parts: list[PickedGrasps]) -> PickedGrasps:
+        if not parts:
+            return PickedGrasps(np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros(0, np.int8),
+                                np.zeros(0), np.zeros(0), np.zeros(0, np.int64))
+        return PickedGrasps(*(np.concatenate([getattr(pt, f.name) for pt in parts])
+                              for f in fields(PickedGrasps)))
+
+
+def pick_grasps(grasps, max_grasps: int, object_index: int = -1) -> PickedGrasps:
+    """At most ``max_grasps`` of ``grasps`` given as a ``(poses, dofs)`` pair, a world-frame
+    :class:`~ddgc_bench.grasps.grasp_set.GraspSet` (``poses``, ``dofs``, ``collision_free``,
+    ``epsilon``: collision-free ones first) or a dict with those keys (``world_T_hand`` also
+    accepted; ``score`` optional), or a mapping of any of these by object index (e.g.
+    ``scene.grasps``), spread over the entries: what :func:`scene_png` draws and the 3D scene
+    (:mod:`.scene3d`) holds."""
     single = (isinstance(grasps, (tuple, list)) and len(grasps) == 2
               or _field(grasps, "poses", "world_T_hand") is not None)
     if isinstance(grasps, Mapping) and not single:
-        parts = [_grasp_arrays(g, max_grasps) for _, g in sorted(grasps.items())]
-        parts = [pt for pt in parts if len(pt[0])]
+        parts = [pick_grasps(g, max_grasps, int(k) if isinstance(k, (int, np.integer)) else -1)
+                 for k, g in sorted(grasps.items())]
+        parts = [pt for pt in parts if len(pt)]
         if not parts:
-            return np.zeros((0, 4, 4)), np.zeros((0, 4)), np.zeros(0, np.int8)
+            return PickedGrasps.concatenate([])
         per = max(1, max_grasps // len(parts))
-        return tuple(np.concatenate([pt[i][:per] for pt in parts])[:max_grasps] for i in range(3))
+        return PickedGrasps.concatenate([pt.take(slice(0, per)) for pt in parts]).take(slice(0, max_grasps))
+    eps = score = free = None
     if isinstance(grasps, (tuple, list)):
         T, q = grasps
-        free = None
     else:
         if _field(grasps, "frame") not in (None, "world"):
             raise InputError(f"grasps: expected world-frame grasps, got frame "
                              f"'{_field(grasps, 'frame')}'; transfer them into the scene first")
         T, q = _field(grasps, "poses", "world_T_hand"), _field(grasps, "dofs")
-        free = _field(grasps, "collision_free")
+        free, eps, score = (_field(grasps, "collision_free"), _field(grasps, "epsilon"),
+                            _field(grasps, "score"))
     T = np.asarray(T, np.float64).reshape(-1, 4, 4)
-    q = np.asarray(q, np.float64).reshape(-1, 4)
-    label = np.full(len(T), -1, np.int8)
+    n = len(T)
+
+    def column(values, dtype=np.float64, fill=np.nan) -> np.ndarray:
+        return np.full(n, fill, dtype) if values is None else np.asarray(values, dtype).reshape(-1)
+
+    out = PickedGrasps(T, np.asarray(q, np.float64).reshape(-1, 4), np.full(n, -1, np.int8),
+                       column(eps), column(score), np.full(n, object_index, np.int64))
     if free is not None:
         free = np.asarray(free, bool).reshape(-1)
-        order = np.argsort(~free, kind="stable")
-        T, q, label = T[order], q[order], free[order].astype(np.int8)
-    return T[:max_grasps], q[:max_grasps], label[:max_grasps]
+        out = replace(out, collision_free=free.astype(np.int8)).take(
+            np.argsort(~free, kind="stable"))
+    return out.take(slice(0, max_grasps))
+
+
+def _grasp_arrays(grasps, max_grasps: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``world_T_hand (n, 4, 4)``, ``dofs (n, 4)`` and ``collision_free (n,)`` (1 free, 0 in
+    collision, -1 not labelled) of :func:`pick_grasps`."""
+    picked = pick_grasps(grasps, max_grasps)
+    return picked.world_T_hand, picked.dofs, picked.collision_free
 
 
 def _outline(mask: np.ndarray) -> np.ndarray:
