@@ -35,8 +35,10 @@ one for the physics; never from worker order, so the same seed gives the same ep
 scene, then the mean over scenes; *grasp success rate* = successful attempts / attempts, over
 all attempts of all scenes (an attempt without a feasible grasp, or whose method call failed,
 counts as a failed attempt); *time per attempt* = the wall time of one attempt (all requests,
-scoring, the physics); *grasp sampling for 10 grasps* = one timed extra request of ``n_timing``
-grasps per attempt, on the first remaining object, as ``run`` times its targets.
+scoring, the physics); *grasp sampling for 10 grasps* = the method's time for a request of
+``n_timing`` grasps on the first remaining object, once per attempt, as ``run`` times its
+targets: that object's own request when ``n_grasps == n_timing`` (the same call: an extra one
+would only add the method's time again), else one timed extra request.
 
 A clear folder holds ``clear.json`` (config, versions, git commit, dataset provenance, one entry
 per scene with the sha256 of its finished file) and one ``scene-<i>.json`` per scene (the
@@ -268,7 +270,7 @@ def _request(config: ClearConfig, method, inp, geometry, rng: np.random.Generato
     except Exception as exc:  # noqa: BLE001 - never the run
         log.warning("scoring failed on scene %d object %s: %s", inp.scene_index,
                     inp.object_ids[inp.target], exc)
-        return {"failure": f"harness: {type(exc).__name__}: {exc}", "method_s": t1 - t0,
+        return {"failure": f"harness: {type(exc).__name__}: {exc}", "out": out, "method_s": t1 - t0,
                 "harness_s": time.perf_counter() - t1}
     return {"out": out, "scores": scores, "method_s": t1 - t0, "harness_s": time.perf_counter() - t1}
 
@@ -321,7 +323,7 @@ def _attempt(ep: _Episode, method, remaining: list[int], attempt: int) -> dict:
     record: dict[str, Any] = {"attempt": int(attempt), "remaining": [int(k) for k in remaining],
                               "remaining_ids": [scene.object_ids[k] for k in remaining],
                               "observation": images[3]}
-    if config.n_timing:
+    if config.n_timing and config.n_timing != config.n_grasps:
         inp = ep.scene_input(remaining, 0, images)
         t0 = time.perf_counter()
         try:
@@ -337,6 +339,11 @@ def _attempt(ep: _Episode, method, remaining: list[int], attempt: int) -> dict:
         requests.append(_request(config, method, inp, geometry, np.random.default_rng(streams[k])))
     record["requests"] = [_request_summary(j, k, scene.object_ids[k], req)
                           for j, (k, req) in enumerate(zip(remaining, requests))]
+    if config.n_timing and config.n_timing == config.n_grasps:
+        first = requests[0]
+        record["time_n_timing_s"] = float(first["method_s"]) if "out" in first else None
+        if "out" not in first:
+            record["timing_failure"] = first["failure"]
     record["method_s"] = float(sum(r["method_s"] for r in requests))
     record["harness_s"] = float(sum(r.get("harness_s", 0.0) for r in requests))
     chosen = choose_grasp(requests)

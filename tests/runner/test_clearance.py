@@ -285,3 +285,37 @@ def test_a_failing_method_fails_its_requests_not_the_run(dataset, tmp_path):
     assert e["ok"] and e["n_attempts"] == e["budget"] == 2 and e["clearance"] == 0
     assert all(a["failure"] == METHOD_ERROR and not a["executed"] for a in e["attempts"])
     assert all(a["time_n_timing_s"] is None for a in e["attempts"])
+
+
+class _CountsCalls(RandomApproach):
+    """Random grasps, counting the calls per grasp count asked for."""
+
+    name = "counts-calls"
+    calls: dict = {}
+
+    def sample(self, scene, n, rng):
+        _CountsCalls.calls[n] = _CountsCalls.calls.get(n, 0) + 1
+        return super().sample(scene, n, rng)
+
+
+def test_the_first_request_is_the_timed_one_when_it_asks_for_n_timing_grasps(dataset, tmp_path):
+    register("counts-calls", f"{__name__}:_CountsCalls")
+    try:
+        _CountsCalls.calls = {}
+        clear_benchmark(tmp_path / "same", _config(dataset, method="counts-calls", levels=(2,),
+                                                   n_timing=N_GRASPS))
+        same = dict(_CountsCalls.calls)
+        _CountsCalls.calls = {}
+        clear_benchmark(tmp_path / "other", _config(dataset, method="counts-calls", levels=(2,)))
+        other = dict(_CountsCalls.calls)
+    finally:
+        unregister("counts-calls")
+    (e,) = load_episodes(tmp_path / "same")
+    requests = sum(len(a["requests"]) for a in e["attempts"])
+    # one call per request (besides an untimed warm-up of 1 grasp once per process): no extra
+    same.pop(1, None), other.pop(1, None)
+    assert same == {N_GRASPS: requests}
+    assert all(a["time_n_timing_s"] == a["requests"][0]["method_s"] for a in e["attempts"])
+    (e,) = load_episodes(tmp_path / "other")
+    assert other == {2: e["n_attempts"], N_GRASPS: sum(len(a["requests"]) for a in e["attempts"])}
+    assert all(a["time_n_timing_s"] > 0 for a in e["attempts"])
