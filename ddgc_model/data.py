@@ -120,7 +120,6 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                  progress=None, labels: dict | None = None, labels_run: str | None = None) -> None:
         from ddgc_bench.data.manifest import check_grasp_labels, scene_level
         from ddgc_bench.data.reader import open_dataset
-        from ddgc_bench.objects import get_object_set
         from ddgc_model.frames import world_T_net
 
         self.cfg, self.seed, self.epoch = cfg, int(seed), 0
@@ -140,7 +139,7 @@ class SceneGraspDataset(torch.utils.data.Dataset):
                 check_grasp_labels(ds.config, path)
             if len(ds) == 0:
                 raise DataError(f"{path}: the dataset holds no finished scenes; run `ddgc-bench gen` first")
-            objset = get_object_set(ds.config.object_set)
+            objset = ds.objects()  # the dataset's stored meshes
             self.k_max = max(ds.config.levels)
             samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
             use_sdf = cfg.collision_mode == "sdf"

@@ -45,7 +45,8 @@ def info(path: Path, as_json: bool) -> None:
                                                 for k, n in s["levels"].items()))
     table.add_row("shards", f"{s['shards']['finished']} of {s['shards']['total']} finished")
     table.add_row("objects used", f"{o['used']} unique ({o['used_real']} real, "
-                                  f"{o['used_stand_in']} stand-in), {o['instances']} placements")
+                                  f"{o['used_stand_in']} stand-in), {o['instances']} placements; "
+                                  f"{o['meshes_stored']} meshes stored ({o['mesh_bytes'] / 1e6:.2f} MB)")
     if g["scenes_with_grasps"]:
         table.add_row("grasps", f"{g['total']} ({g['per_scene']:.1f} per scene, "
                                 f"{g['per_object']:.1f} per object)")

@@ -1,5 +1,6 @@
 """Datasets of generated scenes: the HDF5 schema, sharded atomic writing with a manifest and
-checksums, resumable generation, the reader API and verification.
+checksums, resumable generation, the stored object meshes and canonical grasps that make a
+dataset self-contained, the reader API and verification.
 
 Typical use::
 

@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
-from ddgc_bench.io import check_writable
+from ddgc_bench.io import check_writable, sha256_bytes
 from ddgc_bench.jobs.executors import SerialExecutor
 from ddgc_bench.jobs.ledger import commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
@@ -28,7 +28,10 @@ from . import schema
 from .canonical import CANONICAL_DIR, CANONICAL_GLOB, canonical_file, read_canonical
 from .manifest import (GenConfig, Manifest, describe_mismatch, load_manifest, now_iso,
                        scene_level, scene_seed, set_digest)
-from .shards import ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats, write_shard
+from .meshes import MESH_DIR, MESH_GLOB, mesh_file, mesh_job
+from .schema import MANIFEST_SCHEMA_VERSION
+from .shards import (ShardJob, make_shard, merge_stats, open_shard_file, read_shard_stats,
+                     shard_object_ids, write_shard)
 from .verify import shard_disagreements, shard_identity
 
 log = logging.getLogger(__name__)
@@ -113,17 +116,19 @@ def _jsonable(value: Any) -> Any:
 
 def _remove_own_files(directory: Path) -> None:
     """Delete what ``gen`` writes in ``directory`` (manifest, shards, canonical grasp files,
-    temporary files) only."""
-    for pattern in (schema.MANIFEST_FILE, schema.SHARD_GLOB, f".{schema.SHARD_GLOB}.*.tmp",
-                    f".{schema.MANIFEST_FILE}.*.tmp", CANONICAL_GLOB,
-                    f"{CANONICAL_DIR}/.*.tmp"):
+    mesh files, temporary files) only."""
+    for pattern in (schema.MANIFEST_FILE, schema.SHARD_GLOB, CANONICAL_GLOB, MESH_GLOB, *_TEMP_GLOBS):
         for p in directory.glob(pattern):
             p.unlink()
 
 
+#: the temporary files of gen's atomic writes
+_TEMP_GLOBS = (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp",
+               f"{CANONICAL_DIR}/.*.tmp", f"{MESH_DIR}/.*.tmp")
+
+
 def _remove_temp_files(directory: Path) -> None:
-    for pattern in (f".{schema.SHARD_GLOB}.*.tmp", f".{schema.MANIFEST_FILE}.*.tmp",
-                    f"{CANONICAL_DIR}/.*.tmp"):
+    for pattern in _TEMP_GLOBS:
         for p in directory.glob(pattern):
             with contextlib.suppress(OSError):
                 p.unlink()
@@ -210,6 +215,7 @@ def _open_manifest(directory: Path, config: GenConfig, set_name: str, set_manife
             raise InputError(f"{directory} already holds a dataset with another configuration "
                              f"({diff}); pick another --out or pass --overwrite")
         old.package_version, old.git_commit = new.package_version, new.git_commit
+        old.schema_version = MANIFEST_SCHEMA_VERSION  # an older dataset gets its meshes (at the end)
         return old, False
     # the manifest is not to be trusted: the shard files say what the folder holds
     if recorded and new.identity() not in recorded:
@@ -228,7 +234,8 @@ def _open_manifest(directory: Path, config: GenConfig, set_name: str, set_manife
 def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
               scene_fn: Callable | None = None, canonical_dir: str | None = None) -> list[ShardJob]:
     """The jobs that make shards ``todo`` of ``manifest``, each given the dataset's canonical
-    grasp files (read from ``canonical_dir`` where set, else sent as shared bytes)."""
+    grasp files (read from ``canonical_dir`` where set, else sent as shared bytes) and the
+    content keys of the meshes it stores."""
     cfg = manifest.config
     attrs = {schema.A_PACKAGE_VERSION: manifest.package_version,
              schema.A_GIT_COMMIT: manifest.git_commit, schema.A_CREATED: now_iso(),
@@ -237,13 +244,14 @@ def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
     digest = set_digest(manifest.set_manifest)
     canonical = ({oid: (e["key"], e["sha256"]) for oid, e in sorted(manifest.canonical.items())}
                  if cfg.grasps else {})
+    meshes = {oid: e["content_key"] for oid, e in sorted(manifest.meshes.items())}
     jobs = []
     for i in todo:
         start, stop = manifest.shards[i]["scenes"]
         scenes = tuple((k, scene_level(cfg, k), scene_seed(cfg.seed, k)) for k in range(start, stop))
         jobs.append(ShardJob(i, scenes, cfg.object_set, digest, attrs, scene_config, scene_fn,
                              cfg.grasps, cfg.grasp_params, canonical=canonical,
-                             canonical_dir=canonical_dir))
+                             canonical_dir=canonical_dir, meshes=meshes))
     return jobs
 
 
@@ -264,16 +272,16 @@ def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int,
             if rec.id not in manifest.canonical and (only is None or rec.id in only)]
 
 
-def _check_canonical(manifest: Manifest, directory: Path) -> list[str]:
-    """Drop the artifact entries whose file is missing or corrupt (they are made again);
-    returns a warning line per dropped file."""
+def _check_artifact(entries: dict, directory: Path, what: str) -> list[str]:
+    """Drop the artifact ``entries`` (the manifest's canonical grasps or meshes) whose file is
+    missing or corrupt (they are made again); returns a warning line per dropped file."""
     notes = []
-    for oid, entry in sorted(manifest.canonical.items()):
+    for oid, entry in sorted(entries.items()):
         path = directory / entry["file"]
         problem = unit_problem(path, entry.get("sha256"), "the manifest")
         if problem is not None:
-            notes.append(f"{path}: {problem}, remaking the canonical grasps of {oid}")
-            del manifest.canonical[oid]
+            notes.append(f"{path}: {problem}, remaking the {what} of {oid}")
+            del entries[oid]
     return notes
 
 
@@ -289,16 +297,23 @@ def _commit_canonical(directory: Path, manifest: Manifest, object_id: str, key: 
     commit_unit(directory / entry["file"], data, entry, save, write_shard, grasps=int(n_grasps))
 
 
+def _commit_mesh(directory: Path, manifest: Manifest, object_id: str, entry: dict, data: bytes) -> None:
+    """Write one object's mesh file atomically (named by its sha256), then record it in the
+    manifest; an object already recorded is left as it is."""
+    if object_id in manifest.meshes:
+        return
+    entry = {"file": mesh_file(sha256_bytes(data)), **entry}
+
+    def save() -> None:
+        manifest.meshes[object_id] = entry
+        manifest.save(directory)
+
+    commit_unit(directory / entry["file"], data, entry, save, write_shard, bytes=len(data))
+
+
 def _used_objects(manifest: Manifest, directory: Path) -> set[str]:
     """The object ids the finished shards' scenes hold."""
-    used: set[str] = set()
-    for entry in manifest.finished():
-        f, _ = open_shard_file(directory / entry["file"])
-        with f:
-            for g in f[schema.G_SCENES].values():
-                used.update(s.decode() if isinstance(s, bytes) else str(s)
-                            for s in g[schema.D_OBJECT_IDS][()])
-    return used
+    return set().union(*(shard_object_ids(directory / e["file"]) for e in manifest.finished()))
 
 
 def _run_canonical(ex, jobs: list, directory: Path, manifest: Manifest, summary: BuildSummary,
@@ -310,6 +325,8 @@ def _run_canonical(ex, jobs: list, directory: Path, manifest: Manifest, summary:
     if on_start is not None:
         on_start("grasps", len(jobs), 0)
     for _, result in ex.run(canonical_job, jobs):
+        if result.mesh is not None:
+            _commit_mesh(directory, manifest, result.object_id, *result.mesh)
         _commit_canonical(directory, manifest, result.object_id, result.key, result.data, result.n)
         summary.grasp_objects += 1
         if on_advance is not None:
@@ -317,12 +334,11 @@ def _run_canonical(ex, jobs: list, directory: Path, manifest: Manifest, summary:
     summary.grasp_seconds += time.perf_counter() - t1
 
 
-def _complete_canonical(ex, directory: Path, manifest: Manifest, objset, summary: BuildSummary,
-                        on_start, on_advance) -> None:
-    """Once every shard is made: the artifact holds exactly the objects the scenes use (those
-    missing are made, e.g. for a dataset made before datasets carried the artifact; those made
-    up front but used by no scene are removed), so it is the same whatever was resumed."""
-    used = _used_objects(manifest, directory)
+def _complete_canonical(ex, directory: Path, manifest: Manifest, objset, used: set[str],
+                        summary: BuildSummary, on_start, on_advance) -> None:
+    """Once every shard is made: the artifact holds exactly the objects the scenes use, ``used``
+    (those missing are made, e.g. for a dataset made before datasets carried the artifact; those
+    made up front but used by no scene are removed), so it is the same whatever was resumed."""
     missing = _canonical_jobs(manifest, objset, 0, only=used - set(manifest.canonical))
     if missing:
         log.info("%s: making the canonical grasps of %d objects for the dataset's artifact",
@@ -335,6 +351,26 @@ def _complete_canonical(ex, directory: Path, manifest: Manifest, objset, summary
         for path in files:
             with contextlib.suppress(FileNotFoundError):
                 path.unlink()
+
+
+def _complete_meshes(ex, directory: Path, manifest: Manifest, used: set[str]) -> None:
+    """Once every shard is made: the store holds exactly the meshes of the objects the scenes
+    use, ``used`` (those missing are made by a job each, e.g. for a dataset made before datasets
+    carried them; those of no scene are removed), whatever was resumed."""
+    missing = sorted(used - set(manifest.meshes))
+    if missing:
+        log.info("%s: storing the meshes of %d objects in the dataset", directory, len(missing))
+        digest = set_digest(manifest.set_manifest)
+        jobs = [(manifest.config.object_set, digest, oid) for oid in missing]
+        for _, (oid, entry, data) in ex.run(mesh_job, jobs):
+            _commit_mesh(directory, manifest, oid, entry, data)
+    unused = sorted(set(manifest.meshes) - used)
+    if unused:
+        files = {manifest.meshes.pop(oid)["file"] for oid in unused}
+        manifest.save(directory)
+        for name in files - {e["file"] for e in manifest.meshes.values()}:
+            with contextlib.suppress(FileNotFoundError):
+                (directory / name).unlink()
 
 
 def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *,
@@ -351,6 +387,11 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
     per object, ``"scenes"``), ``on_advance(n)`` as work finishes (objects, then scenes).
     With ``config.grasps`` but no grasps package installed, scenes are made without grasps (a
     warning says so).
+
+    Besides the shards the folder gets the dataset's artifacts: each used object's canonical
+    grasps (:mod:`.canonical`, with grasps) and its mesh (:mod:`.meshes`), each written
+    atomically before the first shard that uses it and, once every shard is made, exactly those
+    of the objects the scenes use (an older dataset gets them on its next run).
 
     The folder is locked for the call (``.ddgc-bench.lock``). A manifest edited by hand (its
     digest or layout off, or all its shards recording another configuration) is rebuilt from the
@@ -387,7 +428,8 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
         summary = BuildSummary(directory, manifest.n_scenes, skipped=kept, regenerated=notes,
                                executor=getattr(ex, "description", type(ex).__name__))
         done = sum(manifest.shards[i]["scenes"][1] - manifest.shards[i]["scenes"][0] for i in kept)
-        for note in _check_canonical(manifest, directory):
+        for note in (_check_artifact(manifest.canonical, directory, "canonical grasps")
+                     + _check_artifact(manifest.meshes, directory, "stored mesh")):
             log.warning("%s", note)
         todo_scenes = manifest.n_scenes - done if todo else 0
         grasp_jobs = _canonical_jobs(manifest, objset, todo_scenes) if todo else []
@@ -406,6 +448,8 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
             for oid, (key, data, n) in sorted(result.canonical.items()):
                 if oid not in manifest.canonical:
                     _commit_canonical(directory, manifest, oid, key, data, n)
+            for oid, (mesh_entry, data) in sorted(result.meshes.items()):
+                _commit_mesh(directory, manifest, oid, mesh_entry, data)
             commit_unit(directory / entry["file"], result.data, entry, lambda: manifest.save(directory),
                         write_shard, bytes=len(result.data), stats=result.stats, finished=now_iso())
             summary.made.append(job.index)
@@ -413,8 +457,11 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
             if on_advance is not None:
                 on_advance(result.n_scenes)
         summary.scene_seconds = time.perf_counter() - t2
-        if config.grasps and len(manifest.finished()) == len(manifest.shards):
-            _complete_canonical(ex, directory, manifest, objset, summary, on_start, on_advance)
+        if len(manifest.finished()) == len(manifest.shards):
+            used = _used_objects(manifest, directory)
+            if config.grasps:
+                _complete_canonical(ex, directory, manifest, objset, used, summary, on_start, on_advance)
+            _complete_meshes(ex, directory, manifest, used)
     for entry in manifest.finished():
         merge_stats(summary.stats, entry["stats"] or {})
     summary.seconds = time.perf_counter() - t0

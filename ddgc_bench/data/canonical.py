@@ -10,11 +10,9 @@ private HOMEs makes the same dataset as this process. ``key`` is the content key
 the hand, the tolerances, the quality settings, the canonical schema); a worker whose own mesh
 or code gives another key refuses the file with one line instead of making other data.
 
-The file is a function of its grasps alone: an uncompressed zip (``numpy.load`` reads it) of
-one ``.npy`` member per field of :meth:`GraspSet.to_dict` in sorted order, with a fixed member
-date and no time, host or version in it, so the same configuration gives the same bytes on
-every machine (HDF5 writers leave uninitialised bytes in their files, and compressors differ
-between zlib builds). Layout (``datasets/README.md``)::
+The file is a function of its grasps alone (:mod:`ddgc_bench.data.npz`: an uncompressed zip of
+one ``.npy`` member per field of :meth:`GraspSet.to_dict`, deterministic), so the same
+configuration gives the same bytes on every machine. Layout (``datasets/README.md``)::
 
     __schema__, __schema_version__, __object_id__, __key__    "ddgc-bench/canonical-grasps", 1, ...
     poses, dofs, joints, epsilon, volume, collision_free, approach, roll, standoff, spread,
@@ -23,8 +21,6 @@ between zlib builds). Layout (``datasets/README.md``)::
 
 from __future__ import annotations
 
-import io
-import zipfile
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +28,14 @@ import numpy as np
 
 from ddgc_bench.errors import DataError
 
+from .npz import npz_bytes, npz_fields
+
 CANONICAL_DIR = "canonical"
 CANONICAL_SCHEMA_NAME = "ddgc-bench/canonical-grasps"
 CANONICAL_FILE_VERSION = 1
 CANONICAL_SUFFIX = ".npz"
 CANONICAL_GLOB = f"{CANONICAL_DIR}/*{CANONICAL_SUFFIX}"
-_DATE = (1980, 1, 1, 0, 0, 0)  # the earliest a zip member can carry
+REMAKE = "run the same `ddgc-bench gen` command again to remake it"
 
 __all__ = ["CANONICAL_DIR", "canonical_file", "grasp_set_bytes", "grasp_set_from_bytes"]
 
@@ -50,18 +48,8 @@ def canonical_file(key: str) -> str:
 def grasp_set_bytes(grasps: Any, object_id: str, key: str) -> bytes:
     """The file image of canonical ``grasps`` (a GraspSet) of object ``object_id`` with content
     key ``key``; deterministic (same grasps, same bytes)."""
-    fields = {"__schema__": np.array(CANONICAL_SCHEMA_NAME),
-              "__schema_version__": np.array(CANONICAL_FILE_VERSION),
-              "__object_id__": np.array(object_id), "__key__": np.array(key), **grasps.to_dict()}
-    buf = io.BytesIO()
-    with zipfile.ZipFile(buf, "w", compression=zipfile.ZIP_STORED) as z:
-        for name in sorted(fields):
-            member = io.BytesIO()
-            np.lib.format.write_array(member, np.asarray(fields[name]), allow_pickle=False)
-            info = zipfile.ZipInfo(f"{name}.npy", date_time=_DATE)
-            info.external_attr = 0o644 << 16
-            z.writestr(info, member.getvalue())
-    return buf.getvalue()
+    fields = {"__object_id__": np.array(object_id), "__key__": np.array(key), **grasps.to_dict()}
+    return npz_bytes(CANONICAL_SCHEMA_NAME, CANONICAL_FILE_VERSION, fields)
 
 
 def grasp_set_from_bytes(data: bytes, where: str, key: str | None = None) -> Any:
@@ -69,21 +57,11 @@ def grasp_set_from_bytes(data: bytes, where: str, key: str | None = None) -> Any
     ``where`` for a foreign, damaged or other-key file."""
     from ddgc_bench.grasps import GraspSet
 
-    remake = "run the same `ddgc-bench gen` command again to remake it"
-    try:
-        with np.load(io.BytesIO(data), allow_pickle=False) as z:
-            fields = {name: z[name] for name in z.files}
-    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
-        raise DataError(f"{where}: not a readable canonical grasp file ({exc}); {remake}") from None
-    if str(fields.get("__schema__", "")) != CANONICAL_SCHEMA_NAME:
-        raise DataError(f"{where}: not a canonical grasp file; {remake}")
-    version = int(fields["__schema_version__"]) if "__schema_version__" in fields else -1
-    if version != CANONICAL_FILE_VERSION:
-        raise DataError(f"{where}: canonical file version {version}, this ddgc-bench reads "
-                        f"{CANONICAL_FILE_VERSION}; {remake}")
+    fields = npz_fields(data, where, CANONICAL_SCHEMA_NAME, CANONICAL_FILE_VERSION,
+                        "canonical grasp file", REMAKE)
     if key is not None and str(fields.get("__key__", "")) != key:
         raise DataError(f"{where}: holds the grasps of key {fields.get('__key__')}, expected "
-                        f"{key}; {remake}")
+                        f"{key}; {REMAKE}")
     return GraspSet.from_dict({k: v for k, v in fields.items() if not k.startswith("__")})
 
 
@@ -92,5 +70,4 @@ def read_canonical(directory: Path, entry: dict) -> bytes:
     sha256 (DataError naming the file and the command that remakes it)."""
     from ddgc_bench.jobs.ledger import read_unit
 
-    return read_unit(Path(directory) / entry["file"], entry.get("sha256"),
-                     "run the same `ddgc-bench gen` command again to remake it")
+    return read_unit(Path(directory) / entry["file"], entry.get("sha256"), REMAKE)

@@ -129,7 +129,8 @@ def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | Non
 
 @dataclass(frozen=True)
 class CanonicalResult:
-    """A made canonical grasp set: the object, its content key, the file image, its size."""
+    """A made canonical grasp set: the object, its content key, the file image, its size, and
+    the object's mesh file ``(entry, bytes)`` (:func:`ddgc_bench.data.meshes.mesh_artifact`)."""
 
     index: int
     object_id: str
@@ -137,18 +138,22 @@ class CanonicalResult:
     data: bytes
     n: int
     seconds: float
+    mesh: tuple[dict, bytes] | None = None
 
 
 def canonical_job(job: tuple[str, str, int, dict]) -> CanonicalResult:
     """Executor job ``(set name, set digest, object index, grasp params)``: make that object's
-    canonical grasps and return their file image (:mod:`ddgc_bench.data.canonical`)."""
+    canonical grasps and return their file image (:mod:`ddgc_bench.data.canonical`) with the
+    object's mesh file."""
+    from .meshes import mesh_artifact
+
     t0 = time.perf_counter()
     name, digest, i, params = job
     rec = worker_object_set(name, digest)[i]
     gs = canonical_for(rec, params)
     key = canonical_key_for(rec, params)
     return CanonicalResult(i, rec.id, key, grasp_set_bytes(gs, rec.id, key), len(gs),
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, mesh_artifact(rec))
 
 
 def add_scene_grasps(scene: Scene, object_set, params: dict | None = None,

@@ -26,7 +26,8 @@ from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_text
 from ddgc_bench.version import __version__
 
-from .schema import MANIFEST_FILE, MANIFEST_SCHEMA_NAME, SCHEMA_VERSION, shard_name
+from .schema import (MANIFEST_FILE, MANIFEST_SCHEMA_NAME, MANIFEST_SCHEMA_VERSION,
+                     MANIFEST_VERSIONS_READ, shard_name)
 
 log = logging.getLogger(__name__)
 
@@ -222,6 +223,10 @@ class Manifest:
     canonical: the canonical grasp artifact (:mod:`ddgc_bench.data.canonical`), per object id
     ``{"file": "canonical/<key>.npz", "key", "sha256", "grasps": n}``; empty in a dataset
     without grasps or made before datasets carried it.
+    meshes: the stored object meshes (:mod:`ddgc_bench.data.meshes`), per object id ``{"file":
+    "meshes/<sha256>.npz", "sha256", "bytes", "content_key", "vertices", "faces", "source",
+    "real", "stands_in_for", "scale", "provenance"}``; empty in a dataset made before datasets
+    carried them (schema version 1).
     """
 
     config: GenConfig
@@ -232,8 +237,9 @@ class Manifest:
     updated: str = ""
     package_version: str = __version__
     git_commit: str = ""
-    schema_version: int = SCHEMA_VERSION
+    schema_version: int = MANIFEST_SCHEMA_VERSION
     canonical: dict = field(default_factory=dict)
+    meshes: dict = field(default_factory=dict)
     #: what :func:`load_manifest` found wrong in the file itself (digest, layout); not written
     problems: list[str] = field(default_factory=list)
     #: read from a manifest written before manifests carried their digest
@@ -265,7 +271,8 @@ class Manifest:
                 "config": self.config.to_json(),
                 "object_set": {"name": self.set_name, "objects": self.set_manifest},
                 "n_scenes": self.n_scenes, "shards": self.shards,
-                "canonical": {k: self.canonical[k] for k in sorted(self.canonical)}}
+                "canonical": {k: self.canonical[k] for k in sorted(self.canonical)},
+                "meshes": {k: self.meshes[k] for k in sorted(self.meshes)}}
 
     def save(self, directory: Path) -> None:
         """Write ``directory/manifest.json`` atomically."""
@@ -314,19 +321,23 @@ def load_manifest(directory: Path) -> Manifest:
     if not isinstance(d, dict) or d.get("schema") != MANIFEST_SCHEMA_NAME:
         raise DataError(f"{path}: not a ddgc-bench dataset manifest; pick another folder or "
                         "regenerate with `ddgc-bench gen --overwrite`")
-    if d.get("schema_version") != SCHEMA_VERSION:
+    if d.get("schema_version") not in MANIFEST_VERSIONS_READ:
         raise DataError(f"{path}: schema version {d.get('schema_version')}, this ddgc-bench reads "
-                        f"version {SCHEMA_VERSION}; regenerate the dataset")
+                        f"versions {', '.join(map(str, MANIFEST_VERSIONS_READ))}; regenerate the "
+                        "dataset or install a matching ddgc-bench")
     try:
         m = Manifest(config=GenConfig.from_json(d["config"]), set_name=d["object_set"]["name"],
                      set_manifest=d["object_set"]["objects"], shards=list(d["shards"]),
                      created=d.get("created", ""), updated=d.get("updated", ""),
                      package_version=d.get("package_version", ""),
                      git_commit=d.get("git_commit", ""), schema_version=d["schema_version"],
-                     canonical=dict(d.get("canonical") or {}))
+                     canonical=dict(d.get("canonical") or {}), meshes=dict(d.get("meshes") or {}))
         for oid, e in m.canonical.items():
             if not (isinstance(e, dict) and isinstance(e.get("file"), str) and isinstance(e.get("key"), str)):
                 raise TypeError(f"canonical entry {oid!r}: {e!r} is not {{file, key, sha256, grasps}}")
+        for oid, e in m.meshes.items():
+            if not (isinstance(e, dict) and all(isinstance(e.get(k), str) for k in ("file", "sha256", "content_key"))):
+                raise TypeError(f"meshes entry {oid!r} is not {{file, sha256, content_key, ...}}")
         for e in m.shards:
             scenes = e.get("scenes") if isinstance(e, dict) else None
             if not (isinstance(scenes, list) and len(scenes) == 2

@@ -57,8 +57,9 @@ class Dataset:
 
     ``len(ds)`` scenes available; ``ds.indices`` their dataset indices; ``ds.scene(i)`` one scene
     by dataset index; ``ds.iter_scenes()`` all in order; ``ds.levels()`` scenes per level;
-    ``ds.summary()`` the numbers ``ddgc-bench info`` prints. Use as a context manager or call
-    :meth:`close`.
+    ``ds.objects()`` the object set the scenes' geometry comes from (the dataset's stored
+    meshes); ``ds.summary()`` the numbers ``ddgc-bench info`` prints. Use as a context manager
+    or call :meth:`close`.
     """
 
     def __init__(self, path: str | os.PathLike) -> None:
@@ -75,6 +76,7 @@ class Dataset:
             self.set_manifest: list[dict] = m.set_manifest
             self.n_planned = m.n_scenes
             self.manifest = m
+            self.meshes: dict[str, dict] = dict(m.meshes)
             self.shards = [ShardInfo(e["index"], self.path / e["file"], e["scenes"][0],
                                      e["scenes"][1], e["sha256"]) for e in m.shards]
         elif self.path.is_file():
@@ -91,6 +93,7 @@ class Dataset:
                                 "it") from None
             self.n_planned = stop - start
             self.manifest = None
+            self.meshes = {}
             self.shards = [ShardInfo(index, self.path, start, stop, "single-file")]
         else:
             raise DataError(f"{self.path}: no such dataset folder or shard file")
@@ -123,6 +126,17 @@ class Dataset:
             except Exception:  # noqa: BLE001 - closing a handle inherited across fork
                 pass
         self._files.clear()
+
+    def objects(self):
+        """The object set the scenes' geometry comes from (:func:`~ddgc_bench.data.meshes.dataset_objects`):
+        the meshes stored in the dataset, any other object from this machine's copy of the set
+        the dataset was made from (all of them for a dataset made before datasets carried their
+        meshes, or a single shard file). ``objects().get(object_id).mesh()`` is a scene object's
+        sanitised mesh; built once per process."""
+        from .meshes import dataset_objects
+
+        return dataset_objects(self.config.object_set, self.meshes,
+                               self.path if self.manifest is not None else None)
 
     def levels(self) -> dict[int, int]:
         """``{level: number of available scenes}`` in level order (from the layout, no file read)."""
@@ -196,7 +210,8 @@ class Dataset:
         shards {total, finished, failing (finished shards that fail verification: checksum,
         recorded range or configuration, schema)}, problems (their lines, as ``verify`` names
         them; a dataset folder only), objects {in_set, set_real, set_stand_in, used, used_real,
-        used_stand_in, instances}, grasps {total, scenes_with_grasps, per_scene, per_object,
+        used_stand_in, instances, meshes_stored (used objects whose mesh the dataset stores),
+        mesh_bytes (the size of the stored mesh files)}, grasps {total, scenes_with_grasps, per_scene, per_object,
         collision_free, collision_free_fraction}, config, stats.
         """
         report = None
@@ -240,7 +255,9 @@ class Dataset:
             "objects": {"in_set": len(self.set_manifest), "set_real": set_real,
                         "set_stand_in": len(self.set_manifest) - set_real, "used": len(used),
                         "used_real": sum(used.values()),
-                        "used_stand_in": len(used) - sum(used.values()), "instances": instances},
+                        "used_stand_in": len(used) - sum(used.values()), "instances": instances,
+                        "meshes_stored": len(set(used) & set(self.meshes)),
+                        "mesh_bytes": sum({e["sha256"]: e.get("bytes") or 0 for e in self.meshes.values()}.values())},
             "grasps": {"total": n_grasps, "scenes_with_grasps": scenes_with,
                        "per_scene": n_grasps / scenes_with if scenes_with else 0.0,
                        "per_object": n_grasps / objects_with if objects_with else 0.0,

@@ -45,6 +45,10 @@ from ddgc_bench.scenes.scene import Scene, Table
 SCHEMA_NAME = "ddgc-bench/scene-shard"
 SCHEMA_VERSION = 1
 MANIFEST_SCHEMA_NAME = "ddgc-bench/dataset"
+#: the version of ``manifest.json`` gen writes: 2 lists the stored object meshes (``meshes``),
+#: which readers must take object geometry from; 1 (without them) is still read
+MANIFEST_SCHEMA_VERSION = 2
+MANIFEST_VERSIONS_READ = (1, 2)
 MANIFEST_FILE = "manifest.json"
 SHARD_PATTERN = "shard-{index:05d}.h5"
 SHARD_GLOB = "shard-*.h5"

@@ -27,6 +27,7 @@ from ddgc_bench.io import atomic_path
 
 from . import schema
 from .manifest import worker_object_set
+from .meshes import check_stored_mesh, mesh_artifact
 
 log = logging.getLogger(__name__)
 
@@ -45,7 +46,10 @@ class ShardJob:
     grasps: also make each object's grasps, sampled with grasp_params (CanonicalParams fields);
     canonical: ``{object id: (content key, sha256)}`` of the dataset's canonical grasp files
     (:mod:`ddgc_bench.data.canonical`), read from ``canonical_dir`` (the dataset folder, when the
-    worker shares its disk) or given to :func:`make_shard` as shared bytes by object id.
+    worker shares its disk) or given to :func:`make_shard` as shared bytes by object id;
+    meshes: ``{object id: content key}`` of the meshes the dataset already stores (checked
+    against this worker's meshes; the job returns the others its scenes use,
+    :mod:`ddgc_bench.data.meshes`).
     """
 
     index: int
@@ -59,6 +63,7 @@ class ShardJob:
     grasp_params: dict = field(default_factory=dict)
     canonical: dict = field(default_factory=dict)
     canonical_dir: str | None = None
+    meshes: dict = field(default_factory=dict)
 
     @property
     def start(self) -> int:
@@ -71,9 +76,10 @@ class ShardJob:
 
 @dataclass
 class ShardResult:
-    """A made shard: the HDF5 file image, what generation counted, and the canonical grasp
-    files ``{object id: (key, bytes, grasps)}`` the job made itself (objects not in the
-    artifact yet)."""
+    """A made shard: the HDF5 file image, what generation counted, the canonical grasp files
+    ``{object id: (key, bytes, grasps)}`` the job made itself (objects not in the artifact
+    yet), and the mesh files ``{object id: (entry, bytes)}`` of the objects its scenes use that
+    the dataset does not store yet (:func:`ddgc_bench.data.meshes.mesh_artifact`)."""
 
     index: int
     data: bytes
@@ -81,6 +87,7 @@ class ShardResult:
     stats: dict = field(default_factory=dict)
     seconds: float = 0.0
     canonical: dict = field(default_factory=dict)
+    meshes: dict = field(default_factory=dict)
 
 
 def merge_stats(total: dict, stats: dict) -> dict:
@@ -117,6 +124,7 @@ def make_shard(job: ShardJob, shared: dict | None = None) -> ShardResult:
         supply = CanonicalSupply({k: tuple(v) for k, v in job.canonical.items()}, shared,
                                  job.canonical_dir)
     stats: dict = {}
+    used: set[str] = set()
     buf = io.BytesIO()
     with h5py.File(buf, "w", libver=("earliest", "v110")) as f:
         schema.write_file_attrs(f, {**job.file_attrs, schema.A_SHARD_INDEX: job.index,
@@ -129,9 +137,14 @@ def make_shard(job: ShardJob, shared: dict | None = None) -> ShardResult:
                 scene = grasp_fn(scene, objset, job.grasp_params, supply)
             schema.write_scene(f, scene)
             merge_stats(stats, scene.stats)
+            used.update(scene.object_ids)
     stats["scenes"] = len(job.scenes)
+    for oid in sorted(used & set(job.meshes)):
+        check_stored_mesh(objset.get(oid), job.meshes[oid])
+    meshes = {oid: mesh_artifact(objset.get(oid)) for oid in sorted(used - set(job.meshes))}
     return ShardResult(job.index, buf.getvalue(), len(job.scenes), stats,
-                       time.perf_counter() - t0, dict(supply.made) if supply is not None else {})
+                       time.perf_counter() - t0, dict(supply.made) if supply is not None else {},
+                       meshes)
 
 
 def open_shard_file(path: Path) -> tuple[h5py.File, dict[str, Any]]:
@@ -163,6 +176,14 @@ def read_shard_stats(path: Path) -> dict:
         stats["scenes"] = len(scenes)
         created = f.attrs.get(schema.A_CREATED)
     return {"stats": stats, "finished": created.decode() if isinstance(created, bytes) else created}
+
+
+def shard_object_ids(path: Path) -> set[str]:
+    """The object ids the scenes of shard file ``path`` hold."""
+    f, _ = open_shard_file(path)
+    with f:
+        return {s.decode() if isinstance(s, bytes) else str(s)
+                for g in f[schema.G_SCENES].values() for s in g[schema.D_OBJECT_IDS][()]}
 
 
 def _grasp_fn() -> Callable:

@@ -1,6 +1,7 @@
 """Check a dataset: the manifest against its own digest and layout, every shard's presence and
 sha256, what each shard file records (index, scene range, configuration) against the manifest,
-and each scene against the schema."""
+each scene against the schema, and every stored canonical grasp file and object mesh against the
+sha256 the manifest records."""
 
 from __future__ import annotations
 
@@ -17,7 +18,8 @@ from ddgc_bench.io import sha256_bytes, sha256_file
 from . import schema
 from .canonical import CANONICAL_DIR, CANONICAL_GLOB
 from .manifest import Manifest, describe_mismatch, identity_of, load_manifest
-from .shards import open_shard_file
+from .meshes import MESH_DIR, MESH_GLOB
+from .shards import open_shard_file, shard_object_ids
 
 
 @dataclass
@@ -159,8 +161,10 @@ def verify_dataset(path: str | os.PathLike, checksums: bool = True,
                    unfinished: bool = True) -> VerifyReport:
     """Verify the dataset folder ``path``; the report names each inconsistency on its own line:
     the manifest against its digest and its layout, every finished shard's presence and sha256,
-    the index, scene range and configuration its file records against the manifest, and its
-    scenes against the schema. unfinished: also name shards not made yet.
+    the index, scene range and configuration its file records against the manifest, its scenes
+    against the schema, and each canonical grasp file and stored object mesh against its sha256
+    and content key (notes: objects of the scenes with no stored mesh, unlisted files).
+    unfinished: also name shards not made yet.
 
     A folder without a readable manifest raises DataError (nothing else can be checked).
     """
@@ -193,19 +197,68 @@ def verify_dataset(path: str | os.PathLike, checksums: bool = True,
         report.shards_ok += 1
         report.scenes_ok += entry["scenes"][1] - entry["scenes"][0]
     report.problems += _canonical_problems(manifest, directory, checksums)
+    report.problems += _mesh_problems(manifest, directory, checksums)
     if manifest.config.grasps and not manifest.canonical and report.shards_ok:
         report.notes.append(f"{directory}: no canonical grasp artifact ({CANONICAL_DIR}/, made by "
                             "an older ddgc-bench); the same `ddgc-bench gen` command adds it")
+    report.notes += _unstored_objects(manifest, directory, report)
     report.problems += _manifest_vs_shards(manifest, mpath, recorded)
     report.problems += [f"{p}; {REBUILD}" for p in manifest.problems]
     for p in sorted(directory.glob(schema.SHARD_GLOB)):
         if p.name not in listed:
             report.notes.append(f"{p}: not listed in the manifest (ignored)")
-    artifact = {e["file"] for e in manifest.canonical.values()}
-    for p in sorted(directory.glob(CANONICAL_GLOB)):
-        if f"{CANONICAL_DIR}/{p.name}" not in artifact:
-            report.notes.append(f"{p}: not listed in the manifest (ignored)")
+    for folder, pattern, entries in ((CANONICAL_DIR, CANONICAL_GLOB, manifest.canonical),
+                                     (MESH_DIR, MESH_GLOB, manifest.meshes)):
+        artifact = {e["file"] for e in entries.values()}
+        for p in sorted(directory.glob(pattern)):
+            if f"{folder}/{p.name}" not in artifact:
+                report.notes.append(f"{p}: not listed in the manifest (ignored)")
     return report
+
+
+def _mesh_problems(manifest: Manifest, directory: Path, checksums: bool) -> list[str]:
+    """One line per stored object mesh file the manifest lists that is missing, corrupt (its
+    sha256) or foreign (not a mesh file, or a mesh of another content key); a file that several
+    ids share (the same mesh) is named once, with all of them."""
+    from .meshes import RESTORE, mesh_from_bytes
+
+    by_file: dict[str, list[str]] = {}
+    for oid, entry in sorted(manifest.meshes.items()):
+        by_file.setdefault(entry["file"], []).append(oid)
+    bad = []
+    for name, oids in sorted(by_file.items()):
+        entry, path = manifest.meshes[oids[0]], directory / name
+        what = f"mesh of {', '.join(oids)}"
+        if not path.is_file():
+            bad.append(f"{path}: {what} missing; {RESTORE}")
+        elif checksums:
+            data = path.read_bytes()
+            if sha256_bytes(data) != entry["sha256"]:
+                bad.append(f"{path}: {what} corrupt (sha256 differs from the manifest); {RESTORE}")
+                continue
+            try:
+                mesh_from_bytes(data, str(path), entry["content_key"])
+            except DdgcBenchError as exc:
+                bad.append(str(exc))
+    return bad
+
+
+def _unstored_objects(manifest: Manifest, directory: Path, report: VerifyReport) -> list[str]:
+    """A note when objects of the (readable) finished shards' scenes have no stored mesh: they
+    are read from this machine's object library (a dataset made before datasets carried their
+    meshes, or a gen that has not finished)."""
+    used: set[str] = set()
+    for entry in manifest.finished():
+        path = directory / entry["file"]
+        if path not in report.failed:
+            used |= shard_object_ids(path)
+    missing = sorted(used - set(manifest.meshes))
+    if not missing:
+        return []
+    more = f" and {len(missing) - 3} more" if len(missing) > 3 else ""
+    return [f"{directory}: {len(missing)} objects of its scenes have no stored mesh ({MESH_DIR}/: "
+            f"{', '.join(missing[:3])}{more}), so readers take them from this machine's object "
+            "set; the same `ddgc-bench gen` command adds them"]
 
 
 def _canonical_problems(manifest: Manifest, directory: Path, checksums: bool) -> list[str]:

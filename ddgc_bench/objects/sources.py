@@ -307,3 +307,77 @@ def record_for_id(object_id: str) -> ObjectRecord:
     examples = (["pyb-random:042", "pyb-household:duck", "egad-gen:val:A0",
                  "egad-gen:train:0007"] + [f"pyb-household:{n}" for n in HOUSEHOLD] + list(lib))
     raise unknown_name_error("object id", object_id, examples)
+
+
+# --------------------------------------------------------------------------- where a mesh comes from
+
+#: the kinds of :func:`mesh_origin`
+ORIGIN_KINDS = ("generated", "pybullet_data", "imported", "file", "other")
+
+
+def _sha256_or_none(path: Path) -> str | None:
+    try:
+        return sha256_file(path)
+    except OSError:
+        return None
+
+
+def _three(scale) -> list[float] | None:
+    """Per-axis factors ``[sx, sy, sz]`` of a scale given as a number or three numbers."""
+    if scale is None:
+        return None
+    values = [float(v) for v in (scale if isinstance(scale, (list, tuple)) else [scale])]
+    return values * 3 if len(values) == 1 else values
+
+
+def mesh_origin(rec: ObjectRecord, mesh: trimesh.Trimesh) -> dict:
+    """Where the sanitised ``mesh`` of ``rec`` comes from, JSON-able, for a dataset to record.
+
+    ``kind``: ``"generated"`` (the EGAD-style generator: its parameters and ``generator_sha256``,
+    the hash of its code), ``"pybullet_data"`` (``original_file`` under pybullet_data and its
+    ``original_sha256``), ``"imported"`` (a real object of the library: its ``original_file`` and
+    the import's ``source_digest``), ``"file"`` (a mesh file of a TOML set: ``original_file``,
+    ``original_sha256``) or ``"other"``; ``scale``: ``[sx, sy, sz]`` applied to the source's
+    coordinates to give metres (None for a generated mesh: it is scaled to ``max_extent_m``);
+    ``sanitize`` and ``com_offset``: what sanitising did (where known); ``texture``: the own
+    texture image (``file``, ``sha256``), when the object has one.
+    """
+    prov = dict(rec.provenance)
+    meta = mesh.metadata
+    out: dict = {"scale": _three(meta.get("scale", prov.get("scale_applied", prov.get("scale")))),
+                 "sanitize": meta.get("sanitize", prov.get("sanitize")),
+                 "com_offset": meta.get("com_offset", prov.get("com_offset"))}
+    if rec.source == "egad-gen":
+        out.update(kind="generated", scale=None, generator="ddgc_bench.objects.egad_gen",
+                   generator_sha256=_egad_gen_digest(),
+                   **{k: prov.get(k) for k in ("seed", "resolution", "max_extent_m", "split")})
+    elif rec.source in ("pyb-random", "pyb-household"):
+        rel = str(prov.get("original_file", ""))
+        out.update(kind="pybullet_data", original_file=rel, original_sha256=_sha256_or_none(
+            pybullet_data_dir() / rel.removeprefix("pybullet_data/")))
+    elif rec.source in LIBRARY_SOURCES and rec.real:
+        out.update(kind="imported", original_file=prov.get("original_file"),
+                   source_digest=prov.get("source_digest"), units=prov.get("units_given"))
+    elif rec.source == "file":
+        path = Path(str(prov.get("original_file", "")))
+        out.update(kind="file", original_file=str(path), original_sha256=_sha256_or_none(path),
+                   units=prov.get("units"))
+    else:
+        out.update(kind="other")
+    if rec.texture is not None:
+        texture = Path(rec.texture)
+        try:
+            shown = "pybullet_data/" + texture.relative_to(pybullet_data_dir()).as_posix()
+        except ValueError:
+            shown = str(texture)
+        out["texture"] = {"file": shown, "sha256": _sha256_or_none(texture)}
+    return out
+
+
+def pybullet_data_texture(recorded: dict | None) -> Path | None:
+    """The texture image a dataset recorded (``mesh_origin``'s ``texture``) where it is a file of
+    pybullet_data (installed with ddgc-bench) with the recorded sha256 here; else None."""
+    if not recorded or not str(recorded.get("file", "")).startswith("pybullet_data/"):
+        return None
+    path = pybullet_data_dir() / str(recorded["file"]).removeprefix("pybullet_data/")
+    return path if path.is_file() and _sha256_or_none(path) == recorded.get("sha256") else None

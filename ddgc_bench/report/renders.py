@@ -47,11 +47,10 @@ def pick_targets(keys: list[tuple], n: int) -> list[tuple]:
 
 
 class _Scenes:
-    """Datasets, object sets and meshes opened once per report."""
+    """Datasets and their objects' meshes opened once per report."""
 
     def __init__(self) -> None:
         self.datasets: dict[str, object] = {}
-        self.sets: dict[str, object] = {}
         self.meshes: dict[tuple[str, str], object] = {}
 
     def dataset(self, path: str):
@@ -61,14 +60,11 @@ class _Scenes:
             self.datasets[path] = open_dataset(path)
         return self.datasets[path]
 
-    def mesh(self, set_name: str, object_id: str):
-        from ddgc_bench.objects import get_object_set
-
-        if set_name not in self.sets:
-            self.sets[set_name] = get_object_set(set_name)
-        key = (set_name, object_id)
+    def mesh(self, path: str, object_id: str):
+        """The mesh of ``object_id`` in the dataset at ``path`` (its stored mesh)."""
+        key = (path, object_id)
         if key not in self.meshes:
-            self.meshes[key] = self.sets[set_name].get(object_id).mesh()
+            self.meshes[key] = self.dataset(path).objects().get(object_id).mesh()
         return self.meshes[key]
 
     def close(self) -> None:
@@ -178,8 +174,7 @@ def render_examples(results: list[RunResult], out: Path, per_method: int = 3, si
                 try:
                     ds = scenes.dataset(r.dataset_path)
                     scene = ds.scene(rec["scene"], images=True, grasps=False)
-                    # config.object_set: the set name or the TOML path the set is rebuilt from
-                    meshes = [scenes.mesh(ds.config.object_set, oid) for oid in scene.object_ids]
+                    meshes = [scenes.mesh(r.dataset_path, oid) for oid in scene.object_ids]
                 except Exception as exc:  # noqa: BLE001 - a missing dataset skips renders, not the report
                     skipped.append({"method": m, "reason": f"the dataset it ran on, {r.dataset_path}, "
                                     f"cannot be read ({exc}); put it back there to get renders"})

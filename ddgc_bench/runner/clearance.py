@@ -58,7 +58,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
 from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
@@ -389,7 +388,7 @@ def clear_scene(config: ClearConfig, dataset, scene) -> dict:
                               "object_real": [bool(r) for r in scene.object_real],
                               "objects": k_objects, "budget": budget}
     method = _method(config)  # outside the try: a configuration error stops the run
-    objset = worker_object_set(dataset.config.object_set)
+    objset = dataset.objects()
     ep = _Episode(config, scene, [_geometry(objset, oid) for oid in scene.object_ids], objset,
                   scene_config_for(dataset.config))
     if _worker_cache.get("warm") != _worker_cache.get("method_key"):
@@ -435,8 +434,7 @@ def episode_observations(data: str | os.PathLike, scene_index: int, remainings) 
 
     with open_dataset(data) as ds:
         scene = ds.scene(int(scene_index), grasps=False)
-        objset = worker_object_set(ds.config.object_set)
-        ep = _Episode(None, scene, [], objset, scene_config_for(ds.config))
+        ep = _Episode(None, scene, [], ds.objects(), scene_config_for(ds.config))
         return scene, [ep.observation(list(r))[:3] for r in remainings]
 
 
@@ -462,7 +460,7 @@ def run_clear_scene(job: ClearSceneJob, shared: dict | None = None) -> dict:
 
     config = _localised(job.config, shared)
     if job.scene_record is not None:
-        return clear_scene(config, job.dataset, job.scene_record)
+        return clear_scene(config, job.dataset.on_worker(shared), job.scene_record)
     with open_dataset(config.data) as ds:
         scene = ds.scene(job.scene, grasps=False)
         return clear_scene(config, ds, scene)
@@ -474,7 +472,7 @@ def _shipped_jobs(config: ClearConfig, todo: list[ClearSceneJob]):
     from ddgc_bench.runner.run import DatasetFacts
 
     with open_dataset(config.data) as ds:
-        facts = DatasetFacts(ds.config, list(ds.set_manifest))
+        facts = DatasetFacts.of(ds)
         for job in todo:
             yield replace(job, scene_record=ds.scene(job.scene, grasps=False), dataset=facts)
 
@@ -523,14 +521,15 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     from ddgc_bench.data.build import scene_config_for
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.runner.run import INPUT_PREFIX, _configure, new_document
+    from ddgc_bench.runner.run import _configure, dataset_meshes, new_document, shipped_values
 
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
         scenes = plan_scenes(ds, config.levels, config.scenes_per_level)
         scene_cfg = scene_config_for(ds.config)
         dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
-                        "scenes": len(ds), "levels": ds.levels(), "object_set_manifest": ds.set_manifest}
+                        "scenes": len(ds), "levels": ds.levels(), "object_set_manifest": ds.set_manifest,
+                        **dataset_meshes(ds)}
     if not scenes:
         have = ", ".join(f"{n} of {k} object{'s' if k > 1 else ''}" for k, n in dataset_info["levels"].items() if n)
         raise DataError(f"{config.data}: no scenes of {','.join(map(str, config.levels))} objects "
@@ -572,8 +571,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
         jobs, shared = todo, None
         if todo and not getattr(executor, "shares_files", True):
             jobs = _shipped_jobs(config, todo)
-            shared = {f"{INPUT_PREFIX}{option}": (Path(path).name, Path(path).read_bytes())
-                      for option, path in sorted(input_files.items())}
+            shared = shipped_values(input_files, config.data)
         for job, record in executor.run(run_clear_scene, jobs, shared=shared):
             data = json.dumps({"scene": job.scene, "record": _jsonable(record)}, sort_keys=True).encode("utf-8")
             commit_unit(out / _scene_file(job.scene), data, units[job.index], write_doc, atomic_write_bytes)

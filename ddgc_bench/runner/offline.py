@@ -156,27 +156,15 @@ class ScoreShardJob:
     targets: tuple[TargetGrasps, ...]
 
 
-_geometry_cache: dict[str, Any] = {}
-
-
-def _geometry(object_set, object_id: str):
-    from ddgc_bench.metrics.scene import object_geometry
-
-    if object_id not in _geometry_cache:
-        rec = object_set.get(object_id)
-        _geometry_cache[object_id] = object_geometry(rec.mesh(), rec.content_key)
-    return _geometry_cache[object_id]
-
-
 def score_target(config: ScoreConfig, dataset, scene, item: TargetGrasps) -> dict:
     """Score one target's grasps from the file; the record ``run``'s
     :func:`~ddgc_bench.runner.run.evaluate_target` writes (timings None, ``info`` empty) plus
     ``file_rows`` and, where given, ``method_score``. A harness failure is the target's record."""
     from ddgc_bench.config import quality_config
-    from ddgc_bench.data.manifest import worker_object_set
     from ddgc_bench.methods.conformance import scene_input_from
     from ddgc_bench.methods.contract import MethodOutput, check_output
     from ddgc_bench.runner.evaluate import score_grasps
+    from ddgc_bench.runner.run import _geometry
 
     target = item.target
     record: dict[str, Any] = {"scene": int(scene.index), "target": int(target), "level": int(scene.level),
@@ -188,7 +176,7 @@ def score_target(config: ScoreConfig, dataset, scene, item: TargetGrasps) -> dic
     out = check_output(MethodOutput(item.world_T_hand, item.dofs, config.closing), len(item.rows), config.method)
     t0 = time.perf_counter()
     try:
-        objset = worker_object_set(dataset.config.object_set)
+        objset = dataset.objects()
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
         scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method,
@@ -259,9 +247,11 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
     require_intact(config.data)
     with open_dataset(config.data) as ds:
         items = plan_scoring(table, ds, config.closing, config.method)
-        dataset_info = {"path": config.data, "object_set": ds.object_set, "scenes": len(ds),
-                        "object_set_manifest": ds.set_manifest}
         from ddgc_bench.data.manifest import scene_level
+        from ddgc_bench.runner.run import dataset_meshes
+
+        dataset_info = {"path": config.data, "object_set": ds.object_set, "scenes": len(ds),
+                        "object_set_manifest": ds.set_manifest, **dataset_meshes(ds)}
 
         dataset_targets = sum(scene_level(ds.config, i) for i in ds.indices)
     with folder_lock(out, "score"):

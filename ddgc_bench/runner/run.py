@@ -15,11 +15,13 @@ record; a grasp the harness cannot score is that grasp's (see :func:`score_grasp
 
 On workers that share this machine's disk (this process, ``--workers N``) a shard job names the
 dataset by path. On a Dask cluster (``executor.shares_files`` False: no shared disk assumed)
-each job carries the scenes of its targets (read here, without their grasp labels) and the
-method's input files (its ``input_files()``, e.g. the checkpoint) go to every worker once as
-bytes, materialised there in a content-addressed temporary folder and checked against the
-sha256 ``validate_inputs`` recorded; the records come back here, and only this process writes
-``--out``. Both give the same records, timings aside.
+each job carries the scenes of its targets (read here, without their grasp labels); the
+dataset's stored object meshes and the method's input files (its ``input_files()``, e.g. the
+checkpoint) go to every worker once as bytes, the input files materialised there in a
+content-addressed temporary folder and checked against the sha256 ``validate_inputs``
+recorded; the records come back here, and only this process writes ``--out``. Both give the
+same records, timings aside. Object geometry always comes from the dataset's stored meshes
+(``Dataset.objects()``), so no worker needs an object library of its own.
 """
 
 from __future__ import annotations
@@ -36,7 +38,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
 from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
@@ -175,15 +176,16 @@ def _method(config: RunConfig):
 
 
 def _scene_objects(dataset, scene) -> Any:
-    """The object set of ``dataset`` in this process, after checking that it holds every object
-    of ``scene`` (a worker without the meshes imported on the client: the run's one-line error,
-    not a failed target)."""
+    """The object set of ``dataset`` in this process (its ``objects()``: the stored meshes),
+    after checking that it holds every object of ``scene`` (an object the dataset does not store,
+    missing on a worker without the meshes imported on the client: the run's one-line error, not
+    a failed target)."""
     import socket
 
     from ddgc_bench.data.manifest import set_difference
 
     name = dataset.config.object_set
-    objset = worker_object_set(name)
+    objset = dataset.objects()
     for oid in scene.object_ids:
         try:
             objset.get(oid)
@@ -198,13 +200,15 @@ def _scene_objects(dataset, scene) -> Any:
 
 
 def _geometry(object_set, object_id: str):
+    """The harness's geometry of ``object_id`` of ``object_set``, once per process and mesh."""
     from ddgc_bench.metrics.scene import object_geometry
 
     geo = _worker_cache.setdefault("geometry", {})
-    if object_id not in geo:
-        rec = object_set.get(object_id)
-        geo[object_id] = object_geometry(rec.mesh(), rec.content_key)
-    return geo[object_id]
+    rec = object_set.get(object_id)
+    key = (object_id, rec.content_key)
+    if key not in geo:
+        geo[key] = object_geometry(rec.mesh(), rec.content_key)
+    return geo[key]
 
 
 def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
@@ -258,11 +262,32 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
 
 @dataclass(frozen=True)
 class DatasetFacts:
-    """What a target's evaluation needs of its dataset besides the scene: its configuration and
-    its object-set manifest (a worker without the dataset's files gets these)."""
+    """What a target's evaluation needs of its dataset besides the scene (a worker without the
+    dataset's files gets these): its configuration, its object-set manifest, its stored meshes'
+    manifest entries, and on the worker their files (``mesh_data``, ``{sha256: bytes}``, sent
+    once as a shared value)."""
 
     config: Any
     set_manifest: list
+    meshes: dict = field(default_factory=dict)
+    mesh_data: dict | None = None
+
+    def objects(self):
+        """The object set the scenes' geometry comes from, as ``Dataset.objects()``."""
+        from ddgc_bench.data.meshes import dataset_objects
+
+        return dataset_objects(self.config.object_set, self.meshes, None, self.mesh_data)
+
+    @classmethod
+    def of(cls, ds) -> DatasetFacts:
+        """The facts of an open dataset ``ds``."""
+        return cls(ds.config, list(ds.set_manifest), dict(ds.meshes))
+
+    def on_worker(self, shared: dict | None) -> DatasetFacts:
+        """These facts with the mesh files sent as the shared value :data:`MESHES_SHARED`."""
+        from ddgc_bench.data.meshes import MESHES_SHARED
+
+        return replace(self, mesh_data=(shared or {}).get(MESHES_SHARED))
 
 
 @dataclass(frozen=True)
@@ -282,6 +307,21 @@ class RunShardJob:
 
 #: prefix of the shared values that carry a method's input files: ``input:<option>``
 INPUT_PREFIX = "input:"
+
+
+def shipped_values(input_files: dict[str, str], data: str | os.PathLike) -> dict:
+    """The shared values of jobs on workers without this machine's disk: the method's input
+    files ``{"input:<option>": (file name, bytes)}`` (``input_files``: ``{option: path}``) and
+    the stored meshes of dataset ``data``, ``{MESHES_SHARED: {sha256: bytes}}`` where it has any."""
+    from ddgc_bench.data.meshes import MESHES_SHARED, read_mesh_files
+    from ddgc_bench.data.reader import open_dataset
+
+    shared: dict = {f"{INPUT_PREFIX}{option}": (Path(path).name, Path(path).read_bytes())
+                    for option, path in sorted(input_files.items())}
+    with open_dataset(data) as ds:
+        if ds.meshes:
+            shared[MESHES_SHARED] = read_mesh_files(ds.path, ds.meshes)
+    return shared
 
 
 def method_input_files(method) -> dict[str, str]:
@@ -319,7 +359,8 @@ def run_shard(job: RunShardJob, shared: dict | None = None) -> list[dict]:
     config = _localised(job.config, shared)
     if job.scenes is not None:
         by_index = {int(s.index): s for s in job.scenes}
-        return [evaluate_target(config, job.dataset, by_index[i], k) for i, k in job.targets]
+        facts = job.dataset.on_worker(shared)
+        return [evaluate_target(config, facts, by_index[i], k) for i, k in job.targets]
     records = []
     with open_dataset(config.data) as ds:
         for scene_index, target in job.targets:
@@ -333,7 +374,7 @@ def _shipped_jobs(config: RunConfig, todo: list[RunShardJob]):
     from ddgc_bench.data.reader import open_dataset
 
     with open_dataset(config.data) as ds:
-        facts = DatasetFacts(ds.config, list(ds.set_manifest))
+        facts = DatasetFacts.of(ds)
         for job in todo:
             scenes = tuple(ds.scene(i, grasps=False) for i in sorted({i for i, _ in job.targets}))
             yield replace(job, scenes=scenes, dataset=facts)
@@ -395,7 +436,8 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     with open_dataset(config.data) as ds:
         targets = plan_targets(ds, config.limit, config.scenes_per_level)
         dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
-                        "scenes": len(ds), "object_set_manifest": ds.set_manifest}
+                        "scenes": len(ds), "object_set_manifest": ds.set_manifest,
+                        **dataset_meshes(ds)}
     if not targets:
         raise DataError(f"{config.data}: the dataset holds no scenes yet; run `ddgc-bench gen` first")
     config, method_config, input_files = _configure(config)
@@ -436,8 +478,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         jobs, shared = todo, None
         if todo and not getattr(executor, "shares_files", True):
             jobs = _shipped_jobs(config, todo)
-            shared = {f"{INPUT_PREFIX}{option}": (Path(path).name, Path(path).read_bytes())
-                      for option, path in sorted(input_files.items())}
+            shared = shipped_values(input_files, config.data)
         for job, records in executor.run(run_shard, jobs, shared=shared):
             data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
             commit_unit(out / _shard_file(job.index), data, shards[job.index], write_doc, atomic_write_bytes)
@@ -447,6 +488,12 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
+
+
+def dataset_meshes(ds) -> dict:
+    """``{"meshes": {object id: sha256}}`` of the meshes dataset ``ds`` stores (what a results
+    document records of the geometry its scores come from); empty when it stores none."""
+    return {"meshes": {oid: e["sha256"] for oid, e in sorted(ds.meshes.items())}} if ds.meshes else {}
 
 
 def new_document(schema: str, version: int, key: dict, dataset_info: dict, method_config: dict,

@@ -157,7 +157,7 @@ def test_disk_full_leaves_no_valid_looking_shard(tmp_path, monkeypatch):
     real_write = shards_mod._os_write
 
     def write_until_full(fd, data):
-        calls["n"] += 1
+        calls["n"] += bytes(data[:4]) == b"\x89HDF"  # a shard (the mesh files before it fit)
         if calls["n"] >= 2:  # the first shard fits; the second fills the disk half way
             n = real_write(fd, data[:len(data) // 2])
             assert n > 0
@@ -168,8 +168,9 @@ def test_disk_full_leaves_no_valid_looking_shard(tmp_path, monkeypatch):
     with pytest.raises(OSError) as exc:
         make(path)
     assert exc.value.errno == errno.ENOSPC and "shard-0000" in exc.value.filename
-    files = sorted(p.name for p in path.iterdir())
-    assert files == ["manifest.json", "shard-00000.h5"]  # no partial shard, no temp file
+    files = sorted(p.relative_to(path).parts[0] for p in path.rglob("*") if p.name.startswith("."))
+    assert sorted(p.name for p in path.iterdir()) == ["manifest.json", "meshes", "shard-00000.h5"]
+    assert files == []  # no partial shard, no temp file
     finished = [s["index"] for s in manifest_shards(path) if s["sha256"]]
     assert finished == [0]
     assert verify_dataset(path).shards_ok == 1

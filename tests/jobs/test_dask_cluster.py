@@ -27,7 +27,7 @@ import pytest
 distributed = pytest.importorskip("dask.distributed")
 pytest.importorskip("ddgc_bench.grasps.canonical")
 
-from ddgc_bench.data import GenConfig, generate_dataset  # noqa: E402
+from ddgc_bench.data import GenConfig, generate_dataset, open_dataset  # noqa: E402
 from ddgc_bench.data import build  # noqa: E402
 from ddgc_bench.data.verify import verify_dataset  # noqa: E402
 from ddgc_bench.errors import InputError  # noqa: E402
@@ -107,9 +107,13 @@ def up_front(monkeypatch):
                                                                 else todo, only))
 
 
-def _canonical_files(path: Path) -> dict[str, str]:
+def _canonical_files(path: Path, folder: str = "canonical") -> dict[str, str]:
     return {p.name: hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted((path / "canonical").glob("*.npz"))}
+            for p in sorted((path / folder).glob("*.npz"))}
+
+
+def _mesh_files(path: Path) -> dict[str, str]:
+    return _canonical_files(path, "meshes")
 
 
 @pytest.mark.slow
@@ -127,6 +131,9 @@ def test_gen_on_private_workers_equals_the_local_dataset(cluster, local, tmp_pat
     doc, ref = (json.loads((p / "manifest.json").read_text()) for p in (out, local))
     assert doc["canonical"] == ref["canonical"]
     assert {Path(e["file"]).name for e in doc["canonical"].values()} == set(_canonical_files(out))
+    # the object meshes came back from the workers: the same files and entries as made here
+    assert _mesh_files(out) == _mesh_files(local) and doc["meshes"] == ref["meshes"]
+    assert set(doc["meshes"]) == set(doc["canonical"])
     assert verify_dataset(out).ok
     # each object's canonical grasps were computed once on the whole cluster (one canonical job
     # each); the shard jobs got them from the client and computed none
@@ -219,24 +226,30 @@ def _keep_only_two_objects(name: str, keep: bool) -> None:
 
 
 @pytest.mark.slow
-def test_a_worker_without_an_object_stops_the_run_with_one_line(cluster, local, tmp_path):
+def test_a_worker_without_an_object_runs_on_the_stored_meshes_but_cannot_gen(cluster, local, tmp_path):
+    """``run`` takes the objects' geometry from the dataset's stored meshes (sent to the workers
+    as bytes), so a worker whose object set lacks them scores the same; ``gen`` on it stops with
+    one line naming the objects."""
     from ddgc_bench.errors import DataError
-    from ddgc_bench.runner.run import RunConfig, run_benchmark
+    from ddgc_bench.runner.run import RunConfig, load_records, run_benchmark
 
+    config = RunConfig(method="random", data=str(local), n_grasps=2, n_timing=1, top_k=1)
+    with open_dataset(local) as ds:
+        used = {o for i in ds.indices for o in ds.scene(i, images=False, grasps=False).object_ids}
+    assert len(used) > 2  # the workers below lack some of them
     cluster.client.run(_keep_only_two_objects, "household", True)
     try:
-        with pytest.raises(DataError) as exc:
-            run_benchmark(tmp_path / "r", RunConfig(method="random", data=str(local), n_grasps=2),
-                          make_executor(scheduler=cluster.address))
+        run_benchmark(tmp_path / "r", config, make_executor(scheduler=cluster.address))
         with pytest.raises(DataError) as gen_exc:
             generate_dataset(tmp_path / "g", CFG, make_executor(scheduler=cluster.address))
     finally:
         cluster.client.run(_keep_only_two_objects, "household", False)
-    for msg in (str(exc.value), str(gen_exc.value)):
-        assert "\n" not in msg and "object set 'household'" in msg
-        assert "import the same objects on every worker" in msg
-    assert "is not in object set" in str(exc.value) and "pyb-household:" in str(exc.value)
-    assert "differs on" in str(gen_exc.value) and "pyb-household:" in str(gen_exc.value)
+    run_benchmark(tmp_path / "here", config)
+    assert _strip(load_records(tmp_path / "r")) == _strip(load_records(tmp_path / "here"))
+    msg = str(gen_exc.value)
+    assert "\n" not in msg and "object set 'household'" in msg
+    assert "import the same objects on every worker" in msg
+    assert "differs on" in msg and "pyb-household:" in msg
 
 
 def _items_digest(path: str) -> str:
@@ -273,10 +286,10 @@ def _items_on_a_fresh_worker(files: dict[str, bytes]) -> str:
 @pytest.mark.slow
 def test_train_data_preparation_needs_only_the_dataset_folder(cluster, local):
     """Training runs in one process; what it prepares (every item: image, grasps, object samples)
-    comes from the dataset folder and the built-in object set alone: on a worker with an empty
-    cache of its own and a copy of the folder, the items are the same as here."""
+    comes from the dataset folder alone (its stored meshes): on a worker with an empty cache of
+    its own and a copy of the folder, the items are the same as here."""
     files = {str(p.relative_to(local)): p.read_bytes() for p in local.rglob("*") if p.is_file()}
-    assert any(f.startswith("canonical/") for f in files)
+    assert any(f.startswith("canonical/") for f in files) and any(f.startswith("meshes/") for f in files)
     there = cluster.client.submit(_items_on_a_fresh_worker, files, pure=False).result()
     assert there == _items_digest(str(local)) and not there.startswith("0 items")
 

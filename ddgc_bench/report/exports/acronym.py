@@ -88,7 +88,6 @@ def export_acronym(out, data, source: str = "canonical", scenes=None) -> list[Pa
     """Write the grasps of dataset ``data`` into folder ``out`` in the layout of the module
     notes; ``source``: ``"canonical"`` or ``"in-scene"``; ``scenes``: only these scene indices.
     Returns the grasp files written. DataError when the dataset holds no grasps."""
-    from ddgc_bench.data.manifest import worker_object_set
     from ddgc_bench.data.reader import open_dataset
 
     if source not in SOURCES:
@@ -105,7 +104,7 @@ def export_acronym(out, data, source: str = "canonical", scenes=None) -> list[Pa
         missing = sorted(set(wanted) - set(ds.indices))
         if missing:
             raise InputError(f"--scenes: scene(s) {', '.join(map(str, missing))} are not in {data}")
-        objset = worker_object_set(ds.config.object_set)
+        objset = ds.objects()
         dataset = str(Path(data).resolve())
         for i in wanted:
             scene = ds.scene(i, images=False, grasps=True)

@@ -166,7 +166,6 @@ def export_graspit_worlds(out, data=None, run=None, scenes=None, grasps_per_targ
     ``run`` one per target and each of its best ``grasps_per_target`` stored top grasps. Returns
     the index written to ``worlds.json``: ``{"worlds": [{"file", "scene", "target", "rank",
     "object_id", "epsilon", "score"}], "objects": {id: body file}, ...}``."""
-    from ddgc_bench.data.manifest import worker_object_set
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.runner.run import load_records, load_run
 
@@ -190,7 +189,7 @@ def export_graspit_worlds(out, data=None, run=None, scenes=None, grasps_per_targ
         missing = sorted(set(wanted) - set(ds.indices))
         if missing:
             raise InputError(f"--scenes: scene(s) {', '.join(map(str, missing))} are not in {data}")
-        writer = _Writer(out, worker_object_set(ds.config.object_set))
+        writer = _Writer(out, ds.objects())
         for i in wanted:
             scene = ds.scene(i, images=False, grasps=False)
             name = f"worlds/scene-{i:06d}.xml"
