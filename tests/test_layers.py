@@ -22,7 +22,7 @@ PACKAGES = (("ddgc_bench", "ddgc_bench"), ("ddgc_model", "ddgc_model"), ("baseli
 #: layers, lowest first; a module may import its own layer and those below
 LAYERS: tuple[tuple[str, ...], ...] = (
     ("ddgc_bench.errors", "ddgc_bench.version", "ddgc_bench.lazy", "ddgc_bench.paths", "ddgc_bench.signals", "ddgc_bench.io",
-     "ddgc_bench.lock", "ddgc_bench.config", "ddgc_bench.jit", "ddgc_bench.pybullet_client"),
+     "ddgc_bench.lock", "ddgc_bench.config", "ddgc_bench.jit", "ddgc_bench.pybullet_client", "ddgc_bench.extras"),
     ("ddgc_bench.jobs", "ddgc_bench.geometry"),
     ("ddgc_bench.hand", "ddgc_bench.objects", "ddgc_bench.rendering"),
     ("ddgc_bench.scenes",),

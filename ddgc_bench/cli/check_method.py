@@ -13,14 +13,18 @@ out = Console(soft_wrap=True, highlight=False)
 def _check(name: str, **_) -> None:
     """The name (or ``module:Class`` path), before the method's module is imported."""
     from ddgc_bench.errors import InputError
-    from ddgc_bench.methods.registry import method_target
+    from ddgc_bench.extras import extra_of_package, require
+    from ddgc_bench.methods.registry import require_method
 
     if ":" in name:
         module, _, cls = name.partition(":")
         if not module or not cls:
             raise InputError(f"{name!r}: expected a registered method name or 'module:Class'")
+        extra = extra_of_package(module)
+        if extra is not None:
+            require(extra, f"method class '{name}'")
         return
-    method_target(name)
+    require_method(name)
 
 
 @click.command("check-method", cls=Command, precheck=_check)

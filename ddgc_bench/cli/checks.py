@@ -1,6 +1,6 @@
 """Cheap checks of command arguments, for the commands' prechecks (see :mod:`.command`).
 
-Standard library and :mod:`ddgc_bench.errors` only: they run before any heavy import, so a
+Standard library, :mod:`ddgc_bench.errors` and :mod:`ddgc_bench.extras` only: they run before any heavy import, so a
 missing path or an unknown name is reported at once. The library checks the same things again
 (and more) when it opens the files.
 """
@@ -19,6 +19,15 @@ def dataset_exists(path: Path, label: str = "", gen_options: str = "") -> None:
         prefix = f"{label} {path}" if label else str(path)
         gen = " ".join(["ddgc-bench gen", *([gen_options] if gen_options else []), "--out", str(path)])
         raise InputError(f"{prefix}: no dataset there; make one with `{gen}`")
+
+
+def scheduler_usable(scheduler: str | None) -> None:
+    """InputError naming the extra to install (``[dask]``) when ``--scheduler`` is given and
+    Dask is not installed (nothing is imported)."""
+    if scheduler:
+        from ddgc_bench.extras import require
+
+        require("dask", f"--scheduler {scheduler}")
 
 
 def output_file_writable(path: Path) -> None:

@@ -8,7 +8,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from ddgc_bench.cli.checks import dataset_exists
+from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
 from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.cli.run import _dataset, _options
@@ -34,7 +34,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
     """The names and paths, before the method's module (torch, numba...) is imported."""
     from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
-    from ddgc_bench.methods.registry import method_target
+    from ddgc_bench.methods.registry import require_method
 
     quality_config(quality)
     if quality == "paper-code":
@@ -43,7 +43,8 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
     if workers > 1 and scheduler:
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
     _levels(levels)
-    method_target(method)
+    require_method(method)
+    scheduler_usable(scheduler)
     dataset_exists(_dataset(set_name, data), "--data", f"--set {set_name}")
 
 

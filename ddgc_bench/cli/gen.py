@@ -7,6 +7,7 @@ from pathlib import Path
 import click
 from rich.console import Console
 
+from ddgc_bench.cli.checks import scheduler_usable
 from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
@@ -43,6 +44,7 @@ def _check(set_name: str, levels: str, workers: int | None, scheduler: str | Non
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give either --workers or "
                          "--scheduler, not both")
     check_set_name(set_name)
+    scheduler_usable(scheduler)
     parse_levels(levels)
     parse_standoffs(grasp_standoffs)
 

@@ -9,7 +9,7 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from ddgc_bench.cli.checks import dataset_exists
+from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
 from ddgc_bench.cli.command import Command
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
@@ -42,12 +42,13 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
     """The names and paths, before the method's module (torch, numba...) is imported."""
     from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
-    from ddgc_bench.methods.registry import method_target
+    from ddgc_bench.methods.registry import require_method
 
     quality_config(quality)
     if workers > 1 and scheduler:
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
-    method_target(method)
+    require_method(method)
+    scheduler_usable(scheduler)
     dataset_exists(_dataset(set_name, data), "--data", f"--set {set_name}")
 
 

@@ -18,9 +18,11 @@ out = Console(soft_wrap=True, highlight=False)
 
 def _check(method: str, data: Path, val_data: Path | None = None, labels: Path | None = None, **_) -> None:
     """The names and paths, before the method's module (torch...) is imported."""
+    from ddgc_bench.extras import require
     from ddgc_bench.methods.registry import check_trainable_name
 
     check_trainable_name(method)
+    require("learned", "ddgc-bench train")
     dataset_exists(data, "--data", "--set train")
     if val_data is not None:
         dataset_exists(val_data, "--val-data", "--set train --seed 1")

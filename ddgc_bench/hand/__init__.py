@@ -1,6 +1,7 @@
 """The Barrett BH8-280 hand: model data, numpy FK, URDF assets, virtual contacts, torch twin.
 
-``TorchHand`` is imported lazily, so ``import ddgc_bench.hand`` does not import torch.
+``TorchHand`` is imported lazily, so ``import ddgc_bench.hand`` does not import torch; it needs
+the ``[learned]`` extra (torch, pytorch-kinematics), and without it is the one-line error naming it.
 """
 
 from __future__ import annotations
@@ -53,7 +54,10 @@ __all__ = [
 
 
 def __getattr__(name: str):
-    if name == "TorchHand":
+    if name == "TorchHand":  # the [learned] extra: torch and pytorch-kinematics
+        from ddgc_bench.extras import require
+
+        require("learned", "ddgc_bench.hand.TorchHand")
         from ddgc_bench.hand.torch_fk import TorchHand
 
         return TorchHand

@@ -3,7 +3,8 @@
 pytorch-kinematics ignores URDF ``<mimic>`` tags, so the coupling (proximal = dof, distal =
 0.333333333·dof, shared spread) is applied here before FK, and all 8 URDF revolute joints are
 driven explicitly. pk's joint order is mapped to ours by name. Gradients flow to the DOFs and to
-``world_T_hand``.
+``world_T_hand``. The ``[learned]`` extra installs torch and pytorch-kinematics; the core never
+imports this module (``ddgc_bench.hand.TorchHand`` loads it on first use).
 """
 
 from __future__ import annotations

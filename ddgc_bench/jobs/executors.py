@@ -290,7 +290,8 @@ def _dask_unit(fn: Callable[..., R], job: Any, shared: dict | None, client: tupl
 class DaskExecutor:
     """Runs jobs on a Dask distributed cluster (``dask.distributed.Client(address)``).
 
-    The workers need ddgc-bench installed (same version) and nothing else: they are assumed to
+    Needs the ``[dask]`` extra (``dask[distributed]``): without it, building one is the one-line
+    error naming it. The workers need ddgc-bench installed (same version) and nothing else: they are assumed to
     share no disk with this process (``shares_files = False``), so jobs carry their inputs and
     return their outputs, and this process alone writes the output folder. Each worker must be a
     process with one thread (``dask worker ADDRESS --nthreads 1 --nworkers N``): a worker with
@@ -306,6 +307,9 @@ class DaskExecutor:
     shares_files = False
 
     def __init__(self, address: str, connect_timeout: float = 20.0, in_flight_per_worker: int = 2) -> None:
+        from ddgc_bench.extras import require
+
+        require("dask", f"--scheduler {address}")  # the [dask] extra, checked before any work
         self.address = address
         self._timeout = connect_timeout
         self._client = None
@@ -314,11 +318,7 @@ class DaskExecutor:
         self.workers = 0
 
     def __enter__(self) -> DaskExecutor:
-        try:
-            from dask.distributed import Client
-        except ImportError as exc:  # pragma: no cover - dask is a dependency
-            raise InputError(f"--scheduler {self.address}: dask.distributed is not installed "
-                             f"({exc}); pip install 'dask[distributed]'") from None
+        from dask.distributed import Client
         try:
             self._client = Client(self.address, timeout=self._timeout, set_as_default=False)
         except (OSError, TimeoutError, ValueError) as exc:

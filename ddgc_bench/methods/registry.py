@@ -12,6 +12,11 @@ only when the method is used, so listing and checking names stays cheap. A name 
 declares stays its own; :func:`register` adds or replaces a method at run time (tests,
 programmatic use). A method is trainable when its class names its model configuration function
 in ``train_config`` (:func:`model_config`); ``ddgc-bench train`` reads it through this registry.
+
+The learned methods (ddgc, multifingan) are listed whether or not torch is installed; using one
+without it (:func:`require_method`, :func:`load_method_class`) is the one-line error naming the
+extra to install (:mod:`ddgc_bench.extras`), as is loading any method whose import stops on a
+module of an extra.
 """
 
 from __future__ import annotations
@@ -87,18 +92,37 @@ def method_target(name: str) -> str:
     return methods[name]
 
 
+def require_method(name: str) -> str:
+    """:func:`method_target`, and an InputError naming the extra to install (``pip install
+    "ddgc-bench[learned]"``) when the method is one of ddgc-bench's packages that needs an extra
+    absent here. Nothing is imported: the name check of the commands that use a method."""
+    from ddgc_bench.extras import extra_of_package, require
+
+    target = method_target(name)
+    extra = extra_of_package(target)
+    if extra is not None:
+        require(extra, f"method '{name}'")
+    return target
+
+
 def _load(target: str, what: str) -> Any:
-    """The object behind ``"module:attribute"`` (imported now); InputError naming ``what``."""
+    """The object behind ``"module:attribute"`` (imported now); InputError naming ``what`` (and
+    the extra to install where the import stopped on a module of one)."""
+    from ddgc_bench.extras import missing_extra_error
+
     module_name, _, attr = target.partition(":")
     try:
         return getattr(importlib.import_module(module_name), attr)
-    except (ImportError, AttributeError) as exc:
+    except ImportError as exc:
+        raise (missing_extra_error(exc, what)
+               or InputError(f"{what} ({target}) cannot be loaded: {exc}")) from None
+    except AttributeError as exc:
         raise InputError(f"{what} ({target}) cannot be loaded: {exc}") from None
 
 
 def load_method_class(name: str) -> type:
     """Import and return the class behind method ``name``."""
-    return _load(method_target(name), f"method '{name}'")
+    return _load(require_method(name), f"method '{name}'")
 
 
 def get_method(name: str, **options: Any):

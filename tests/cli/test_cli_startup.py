@@ -13,7 +13,8 @@ import pytest
 from tests.cli._util import run
 from tests.conftest import REPO_ROOT
 
-HEAVY = ("torch", "pybullet", "numba", "trimesh", "h5py", "scipy", "matplotlib")
+HEAVY = ("torch", "pytorch_kinematics", "dask", "distributed", "pybullet", "numba", "trimesh", "h5py", "scipy",
+         "matplotlib")
 HELP = [["--help"], ["gen", "--help"], ["info", "--help"], ["verify", "--help"], ["show", "--help"],
         ["run", "--help"], ["clear", "--help"], ["train", "--help"], ["report", "--help"], ["objects", "--help"],
         ["objects", "list", "--help"], ["objects", "show", "--help"],
