@@ -85,7 +85,10 @@ DOF_LIMIT_SLACK = 1.0e-5
 class QualityConfig:
     """Conventions of the epsilon / volume grasp qualities (see :mod:`ddgc_bench.metrics.quality`).
 
-    mu: static friction coefficient; GraspIt!'s rubber (BH8-280 links) on its default wood = 1.0.
+    mu: static friction coefficient of the hand–object contacts; GraspIt!'s rubber (BH8-280
+        links) on its default wood = 1.0. This default is the harness's μ: the ``--friction``
+        default of ``run``, ``score``, ``clear`` and ``gen`` (:func:`quality_config`), and the
+        hand–object friction of the physics (``ExecutionConfig.mu_hand``).
     cone: ``"point8"`` (point contact with friction, 8 edges) or ``"soft20"`` (soft contact,
         20 edges, needs per-contact torsion limits).
     qhull_options: options passed to qhull for the 6-D hull (the volume, and epsilon where the
@@ -127,20 +130,41 @@ DEFAULT_QUALITY = QualityConfig()
 QUALITIES = ("exact", "graspit", "paper-code")
 
 
-def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY) -> QualityConfig:
+def check_friction(mu: float) -> float:
+    """``mu`` as a float: a friction coefficient (``--friction``) must be finite and at least 0
+    (0: frictionless contacts, each a single normal force); InputError otherwise."""
+    import math
+
+    from ddgc_bench.errors import InputError
+
+    try:
+        value = float(mu)
+    except (TypeError, ValueError):
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise InputError(f"--friction {mu}: give a finite friction coefficient >= 0 (the harness's "
+                         f"default: {DEFAULT_QUALITY.mu})")
+    return value
+
+
+def quality_config(name: str, base: QualityConfig = DEFAULT_QUALITY,
+                   friction: float | None = None) -> QualityConfig:
     """The :class:`QualityConfig` of the ε a run of quality ``name`` (one of :data:`QUALITIES`)
     computes; an unknown name is an :class:`~ddgc_bench.errors.InputError` with a did-you-mean.
 
     ``exact`` and ``paper-code``: ``base`` (8-edge point contacts, the exact hull; paper-code
     only ranks differently). ``graspit``: what the real GraspIt! computes for the BH8-280: soft
     contacts (20 edges, each contact's torsion from the local curvature) and GraspIt!'s own qhull
-    call, its failures included."""
+    call, its failures included. ``friction``: the contacts' μ (``--friction``; None: the base's,
+    :attr:`QualityConfig.mu`), checked by :func:`check_friction`."""
     from dataclasses import replace
 
     from ddgc_bench.errors import unknown_name_error
 
     if name not in QUALITIES:
         raise unknown_name_error("quality", name, QUALITIES)
+    if friction is not None:
+        base = replace(base, mu=check_friction(friction))
     if name == "graspit":
         return replace(base, cone="soft20", hull="graspit")
     return replace(base, hull="exact")

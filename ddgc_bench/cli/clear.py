@@ -10,6 +10,7 @@ from rich.table import Table
 
 from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
 from ddgc_bench.cli.command import Command
+from ddgc_bench.cli.options import friction_option
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.cli.run import _dataset, _options
 from ddgc_bench.signals import terminate_as_interrupt
@@ -30,13 +31,13 @@ def _levels(text: str) -> tuple[int, ...]:
 
 
 def _check(method: str, set_name: str, data: Path | None, workers: int, scheduler: str | None,
-           levels: str, quality: str = "exact", **_) -> None:
+           levels: str, quality: str = "exact", friction: float | None = None, **_) -> None:
     """The names and paths, before the method's module (torch, numba...) is imported."""
     from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
     from ddgc_bench.methods.registry import require_method
 
-    quality_config(quality)
+    quality_config(quality, friction=friction)
     if quality == "paper-code":
         raise InputError("--quality paper-code: the clearance protocol ranks grasps by ε; choose "
                          "exact or graspit")
@@ -67,6 +68,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
               help="Run seed; each attempt's streams derive from (seed, scene, attempt).")
 @click.option("--quality", default="exact", metavar="NAME",
               help="The ε grasps are ranked by: exact or graspit (see `ddgc-bench run --help`).")
+@friction_option("the ε that chooses each grasp and in the physics that executes it", positive=True)
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
               help="Method option (repeatable), e.g. --option steps=20000.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -77,7 +79,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder.  [default: results/clear-<method>-<set>]")
 def clear(method: str, set_name: str, data: Path | None, budget_factor: float, n_grasps: int,
-          levels: str, scenes_per_level: int | None, seed: int, quality: str,
+          levels: str, scenes_per_level: int | None, seed: int, quality: str, friction: float,
           options: tuple[str, ...], checkpoint: Path | None, workers: int, scheduler: str | None,
           out_dir: Path | None) -> None:
     """Clear scenes with METHOD: attempt after attempt, execute its best grasp in simulation.
@@ -102,7 +104,7 @@ def clear(method: str, set_name: str, data: Path | None, budget_factor: float, n
         method_options["checkpoint"] = str(checkpoint.resolve())
     config = ClearConfig(method=method, data=str(data.resolve()), method_options=method_options,
                          n_grasps=n_grasps, budget_factor=budget_factor, levels=_levels(levels),
-                         scenes_per_level=scenes_per_level, seed=seed, quality=quality)
+                         scenes_per_level=scenes_per_level, seed=seed, quality=quality, friction=friction)
     with open_dataset(data) as ds:
         set_label = ds.object_set
     with terminate_as_interrupt(), Counter(f"clear {method}:", units={"scenes": "scenes"}) as bar:

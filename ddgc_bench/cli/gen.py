@@ -9,6 +9,7 @@ from rich.console import Console
 
 from ddgc_bench.cli.checks import scheduler_usable
 from ddgc_bench.cli.command import Command
+from ddgc_bench.cli.options import friction_option
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -36,9 +37,15 @@ def default_out(set_name: str) -> Path:
 
 
 def _check(set_name: str, levels: str, workers: int | None, scheduler: str | None,
-           grasp_standoffs: str = "0.02,0.08", **_) -> None:
+           grasp_standoffs: str = "0.02,0.08", grasps: bool = True, friction: float | None = None,
+           **_) -> None:
+    from ddgc_bench.config import DEFAULT_QUALITY, check_friction
     from ddgc_bench.errors import InputError
     from ddgc_bench.objects.names import check_set_name
+
+    if friction is not None and check_friction(friction) != DEFAULT_QUALITY.mu and not grasps:
+        raise InputError(f"--friction {friction:g}: only the grasp labels use it; leave it out with "
+                         "--no-grasps")
 
     if workers is not None and scheduler:
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give either --workers or "
@@ -79,12 +86,13 @@ def _check(set_name: str, levels: str, workers: int | None, scheduler: str | Non
               help="Canonical grasps: roll angles about each approach direction.")
 @click.option("--grasp-standoffs", default="0.02,0.08", metavar="M,M,...",
               help="Canonical grasps: palm-to-surface standoffs, metres (the paper: 2 and 8 cm).")
+@friction_option("the grasps' ε (canonical grasps and in-scene labels)")
 @click.option("--overwrite", is_flag=True,
               help="Delete the dataset already in --out (its manifest and shards) first.")
 def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str, seed: int,
         image_size: int, scenes_per_shard: int, workers: int | None, scheduler: str | None,
         grasps: bool, renderer: str, grasp_directions: int, grasp_rolls: int, grasp_standoffs: str,
-        overwrite: bool) -> None:
+        friction: float, overwrite: bool) -> None:
     """Generate cluttered-scene shards (RGB, depth, masks, poses, grasps) into an HDF5 dataset.
 
     Running the same command again resumes an interrupted run: finished shards (checksums in
@@ -101,7 +109,7 @@ def gen(set_name: str, out_dir: Path | None, scenes_per_level: int, levels: str,
                        scenes_per_shard=scenes_per_shard, grasps=grasps,
                        grasp_params=_grasp_params(grasp_directions, grasp_rolls,
                                                  parse_standoffs(grasp_standoffs)),
-                       scene={"renderer": renderer} if renderer != "tiny" else {})
+                       scene={"renderer": renderer} if renderer != "tiny" else {}, friction=friction)
     executor = make_executor(workers, scheduler, preload=WORKER_PRELOAD)
     with terminate_as_interrupt(), \
             Counter(f"{out_dir}:", units={"grasps": "objects", "scenes": "scenes"}) as bar:

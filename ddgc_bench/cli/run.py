@@ -11,6 +11,8 @@ from rich.table import Table
 
 from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
 from ddgc_bench.cli.command import Command
+from ddgc_bench.cli.options import friction_option
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -38,13 +40,13 @@ def _dataset(set_name: str, data: Path | None) -> Path:
 
 
 def _check(method: str, set_name: str, data: Path | None, workers: int, scheduler: str | None,
-           quality: str = "exact", **_) -> None:
+           quality: str = "exact", friction: float | None = None, **_) -> None:
     """The names and paths, before the method's module (torch, numba...) is imported."""
     from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
     from ddgc_bench.methods.registry import require_method
 
-    quality_config(quality)
+    quality_config(quality, friction=friction)
     if workers > 1 and scheduler:
         raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
     require_method(method)
@@ -73,6 +75,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
                    "included; about 50 ms a grasp more), paper-code (the DDGC / "
                    "Multi-FinGAN evaluation code's value, ranked descending; ε exact). Every run also "
                    "stores the paper-code value of each grasp.")
+@friction_option("ε (each contact's friction cone)")
 @click.option("--option", "options", multiple=True, metavar="KEY=VALUE",
               help="Method option (repeatable), e.g. --option steps=20000.")
 @click.option("--checkpoint", type=click.Path(dir_okay=False, path_type=Path), default=None,
@@ -86,7 +89,8 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,
         scenes_per_level: int | None, seed: int,
         top_k: int, targets_per_shard: int, options: tuple[str, ...], checkpoint: Path | None, workers: int,
-        scheduler: str | None, out_dir: Path | None, quality: str = "exact") -> None:
+        scheduler: str | None, out_dir: Path | None, quality: str = "exact",
+        friction: float = DEFAULT_QUALITY.mu) -> None:
     """Generate N grasps per target with METHOD, close, filter, score and rank them.
 
     Results (per target: top-k epsilon, top-k interpenetration, timing for 10 and N grasps,
@@ -106,7 +110,7 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     config = RunConfig(method=method, data=str(data.resolve()), method_options=method_options,
                        n_grasps=n_grasps, limit=limit, scenes_per_level=scenes_per_level,
                        seed=seed, top_k=top_k,
-                       targets_per_shard=targets_per_shard, quality=quality)
+                       targets_per_shard=targets_per_shard, quality=quality, friction=friction)
     from ddgc_bench.data.reader import open_dataset
 
     with open_dataset(data) as ds:

@@ -10,6 +10,7 @@ from rich.table import Table
 
 from ddgc_bench.cli.checks import dataset_exists
 from ddgc_bench.cli.command import Command
+from ddgc_bench.cli.options import friction_option
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
 
@@ -19,12 +20,12 @@ out = Console(soft_wrap=True, highlight=False)
 SUFFIXES = (".npz", ".h5", ".hdf5", ".csv")
 
 
-def _check(data: Path, grasps: Path, quality: str = "exact", **_) -> None:
+def _check(data: Path, grasps: Path, quality: str = "exact", friction: float | None = None, **_) -> None:
     """Names and paths, before numpy, h5py or trimesh are imported."""
     from ddgc_bench.config import quality_config
     from ddgc_bench.errors import InputError
 
-    quality_config(quality)
+    quality_config(quality, friction=friction)
     if grasps.suffix.lower() not in SUFFIXES:
         raise InputError(f"--grasps {grasps}: unknown grasps file type {grasps.suffix or '(no suffix)'!r}; "
                          "give a .npz, .h5/.hdf5 or .csv file (README: Scoring your own grasps)")
@@ -48,12 +49,13 @@ def _check(data: Path, grasps: Path, quality: str = "exact", **_) -> None:
 @click.option("--top-k", default=10, type=click.IntRange(1), help="Grasps averaged in the top-k figures.")
 @click.option("--quality", default="exact", metavar="NAME",
               help="What grasps are ranked by and ε computed with, as for `run`: exact, graspit, paper-code.")
+@friction_option("ε (each contact's friction cone), as in `run`")
 @click.option("--targets-per-shard", default=4, type=click.IntRange(1), help="Targets per resumable unit of work.")
 @click.option("--workers", type=click.IntRange(1), default=1, help="Local worker processes.")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder (read by `ddgc-bench report` like a run folder).  [default: results/file-<name>]")
 def score(data: Path, grasps: Path, name: str | None, closing: str | None, top_k: int, quality: str,
-          targets_per_shard: int, workers: int, out_dir: Path | None) -> None:
+          friction: float, targets_per_shard: int, workers: int, out_dir: Path | None) -> None:
     """Score the grasps of a file with the benchmark harness, exactly as `run` scores a method's.
 
     Each target's grasps (the rows with its scene and target, in file order) are checked as a
@@ -70,7 +72,7 @@ def score(data: Path, grasps: Path, name: str | None, closing: str | None, top_k
     out_dir = out_dir or Path("results") / f"file-{name}"
     with terminate_as_interrupt(), Counter(f"file:{name}:", units={"targets": "targets"}) as bar:
         summary = score_file(out_dir, grasps, data, name=name, closing=closing, top_k=top_k, quality=quality,
-                             targets_per_shard=targets_per_shard, executor=make_executor(workers),
+                             targets_per_shard=targets_per_shard, executor=make_executor(workers), friction=friction,
                              on_planned=lambda n, done: bar.start("targets", n, done), on_shard=bar.advance)
     agg = summarise_records(load_records(out_dir))
     table = Table("figure", "value", title=f"file:{name}: {agg['ok']} targets scored, "

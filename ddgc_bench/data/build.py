@@ -243,12 +243,12 @@ def plan_jobs(manifest: Manifest, todo: list[int], scene_config: Any = None,
         scenes = tuple((k, scene_level(cfg, k), scene_seed(cfg.seed, k)) for k in range(start, stop))
         jobs.append(ShardJob(i, scenes, cfg.object_set, digest, attrs, scene_config, scene_fn,
                              cfg.grasps, cfg.grasp_params, canonical=canonical,
-                             canonical_dir=canonical_dir))
+                             canonical_dir=canonical_dir, friction=cfg.friction))
     return jobs
 
 
 def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int,
-                    only: set[str] | None = None) -> list[tuple[str, str, int, dict]]:
+                    only: set[str] | None = None) -> list[tuple[str, str, int, dict, float]]:
     """One job per object of the set that the artifact lacks, when the remaining scenes will use
     most of the set (a large set with few scenes makes its objects' grasps on demand in the
     shard jobs instead, and the dataset's artifact gets them from there); ``only``: these object
@@ -259,8 +259,8 @@ def _canonical_jobs(manifest: Manifest, objset, todo_scenes: int,
     if only is None and len(objset) > placements:
         return []
     digest = set_digest(manifest.set_manifest)
-    params = manifest.config.grasp_params
-    return [(manifest.config.object_set, digest, i, params) for i, rec in enumerate(objset)
+    params, friction = manifest.config.grasp_params, manifest.config.friction
+    return [(manifest.config.object_set, digest, i, params, friction) for i, rec in enumerate(objset)
             if rec.id not in manifest.canonical and (only is None or rec.id in only)]
 
 

@@ -2,7 +2,9 @@
 :mod:`ddgc_bench.data.canonical`, or made here), transferred into the scene and labelled there
 exactly as the benchmark harness scores them (closed from open with the table and the other
 objects stopping the fingers; see :func:`ddgc_bench.grasps.transfer.label_in_scene`), and the
-conversion between stored fields and a ``GraspSet``.
+conversion between stored fields and a ``GraspSet``. ``friction``: the μ of every ε here (the
+canonical grasps' and the labels'; ``gen --friction``; None: the harness's), part of the
+canonical grasps' content key.
 """
 
 from __future__ import annotations
@@ -25,7 +27,7 @@ from .manifest import worker_object_set
 
 log = logging.getLogger(__name__)
 
-_CANONICAL: dict[tuple, Any] = {}  # per process: (object id, params) -> canonical GraspSet
+_CANONICAL: dict[tuple, Any] = {}  # per process: (object id, params, friction) -> canonical GraspSet
 _BY_KEY: dict[str, Any] = {}       # per process: canonical content key -> GraspSet of the artifact
 
 
@@ -89,15 +91,24 @@ def _params(params: dict | None) -> dict:
     return {k: (tuple(v) if isinstance(v, list) else v) for k, v in (params or {}).items()}
 
 
-def canonical_key_for(rec, params: dict | None = None) -> str:
-    """The content key of the canonical grasps of ``rec`` with ``params`` (the artifact's file
-    name; :func:`ddgc_bench.grasps.canonical.canonical_key`)."""
+def label_quality(friction: float | None = None) -> Any:
+    """The :class:`~ddgc_bench.config.QualityConfig` of a dataset's grasps: the harness's default
+    ε (``run --quality exact``) at contact friction ``friction``."""
+    from ddgc_bench.config import quality_config
+
+    return quality_config("exact", friction=friction)
+
+
+def canonical_key_for(rec, params: dict | None = None, friction: float | None = None) -> str:
+    """The content key of the canonical grasps of ``rec`` with ``params`` at ``friction`` (the
+    artifact's file name; :func:`ddgc_bench.grasps.canonical.canonical_key`)."""
     from ddgc_bench.grasps.canonical import CanonicalParams, canonical_key
 
-    return canonical_key(rec, CanonicalParams(**_params(params)))
+    return canonical_key(rec, CanonicalParams(**_params(params)), quality=label_quality(friction))
 
 
-def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | None = None) -> Any:
+def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | None = None,
+                  friction: float | None = None) -> Any:
     """The canonical ``GraspSet`` of object record ``rec`` made with ``params`` (CanonicalParams
     fields): from ``supply`` (the dataset's artifact) where it has the object, checked against
     the content key this process computes for it; otherwise made here (the user cache and this
@@ -108,7 +119,7 @@ def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | Non
     kw = _params(params)
     if supply is not None and rec.id in supply.entries:
         key, _ = supply.entries[rec.id]
-        own = canonical_key_for(rec, params)
+        own = canonical_key_for(rec, params, friction)
         if own != key:
             raise DataError(f"object {rec.id}: its canonical grasps in the dataset have content key "
                             f"{key[:12]}, this process computes {own[:12]} (another mesh or "
@@ -118,11 +129,11 @@ def canonical_for(rec, params: dict | None = None, supply: CanonicalSupply | Non
             _BY_KEY[key] = grasp_set_from_bytes(supply.file_bytes(rec.id),
                                                 f"canonical grasps of {rec.id}", key)
         return _BY_KEY[key]
-    memo = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())))
+    memo = (rec.id, tuple(sorted((k, repr(v)) for k, v in kw.items())), friction)
     if memo not in _CANONICAL:
-        _CANONICAL[memo] = canonical_grasps(rec, CanonicalParams(**kw))
+        _CANONICAL[memo] = canonical_grasps(rec, CanonicalParams(**kw), quality=label_quality(friction))
     if supply is not None and rec.id not in supply.made:
-        key = canonical_key_for(rec, params)
+        key = canonical_key_for(rec, params, friction)
         supply.made[rec.id] = (key, grasp_set_bytes(_CANONICAL[memo], rec.id, key), len(_CANONICAL[memo]))
     return _CANONICAL[memo]
 
@@ -139,25 +150,25 @@ class CanonicalResult:
     seconds: float
 
 
-def canonical_job(job: tuple[str, str, int, dict]) -> CanonicalResult:
-    """Executor job ``(set name, set digest, object index, grasp params)``: make that object's
-    canonical grasps and return their file image (:mod:`ddgc_bench.data.canonical`)."""
+def canonical_job(job: tuple[str, str, int, dict, float | None]) -> CanonicalResult:
+    """Executor job ``(set name, set digest, object index, grasp params, friction)``: make that
+    object's canonical grasps and return their file image (:mod:`ddgc_bench.data.canonical`)."""
     t0 = time.perf_counter()
-    name, digest, i, params = job
+    name, digest, i, params, friction = job
     rec = worker_object_set(name, digest)[i]
-    gs = canonical_for(rec, params)
-    key = canonical_key_for(rec, params)
+    gs = canonical_for(rec, params, friction=friction)
+    key = canonical_key_for(rec, params, friction)
     return CanonicalResult(i, rec.id, key, grasp_set_bytes(gs, rec.id, key), len(gs),
                            time.perf_counter() - t0)
 
 
 def add_scene_grasps(scene: Scene, object_set, params: dict | None = None,
-                     supply: CanonicalSupply | None = None) -> Scene:
+                     supply: CanonicalSupply | None = None, friction: float | None = None) -> Scene:
     """``scene`` with ``grasps[k]`` = object k's canonical grasps in the world frame, labelled as
     the harness scores them (:func:`~ddgc_bench.grasps.transfer.label_in_scene`: in-scene DOFs,
     joints, ε and collision-free; the object-alone values in ``extra``); the canonical poses are
     kept as ``extra["object_T_hand"]``. params: CanonicalParams fields; supply: the dataset's
-    canonical grasps (:func:`canonical_for`)."""
+    canonical grasps (:func:`canonical_for`); friction: the μ of their ε (None: the harness's)."""
     from ddgc_bench.grasps.canonical import CanonicalParams
     from ddgc_bench.grasps.transfer import label_in_scene
     from ddgc_bench.metrics.scene import object_geometry
@@ -167,9 +178,9 @@ def add_scene_grasps(scene: Scene, object_set, params: dict | None = None,
     same_field = canonical_params(params)["sdf_resolution"] == CanonicalParams().sdf_resolution
     grasps = {}
     for k, rec in enumerate(recs):
-        canon = canonical_for(rec, params, supply)
+        canon = canonical_for(rec, params, supply, friction)
         world = label_in_scene(canon, scene.world_T_object, k, scene.table.height, geometry,
-                               start_prune=same_field)
+                               quality=label_quality(friction), start_prune=same_field)
         grasps[k] = dataclasses.replace(world, extra={**world.extra, "object_T_hand": canon.poses})
     return dataclasses.replace(scene, grasps=grasps)
 

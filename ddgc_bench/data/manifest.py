@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY, check_friction
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_text
 from ddgc_bench.version import __version__
@@ -42,7 +43,8 @@ class GenConfig:
     grasp_labels: what the stored grasp labels mean, filled in by ``gen`` when grasps are on
     (:data:`GRASP_LABELS`: in-scene, as the harness scores); ``""`` in a dataset made before
     labels were in-scene (object-alone ε and DOFs), which ``gen`` does not resume and training
-    refuses (:func:`check_grasp_labels`).
+    refuses (:func:`check_grasp_labels`); friction: the μ of the grasps' ε, object-alone and
+    in-scene (``--friction``; default the harness's, as in every dataset made before the option).
     """
 
     object_set: str = "egad-val"
@@ -55,6 +57,7 @@ class GenConfig:
     scene: dict = field(default_factory=dict)
     grasp_params: dict = field(default_factory=dict)
     grasp_labels: str = ""
+    friction: float = DEFAULT_QUALITY.mu
 
     def __post_init__(self) -> None:
         if not self.levels or any(int(k) < 1 for k in self.levels):
@@ -67,6 +70,7 @@ class GenConfig:
         if int(self.seed) < 0:
             raise InputError(f"--seed {self.seed}: must be a non-negative integer")
         object.__setattr__(self, "levels", tuple(int(k) for k in self.levels))
+        object.__setattr__(self, "friction", check_friction(self.friction))
 
     @property
     def n_scenes(self) -> int:

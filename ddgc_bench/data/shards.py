@@ -22,6 +22,7 @@ from typing import Any
 
 import h5py
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_path
 
@@ -45,7 +46,8 @@ class ShardJob:
     grasps: also make each object's grasps, sampled with grasp_params (CanonicalParams fields);
     canonical: ``{object id: (content key, sha256)}`` of the dataset's canonical grasp files
     (:mod:`ddgc_bench.data.canonical`), read from ``canonical_dir`` (the dataset folder, when the
-    worker shares its disk) or given to :func:`make_shard` as shared bytes by object id.
+    worker shares its disk) or given to :func:`make_shard` as shared bytes by object id;
+    friction: the μ of the grasps' ε (``GenConfig.friction``).
     """
 
     index: int
@@ -59,6 +61,7 @@ class ShardJob:
     grasp_params: dict = field(default_factory=dict)
     canonical: dict = field(default_factory=dict)
     canonical_dir: str | None = None
+    friction: float = DEFAULT_QUALITY.mu
 
     @property
     def start(self) -> int:
@@ -126,7 +129,7 @@ def make_shard(job: ShardJob, shared: dict | None = None) -> ShardResult:
         for index, level, seed in job.scenes:
             scene = scene_fn(objset, level, seed, index=index, **kwargs)
             if grasp_fn is not None:
-                scene = grasp_fn(scene, objset, job.grasp_params, supply)
+                scene = grasp_fn(scene, objset, job.grasp_params, supply, job.friction)
             schema.write_scene(f, scene)
             merge_stats(stats, scene.stats)
     stats["scenes"] = len(job.scenes)
@@ -166,7 +169,7 @@ def read_shard_stats(path: Path) -> dict:
 
 
 def _grasp_fn() -> Callable:
-    """``(scene, object_set, params, supply) -> scene`` with grasps added."""
+    """``(scene, object_set, params, supply, friction) -> scene`` with grasps added."""
     from ddgc_bench.data.grasping import add_scene_grasps
 
     return add_scene_grasps

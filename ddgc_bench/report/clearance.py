@@ -374,6 +374,8 @@ def clear_command(r: ClearResult) -> str:
     """The ``ddgc-bench clear`` command that makes (or resumes) this clear folder."""
     import json
 
+    from ddgc_bench.report.provenance import friction_argv
+
     c = r.config
     argv = ["ddgc-bench", "clear", "--method", c["method"], "--data", c["data"],
             "--budget-factor", f"{float(c['budget_factor']):g}", "--grasps", c["n_grasps"],
@@ -382,6 +384,7 @@ def clear_command(r: ClearResult) -> str:
         argv += ["--scenes-per-level", c["scenes_per_level"]]
     if c.get("quality", "exact") != "exact":
         argv += ["--quality", c["quality"]]
+    argv += friction_argv(c)
     for k, v in sorted((c.get("method_options") or {}).items()):
         argv += ["--option", f"{k}={v if isinstance(v, str) else json.dumps(v)}"]
     argv += ["--out", r.path]
@@ -400,6 +403,7 @@ def clear_provenance(r: ClearResult) -> dict:
                 "so the command above does not resume this folder")
     return {"path": str(r.path), "method": r.method, "label": r.label, "object_set": r.object_set,
             "command": clear_command(r), "command_note": note, "seed": c["seed"],
+            "quality": r.quality, "friction": r.friction,
             "budget_factor": c["budget_factor"], "n_grasps": c["n_grasps"], "levels": c["levels"],
             "execution": c.get("execution"), "method_config": r.doc.get("method_config"),
             "created": r.doc.get("created"), "git_commit": r.doc.get("git_commit"),

@@ -228,6 +228,8 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
             lines += [f"* note: {r['command_note']}"]
         lines += [
                   f"* seeds: run {r['seed']}, dataset {ds['seed'] if ds['seed'] is not None else 'unknown (dataset not found)'}",
+                  f"* ε: quality {r['quality']}, friction μ = {r['friction']:g}"
+                  + (f" (dataset's grasp labels: μ = {ds['friction']:g})" if ds.get("friction") is not None else ""),
                   f"* objects: set `{o['set']}` of {o['set_objects']} ({o['set_real']} real meshes, "
                   f"{o['set_stand_in']} stand-ins); targets: {o['targets_real']} real, {o['targets_stand_in']} "
                   f"stand-in, {o['distinct_target_objects']} distinct objects",
@@ -361,6 +363,7 @@ def _clearance(report: dict, link_prefix: str, h: str) -> list[str]:
         if r.get("command_note"):
             lines.append(f"* note: {r['command_note']}")
         lines += [f"* seeds: run {r['seed']}, dataset {ds['seed'] if ds['seed'] is not None else 'unknown'}",
+                  f"* ε: quality {r['quality']}, friction μ = {r['friction']:g} (ε and the physics)",
                   f"* made {r['created']} at commit {r['git_commit']}",
                   f"* execution: {_execution_line(r.get('execution') or {})}", ""]
     return lines

@@ -7,7 +7,15 @@ import shlex
 from collections import Counter
 from pathlib import Path
 
-from ddgc_bench.report.tables import RunResult
+from ddgc_bench.config import DEFAULT_QUALITY
+from ddgc_bench.report.tables import RunResult, folder_friction
+
+
+def friction_argv(config: dict, option: str = "--friction") -> list[str]:
+    """``["--friction", "0.5"]`` for a folder or dataset configuration at another μ than the
+    harness's, else ``[]`` (the command's default)."""
+    mu = folder_friction(config)
+    return [option, f"{mu:g}"] if mu != DEFAULT_QUALITY.mu else []
 
 
 def _q(*parts) -> str:
@@ -24,13 +32,16 @@ def run_command(r: RunResult) -> str:
                 "--targets-per-shard", c["targets_per_shard"]]
         argv += ["--quality", c["quality"]] if c.get("quality", "exact") != "exact" else []
         argv += ["--closing", c["closing"]] if c.get("closing", "open") != "open" else []
-        return _q(*argv, "--out", r.path)
+        return _q(*argv, *friction_argv(c), "--out", r.path)
     argv = ["ddgc-bench", "run", "--method", c["method"], "--data", c["data"], "--grasps", c["n_grasps"],
             "--seed", c["seed"], "--top-k", c["top_k"], "--targets-per-shard", c["targets_per_shard"]]
     if c.get("limit"):
         argv += ["--limit", c["limit"]]
     if c.get("scenes_per_level"):
         argv += ["--scenes-per-level", c["scenes_per_level"]]
+    if c.get("quality", "exact") != "exact":
+        argv += ["--quality", c["quality"]]
+    argv += friction_argv(c)
     for k, v in sorted((c.get("method_options") or {}).items()):
         argv += ["--option", f"{k}={v if isinstance(v, str) else json.dumps(v)}"]
     argv += ["--out", r.path]
@@ -65,6 +76,7 @@ def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
             "--scenes-per-shard", config["scenes_per_shard"]]
     if not config.get("grasps", True):
         argv.append("--no-grasps")
+    argv += friction_argv(config)
     renderer = (config.get("scene") or {}).get("renderer")
     if renderer:
         argv += ["--renderer", renderer]
@@ -92,7 +104,7 @@ def run_provenance(r: RunResult) -> dict:
     c = r.config
     return {"path": str(r.path), "method": r.method, "label": r.label, "object_set": r.object_set,
             "command": run_command(r), "command_note": command_note(r),
-            "seed": c["seed"], "n_grasps": c["n_grasps"],
+            "seed": c["seed"], "n_grasps": c["n_grasps"], "quality": r.quality, "friction": r.friction,
             "n_timing": c.get("n_timing", 10), "top_k": c["top_k"], "limit": c.get("limit"),
             "scenes_per_level": c.get("scenes_per_level"),
             "method_options": c.get("method_options") or {}, "method_config": r.doc.get("method_config"),
@@ -104,6 +116,8 @@ def run_provenance(r: RunResult) -> dict:
             "scenes": len({rec["scene"] for rec in r.records}),
             "dataset": {"path": r.dataset_path, "scenes": r.doc["dataset"].get("scenes"),
                         "gen_command": gen, "seed": gen_config["seed"] if gen_config else None,
+                        "friction": (folder_friction(gen_config)  # the μ of its grasp labels
+                                     if gen_config and gen_config.get("grasps", True) else None),
                         "levels": gen_config["levels"] if gen_config else None,
                         "scenes_per_level": gen_config["scenes_per_level"] if gen_config else None},
             "objects": objects_used(r)}

@@ -17,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import InputError
 from ddgc_bench.report.paper import PAPER_METHODS, PAPER_SETS, TABLE1_ROWS
 
@@ -55,6 +56,12 @@ class ResultFolder:
         return str(self.config.get("quality", "exact"))
 
     @property
+    def friction(self) -> float:
+        """The contacts' μ in ε (``--friction``; folders made at the harness's μ, or before the
+        option existed, do not record it)."""
+        return folder_friction(self.config)
+
+    @property
     def object_set(self) -> str:
         return str(self.doc["dataset"]["object_set"])
 
@@ -80,14 +87,22 @@ class RunResult(ResultFolder):
         return len(self.doc.get("shards", []))
 
 
+def folder_friction(config: dict) -> float:
+    """The μ of a results folder's configuration key (absent: the harness's)."""
+    return float(config.get("friction", DEFAULT_QUALITY.mu))
+
+
 def method_label(config: dict) -> str:
     """``"graspit"``, or ``"graspit (steps=20000)"`` for a run with method options, and
-    ``"graspit (quality=graspit)"`` for a run of another quality than ``exact`` (so runs of
-    different qualities are never pooled into one cell)."""
+    ``"graspit (quality=graspit)"`` for a run of another quality than ``exact``, ``"graspit
+    (friction=0.5)"`` for one at another μ than the harness's (so runs of different qualities or
+    frictions are never pooled into one cell)."""
     opts = config.get("method_options") or {}
     inner = ", ".join(f"{k}={json.dumps(v) if not isinstance(v, str) else v}" for k, v in sorted(opts.items()))
     if config.get("quality", "exact") != "exact":
         inner = ", ".join(filter(None, [inner, f"quality={config['quality']}"]))
+    if folder_friction(config) != DEFAULT_QUALITY.mu:
+        inner = ", ".join(filter(None, [inner, f"friction={folder_friction(config):g}"]))
     if not inner:
         return config["method"]
     return f"{config['method']} ({inner})"

@@ -58,6 +58,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
@@ -98,6 +99,10 @@ class ClearConfig:
     #: the :class:`~ddgc_bench.sim.execution.ExecutionConfig` fields to override; every field is
     #: filled in by :func:`clear_benchmark` (so a changed default is another configuration)
     execution: dict = field(default_factory=dict)
+    #: μ of the hand–object contacts (``--friction``): in the ε that chooses the grasp and in the
+    #: physics that executes it (``ExecutionConfig.mu_hand``, unless ``execution`` sets it);
+    #: default the harness's, left out of the key there (folders made before it resume)
+    friction: float = DEFAULT_QUALITY.mu
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "levels", tuple(int(k) for k in self.levels))
@@ -109,6 +114,11 @@ class ClearConfig:
             quality_config(self.quality)  # an unknown name -> did-you-mean
             raise InputError(f"--quality {self.quality}: the clearance protocol ranks grasps by ε; "
                              f"choose one of {', '.join(CLEAR_QUALITIES)}")
+        from ddgc_bench.config import check_friction
+
+        if not check_friction(self.friction) > 0:
+            raise InputError(f"--friction {self.friction}: the clearance's physics needs a hand–object "
+                             "friction > 0")
         if self.n_grasps < 1:
             raise InputError(f"--grasps {self.n_grasps}: must be at least 1")
         if self.n_timing < 0:
@@ -122,8 +132,12 @@ class ClearConfig:
             raise InputError(f"--scenes-per-level {self.scenes_per_level}: must be at least 1")
 
     def key(self) -> dict:
-        """The fields a resumed clearance must match (JSON-able)."""
-        return json.loads(json.dumps({**asdict(self), "levels": list(self.levels)}))
+        """The fields a resumed clearance must match (JSON-able; ``friction`` only where it is not
+        the harness's)."""
+        key = {**asdict(self), "levels": list(self.levels)}
+        if self.friction == DEFAULT_QUALITY.mu:
+            del key["friction"]
+        return json.loads(json.dumps(key))
 
 
 def attempt_budget(budget_factor: float, objects: int) -> int:
@@ -264,7 +278,7 @@ def _request(config: ClearConfig, method, inp, geometry, rng: np.random.Generato
     t1 = time.perf_counter()
     try:
         scores = score_grasps(inp, out, geometry, top_k=1, method=config.method,
-                              quality=quality_config(config.quality))
+                              quality=quality_config(config.quality, friction=config.friction))
     except Exception as exc:  # noqa: BLE001 - never the run
         log.warning("scoring failed on scene %d object %s: %s", inp.scene_index,
                     inp.object_ids[inp.target], exc)
@@ -536,7 +550,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
         raise DataError(f"{config.data}: no scenes of {','.join(map(str, config.levels))} objects "
                         f"(it holds {have or 'no scenes yet'}); choose --levels among those")
     config = replace(config, execution=_jsonable(asdict(execution_config(
-        {**_scene_execution_defaults(scene_cfg), **config.execution}))))
+        {**_scene_execution_defaults(scene_cfg), "mu_hand": config.friction, **config.execution}))))
     config, method_config, input_files = _configure(config)
     units = [{"index": i, "scene": s, "file": _scene_file(s), "sha256": None} for i, s in enumerate(scenes)]
     doc = _load_clear(out)
@@ -555,7 +569,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     else:
         check_writable(out)
         doc = new_document(CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION, config.key(), dataset_info, method_config,
-                           config.quality)
+                           config.quality, config.friction)
     doc["scenes"] = units
 
     def write_doc() -> None:
@@ -586,10 +600,10 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
 def _other_clearance(out: Path, there: dict, now: dict) -> InputError:
     """The error for resuming ``out`` with another configuration (a changed method input file
     included: its results are kept, not mixed with new ones)."""
-    diff = [k for k in sorted(set(there) | set(now)) if there.get(k) != now.get(k)]
-    shown = ", ".join(f"{k}: {there.get(k)!r} there, {now.get(k)!r} now" for k in diff)
-    return InputError(f"{out}: holds a clearance with another configuration ({shown}); choose "
-                      "another --out or delete the folder")
+    from ddgc_bench.runner.run import key_changes
+
+    return InputError(f"{out}: holds a clearance with another configuration ({key_changes(there, now)}); "
+                      "choose another --out or delete the folder")
 
 
 def load_clear(out: str | os.PathLike) -> dict:

@@ -30,6 +30,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.runner.grasp_files import GraspTable, read_grasp_file
 
@@ -48,6 +49,8 @@ class ScoreConfig:
     top_k: int = 10
     quality: str = "exact"
     targets_per_shard: int = 4
+    #: μ of the hand–object contacts in ε (``--friction``; see ``RunConfig.friction``)
+    friction: float = DEFAULT_QUALITY.mu
 
     @property
     def method(self) -> str:
@@ -56,7 +59,7 @@ class ScoreConfig:
     def check(self) -> None:
         from ddgc_bench.config import quality_config
 
-        quality_config(self.quality)
+        quality_config(self.quality, friction=self.friction)
         if self.top_k < 1:
             raise InputError(f"--top-k {self.top_k}: must be at least 1")
         if self.targets_per_shard < 1:
@@ -67,11 +70,13 @@ class ScoreConfig:
     def key(self, n_grasps: int) -> dict:
         """``run.json``'s ``config``: the run keys the report reads (``method``, ``data``,
         ``n_grasps`` = the most grasps of one target, ``seed`` 0: nothing is drawn,
-        ``top_k``, ``targets_per_shard``, ``quality``) and the file's identity."""
+        ``top_k``, ``targets_per_shard``, ``quality``; ``friction`` where not the harness's, as
+        in ``RunConfig.key``) and the file's identity."""
         return {"method": self.method, "data": self.data, "grasps_file": self.grasps_file,
                 "grasps_sha256": self.grasps_sha256, "closing": self.closing, "n_grasps": int(n_grasps),
                 "seed": 0, "top_k": self.top_k, "targets_per_shard": self.targets_per_shard,
-                "quality": self.quality, "method_options": {}}
+                "quality": self.quality, "method_options": {},
+                **({} if self.friction == DEFAULT_QUALITY.mu else {"friction": self.friction})}
 
 
 @dataclass(frozen=True)
@@ -192,7 +197,7 @@ def score_target(config: ScoreConfig, dataset, scene, item: TargetGrasps) -> dic
         geometry = [_geometry(objset, oid) for oid in scene.object_ids]
         inp = scene_input_from(scene, [g.mesh for g in geometry], target)
         scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method,
-                              quality=quality_config(config.quality),
+                              quality=quality_config(config.quality, friction=config.friction),
                               rank_by="paper-code" if config.quality == "paper-code" else "epsilon")
     except Exception as exc:  # noqa: BLE001 - one target, never the whole scoring
         log.warning("scoring failed on scene %d target %d: %s", scene.index, target, exc)
@@ -237,11 +242,13 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
                name: str | None = None, closing: str | None = None, top_k: int = 10,
                quality: str = "exact", targets_per_shard: int = 4, executor=None,
                on_planned: Callable[[int, int], None] | None = None,
-               on_shard: Callable[[int], None] | None = None) -> ScoreSummary:
+               on_shard: Callable[[int], None] | None = None,
+               friction: float = DEFAULT_QUALITY.mu) -> ScoreSummary:
     """Score the grasps file ``grasps`` against dataset ``data`` into folder ``out`` (resumable;
     see the module notes). ``name``: the method is ``file:<name>`` (default the file's stem);
     ``closing``: overrides nothing, it must agree with the file's where both give one (default
-    the file's, else ``open``). The dataset is verified first and ``out`` locked for the call."""
+    the file's, else ``open``); ``friction``: the contacts' μ in ε. The dataset is verified first
+    and ``out`` locked for the call."""
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.data.verify import require_intact
     from ddgc_bench.io import sha256_file
@@ -254,7 +261,8 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
                          "give one of the two")
     config = ScoreConfig(name=name or grasps.stem, data=str(data.resolve()), grasps_file=str(grasps.resolve()),
                          grasps_sha256=sha256_file(grasps), closing=closing or table.closing or "open",
-                         top_k=top_k, quality=quality, targets_per_shard=targets_per_shard)
+                         top_k=top_k, quality=quality, targets_per_shard=targets_per_shard,
+                         friction=float(friction))
     config.check()
     require_intact(config.data)
     with open_dataset(config.data) as ds:
@@ -273,7 +281,8 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
     from ddgc_bench.jobs.executors import SerialExecutor
     from ddgc_bench.jobs.ledger import commit_unit, unit_problem
-    from ddgc_bench.runner.run import RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, load_records, load_run, new_document
+    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, key_changes, load_records, load_run,
+                                       new_document)
 
     t_start = time.perf_counter()
     per = config.targets_per_shard
@@ -284,10 +293,8 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
     if (out / RUN_FILE).exists():
         doc = load_run(out)
         if doc["config"] != json.loads(json.dumps(key)):
-            diff = sorted(k for k in set(doc["config"]) | set(key) if doc["config"].get(k) != key.get(k))
-            shown = ", ".join(f"{k}: {doc['config'].get(k)!r} there, {key.get(k)!r} now" for k in diff)
-            raise InputError(f"{out}: holds results of another configuration ({shown}); choose another --out "
-                             "or delete the folder")
+            raise InputError(f"{out}: holds results of another configuration ({key_changes(doc['config'], key)}); "
+                             "choose another --out or delete the folder")
         done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
         for s in shards:
             problem = unit_problem(out / s["file"], done.get(s["index"]), RUN_FILE)
@@ -298,7 +305,8 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
     else:
         check_writable(out)
         doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, key, dataset_info,
-                           {"source": "file", "format": Path(config.grasps_file).suffix}, config.quality)
+                           {"source": "file", "format": Path(config.grasps_file).suffix}, config.quality,
+                           config.friction)
     doc["shards"] = shards
 
     def write_doc() -> None:

@@ -36,6 +36,7 @@ from typing import Any, Callable
 
 import numpy as np
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.data.manifest import worker_object_set
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
@@ -47,6 +48,11 @@ log = logging.getLogger(__name__)
 RUN_SCHEMA = "ddgc-bench-run"
 RUN_SCHEMA_VERSION = 1
 RUN_FILE = "run.json"
+
+
+#: run-key fields left out of :meth:`RunConfig.key` at these values, so that runs written before
+#: the field existed still resume (an absent one reads as this value)
+KEY_DEFAULTS: dict[str, Any] = {"scenes_per_level": None, "quality": "exact", "friction": DEFAULT_QUALITY.mu}
 
 
 @dataclass(frozen=True)
@@ -71,11 +77,14 @@ class RunConfig:
     #: (``"paper-code"`` ranks by the paper code's value; its ε uses the exact hull). Every run
     #: stores both its ε and the paper-code value of every grasp.
     quality: str = "exact"
+    #: μ of the hand–object contacts in ε (``--friction``; default the harness's,
+    #: :attr:`~ddgc_bench.config.QualityConfig.mu`)
+    friction: float = DEFAULT_QUALITY.mu
 
     def check(self) -> None:
         from ddgc_bench.config import quality_config
 
-        quality_config(self.quality)  # an unknown name -> did-you-mean
+        quality_config(self.quality, friction=self.friction)  # an unknown name -> did-you-mean
         if self.n_grasps < 1:
             raise InputError(f"--grasps {self.n_grasps}: must be at least 1")
         if self.top_k < 1:
@@ -89,11 +98,10 @@ class RunConfig:
 
     def key(self) -> dict:
         """The fields a resumed run must match (an unset ``scenes_per_level``, empty
-        ``method_inputs`` and the default ``quality`` are left out, so runs written before they
-        existed still resume)."""
+        ``method_inputs``, the default ``quality`` and the harness's ``friction`` are left out,
+        so runs written before they existed still resume)."""
         return {k: v for k, v in asdict(self).items()
-                if not (k == "scenes_per_level" and v is None) and not (k == "method_inputs" and not v)
-                and not (k == "quality" and v == "exact")}
+                if not (k in KEY_DEFAULTS and v == KEY_DEFAULTS[k]) and not (k == "method_inputs" and not v)}
 
 
 def package_versions() -> dict[str, str]:
@@ -240,7 +248,7 @@ def evaluate_target(config: RunConfig, dataset, scene, target: int) -> dict:
         return {**record, "ok": False, "failure": f"{type(exc).__name__}: {exc}"}
     try:  # a grasp the harness cannot score fails alone (score_grasps); anything else, the target
         scores = score_grasps(inp, out, geometry, top_k=config.top_k, method=config.method,
-                              quality=quality_config(config.quality),
+                              quality=quality_config(config.quality, friction=config.friction),
                               rank_by="paper-code" if config.quality == "paper-code" else "epsilon")
     except Exception as exc:  # noqa: BLE001 - never the run
         log.warning("scoring failed on scene %d target %d: %s", scene.index, target, exc)
@@ -418,8 +426,8 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     else:
         check_writable(out)
         doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, config.key(), dataset_info, method_config,
-                           config.quality)
-    doc.setdefault("quality", _quality_doc(config.quality))
+                           config.quality, config.friction)
+    doc.setdefault("quality", _quality_doc(config.quality, config.friction))
     doc["shards"] = shards
 
     def write_doc() -> None:
@@ -450,23 +458,25 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
 
 
 def new_document(schema: str, version: int, key: dict, dataset_info: dict, method_config: dict,
-                 quality: str) -> dict:
+                 quality: str, friction: float | None = None) -> dict:
     """A new results folder's document (``run.json``, ``clear.json``): schema, the configuration
     key, provenance (time, git commit, package versions), the dataset, the method's config and
-    the quality it is scored with. The job adds its list of units."""
+    the quality it is scored with (at contact friction ``friction``; None: the harness's). The
+    job adds its list of units."""
     from ddgc_bench.data.manifest import git_commit, now_iso
 
     return {"schema": schema, "schema_version": version, "config": key, "created": now_iso(),
             "git_commit": git_commit(), "versions": package_versions(), "dataset": dataset_info,
-            "method_config": method_config, "quality": _quality_doc(quality)}
+            "method_config": method_config, "quality": _quality_doc(quality, friction)}
 
 
-def _quality_doc(name: str) -> dict:
-    """``run.json``'s ``quality``: the run's quality, the ε conventions and the paper-code
-    constants its records were scored with."""
+def _quality_doc(name: str, friction: float | None = None) -> dict:
+    """``run.json``'s ``quality``: the run's quality, the ε conventions (``epsilon.mu``: the
+    contacts' friction) and the paper-code constants its records were scored with."""
     from ddgc_bench.config import DEFAULT_PAPER_CODE, quality_config
 
-    return {"name": name, "epsilon": asdict(quality_config(name)), "paper_code": asdict(DEFAULT_PAPER_CODE)}
+    return {"name": name, "epsilon": asdict(quality_config(name, friction=friction)),
+            "paper_code": asdict(DEFAULT_PAPER_CODE)}
 
 
 def _configure(config: RunConfig) -> tuple[RunConfig, dict, dict[str, str]]:
@@ -492,9 +502,16 @@ def _other_configuration(out: Path, there: dict, now: dict) -> InputError:
         return InputError(f"{out}: holds results of other method input files ({changed}: {why}); "
                           "choose another --out for the new file, or delete the folder to redo the "
                           "run with it")
-    shown = ", ".join(f"{k}: {there.get(k)!r} there, {now.get(k)!r} now" for k in diff if k != "method_inputs")
-    return InputError(f"{out}: holds a run with another configuration ({shown}); choose another "
-                      "--out or delete the folder")
+    return InputError(f"{out}: holds a run with another configuration ({key_changes(there, now, ('method_inputs',))}); "
+                      "choose another --out or delete the folder")
+
+
+def key_changes(there: dict, now: dict, leave_out: tuple[str, ...] = ()) -> str:
+    """``"k: A there, B now, ..."`` for each field of two results-folder keys that differs (an
+    absent field shown as its :data:`KEY_DEFAULTS` value), those in ``leave_out`` left out."""
+    diff = [k for k in sorted(set(there) | set(now)) if there.get(k) != now.get(k) and k not in leave_out]
+    return ", ".join(f"{k}: {there.get(k, KEY_DEFAULTS.get(k))!r} there, {now.get(k, KEY_DEFAULTS.get(k))!r} now"
+                     for k in diff)
 
 
 def load_run(out: str | os.PathLike) -> dict:

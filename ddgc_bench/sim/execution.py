@@ -103,7 +103,8 @@ class ExecutionConfig:
             solid). 500: a plastic-ish hollow household object; the same as the scene settle's
             (``SceneConfig.density``).
         mu_hand: hand–object friction coefficient; the harness's μ (``QualityConfig.mu`` = 1.0,
-            GraspIt!'s rubber on wood), so execution and the ε metric assume the same friction.
+            GraspIt!'s rubber on wood), so execution and the ε metric assume the same friction
+            (``ddgc-bench clear --friction MU`` sets both).
         mu_table: object–table friction. 0.64 = 0.8 × 0.8, what the scene settle's objects and
             table combine to, so a settled scene stays settled.
         mu_objects: object–object friction; 0.64 for the same reason. Hand–table friction

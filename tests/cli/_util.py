@@ -26,6 +26,13 @@ def run(argv, capsys):
     return exc.value.code or 0, captured.out, captured.err
 
 
+def run_random(dataset, out, capsys, *extra):
+    """``ddgc-bench run --method random`` (12 grasps per target, top 3) on ``dataset`` into
+    ``out`` in this process, with ``extra`` arguments; (exit code, stdout, stderr)."""
+    return run(["run", "--method", "random", "--data", str(dataset), "--grasps", "12", "--top-k", "3",
+                "--out", str(out), *extra], capsys)
+
+
 def _sigint_as_at_a_terminal() -> None:
     # A test run started in the background by a non-interactive shell ignores SIGINT, and
     # children inherit that; the Ctrl-C tests need the process a user at a terminal gets.

@@ -9,18 +9,13 @@ import json
 import numpy as np
 import pytest
 
-from tests.cli._util import run
+from tests.cli._util import run, run_random
 from tests.data._util import household_dataset
 
 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory):
     return household_dataset(tmp_path_factory.mktemp("run-quality") / "ds", levels=(2,))
-
-
-def _run(dataset, out, capsys, *extra):
-    return run(["run", "--method", "random", "--data", str(dataset), "--grasps", "12", "--top-k", "3",
-                "--out", str(out), *extra], capsys)
 
 
 def _records(out):
@@ -31,10 +26,10 @@ def _records(out):
 
 def test_quality_is_recorded_with_the_paper_code_column_and_reported(dataset, tmp_path, capsys):
     exact, pc = tmp_path / "exact", tmp_path / "pc"
-    code, stdout, stderr = _run(dataset, exact, capsys)
+    code, stdout, stderr = run_random(dataset, exact, capsys)
     assert code == 0, stderr
     assert "paper-code value" in stdout
-    code, _, stderr = _run(dataset, pc, capsys, "--quality", "paper-code")
+    code, _, stderr = run_random(dataset, pc, capsys, "--quality", "paper-code")
     assert code == 0, stderr
 
     doc = json.loads((pc / "run.json").read_text())
