@@ -32,6 +32,7 @@ HELP_CASES = [
 ERROR_CASES = [
     ["run", "--method", "nosuch"],
     ["run", "--method", "ddgc", "--data", "/nonexistent"],
+    ["run", "--method", "random", "--friction", "nan"],
     ["gen", "--set", "nosuch"],
     ["info", "/nonexistent"],
     ["show", "/nonexistent"],
