@@ -22,6 +22,7 @@ from typing import Any
 
 import h5py
 
+from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_path
 
@@ -49,7 +50,8 @@ class ShardJob:
     worker shares its disk) or given to :func:`make_shard` as shared bytes by object id;
     meshes: ``{object id: content key}`` of the meshes the dataset already stores (checked
     against this worker's meshes; the job returns the others its scenes use,
-    :mod:`ddgc_bench.data.meshes`).
+    :mod:`ddgc_bench.data.meshes`);
+    friction: the μ of the grasps' ε (``GenConfig.friction``).
     """
 
     index: int
@@ -64,6 +66,7 @@ class ShardJob:
     canonical: dict = field(default_factory=dict)
     canonical_dir: str | None = None
     meshes: dict = field(default_factory=dict)
+    friction: float = DEFAULT_QUALITY.mu
 
     @property
     def start(self) -> int:
@@ -134,7 +137,7 @@ def make_shard(job: ShardJob, shared: dict | None = None) -> ShardResult:
         for index, level, seed in job.scenes:
             scene = scene_fn(objset, level, seed, index=index, **kwargs)
             if grasp_fn is not None:
-                scene = grasp_fn(scene, objset, job.grasp_params, supply)
+                scene = grasp_fn(scene, objset, job.grasp_params, supply, job.friction)
             schema.write_scene(f, scene)
             merge_stats(stats, scene.stats)
             used.update(scene.object_ids)
@@ -187,7 +190,7 @@ def shard_object_ids(path: Path) -> set[str]:
 
 
 def _grasp_fn() -> Callable:
-    """``(scene, object_set, params, supply) -> scene`` with grasps added."""
+    """``(scene, object_set, params, supply, friction) -> scene`` with grasps added."""
     from ddgc_bench.data.grasping import add_scene_grasps
 
     return add_scene_grasps

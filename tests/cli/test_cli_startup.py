@@ -13,7 +13,8 @@ import pytest
 from tests.cli._util import run
 from tests.conftest import REPO_ROOT
 
-HEAVY = ("torch", "pybullet", "numba", "trimesh", "h5py", "scipy", "matplotlib")
+HEAVY = ("torch", "pytorch_kinematics", "dask", "distributed", "pybullet", "numba", "trimesh", "h5py", "scipy",
+         "matplotlib")
 HELP = [["--help"], ["gen", "--help"], ["info", "--help"], ["verify", "--help"], ["show", "--help"],
         ["run", "--help"], ["clear", "--help"], ["train", "--help"], ["report", "--help"], ["objects", "--help"],
         ["objects", "list", "--help"], ["objects", "show", "--help"],
@@ -31,6 +32,9 @@ ERRORS = [(["run", "--method", "nosuch"], "unknown method 'nosuch'"),
           (["clear", "--method", "random", "--workers", "2", "--scheduler", "tcp://x:1"], "give one of"),
           (["gen", "--set", "nosuch"], "unknown object set 'nosuch'"),
           (["gen", "--levels", "0"], "--levels"),
+          (["gen", "--no-grasps", "--friction", "0.5"], "only the grasp labels use it"),
+          (["run", "--method", "random", "--friction", "nan"], "--friction nan"),
+          (["score", "--data", "{tmp}", "--grasps", "{tmp}/g.csv", "--friction", "inf"], "--friction inf"),
           (["info", "{tmp}/nonexistent"], "no dataset there"),
           (["verify", "{tmp}/nonexistent"], "no dataset there"),
           (["show", "{tmp}/nonexistent"], "no dataset there"),
