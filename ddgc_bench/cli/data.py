@@ -101,9 +101,19 @@ def show_format(path: Path) -> str:
     return SHOW_FORMATS.get(suffix, "png")
 
 
-def _check_show(path: Path, out_paths: tuple[Path, ...], **_) -> None:
+def show_outputs(out_paths: tuple[Path, ...], three_d: bool) -> tuple[Path, ...]:
+    """The files ``show`` writes, each once in the order given: ``--out`` paths, and with
+    ``--3d`` the GLB and the viewer page beside each of them (``scene.png`` → ``scene.glb``,
+    ``scene.html``)."""
+    paths = list(out_paths)
+    if three_d:
+        paths += [p.with_suffix(s) for p in out_paths for s in (".glb", ".html")]
+    return tuple(dict.fromkeys(paths))
+
+
+def _check_show(path: Path, out_paths: tuple[Path, ...], three_d: bool = False, **_) -> None:
     dataset_exists(path)
-    for out_path in out_paths:
+    for out_path in show_outputs(out_paths, three_d):
         show_format(out_path)
         output_file_writable(out_path)
 
@@ -121,14 +131,17 @@ def _check_show(path: Path, out_paths: tuple[Path, ...], **_) -> None:
               help="Grasps to show, spread over the objects (collision-free first): in the PNG "
                    "see-through with an outline, green collision-free, red in collision; in 3D "
                    "the posed hand in the same colours.")
-def show(path: Path, index: int, out_paths: tuple[Path, ...], n_grasps: int) -> None:
+@click.option("--3d", "three_d", is_flag=True,
+              help="Also write the scene in 3D beside each --out: the same name with .glb and "
+                   ".html (scene.png -> scene.glb, scene.html).")
+def show(path: Path, index: int, out_paths: tuple[Path, ...], n_grasps: int, three_d: bool) -> None:
     """Write a PNG of one scene: the RGB with a few grasps, the instance masks, the depth, and a
     legend of the colours; or the scene in 3D (--out scene.glb, --out scene.html)."""
     from ddgc_bench.data import open_dataset
     from ddgc_bench.errors import InputError
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text
 
-    out_paths = tuple(dict.fromkeys(out_paths))  # each file once, in the order given
+    out_paths = show_outputs(out_paths, three_d)
     formats = [show_format(p) for p in out_paths]
     with open_dataset(path) as ds:
         if index not in set(ds.indices):
@@ -136,10 +149,9 @@ def show(path: Path, index: int, out_paths: tuple[Path, ...], n_grasps: int) -> 
                              f"{ds.indices[0] if ds.indices else 0}..{ds.n_planned - 1}"
                              + ("" if ds.complete else " (some not made yet)"))
         scene = ds.scene(index)
-        object_set = ds.config.object_set
-    grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
-    if {"glb", "html"} & set(formats):
-        glb, page = _scene_3d(scene, object_set, grasps, n_grasps, path)
+        grasps = scene.grasps if (scene.grasps and n_grasps > 0) else None
+        if {"glb", "html"} & set(formats):
+            glb, page = _scene_3d(scene, ds, grasps, n_grasps, path)
     for out_path, fmt in zip(out_paths, formats):
         if fmt == "png":
             _write_png(scene, out_path, n_grasps)
@@ -162,14 +174,14 @@ def _write_png(scene, out_path: Path, n_grasps: int) -> None:
     save_png(out_path, scene_png(scene, grasps, max_grasps=n_grasps, legend=True))
 
 
-def _scene_3d(scene, object_set: str, grasps, n_grasps: int, path: Path) -> tuple[bytes, str]:
-    """The GLB and the viewer page of ``scene``, with the meshes of the dataset's object set."""
+def _scene_3d(scene, ds, grasps, n_grasps: int, path: Path) -> tuple[bytes, str]:
+    """The GLB and the viewer page of ``scene``, with the meshes of dataset ``ds`` (those it
+    stores; else its object set on this machine)."""
     from ddgc_bench.errors import DdgcBenchError, InputError
-    from ddgc_bench.objects import get_object_set
     from ddgc_bench.scenes.scene3d import scene_3d_files
 
     try:
-        objset = get_object_set(object_set)  # the set's name, or the TOML file it was made from
+        objset = ds.objects()
         meshes = [objset.get(oid).mesh() for oid in scene.object_ids]
     except DdgcBenchError as exc:
         raise InputError(f"scene {scene.index} of {path}: {exc}; the 3D scene needs the object set "

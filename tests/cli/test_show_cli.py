@@ -115,13 +115,19 @@ def test_errors_are_one_line(dataset, tmp_path, capsys, argv, needle):
     assert not (tmp_path / "ok.png").exists()  # every --out is checked before anything is written
 
 
-def test_missing_object_set_is_one_line(tmp_path, capsys):
+def test_3d_flag_writes_glb_and_html_beside_the_png(dataset, tmp_path, capsys):
+    code, out, err = run(["show", str(dataset), "--out", str(tmp_path / "v.png"), "--3d"], capsys)
+    assert code == 0, err
+    assert f"{tmp_path / 'v.png'}, {tmp_path / 'v.glb'}, {tmp_path / 'v.html'}" in out
+    assert _load(tmp_path / "v.glb").graph.nodes and "scene-glb" in (tmp_path / "v.html").read_text()
+
+
+def test_3d_comes_from_the_meshes_the_dataset_stores(tmp_path, capsys):
     (tmp_path / "two.toml").write_text('name = "two"\nobjects = ["pyb-household:cube", "pyb-household:jenga"]\n')
     generate_dataset(tmp_path / "ds", GenConfig(object_set=str(tmp_path / "two.toml"), levels=(2,),
                                                 scenes_per_level=1, image_size=16, scenes_per_shard=1,
                                                 grasps=False), scene_fn=fake_scene)
-    (tmp_path / "two.toml").unlink()
+    (tmp_path / "two.toml").unlink()  # the set file is gone: the dataset's own meshes suffice
     code, _, err = run(["show", str(tmp_path / "ds"), "--out", str(tmp_path / "s.html")], capsys)
-    lines = [line for line in err.splitlines() if line.strip()]
-    assert code == 2 and len(lines) == 1 and "two.toml" in lines[0] and "(a PNG does not)" in lines[0]
-    assert not (tmp_path / "s.html").exists()
+    assert code == 0, err
+    assert (tmp_path / "s.html").is_file()
