@@ -40,10 +40,11 @@ import numpy as np
 
 from ddgc_bench.config import DEFAULT_TOLERANCES, Tolerances
 from ddgc_bench.errors import InputError
-from ddgc_bench.geometry.fields import DistanceField, UnionField
+from ddgc_bench.geometry.fields import DistanceField, RefinedGridField, UnionField
 from ddgc_bench.geometry.se3 import check_rigid
 from ddgc_bench.hand.kinematics import forward_kinematics_joints
 from ddgc_bench.hand.model import BARRETT, HandModel
+from ddgc_bench.jit import AVAILABLE as JIT
 from ddgc_bench.sim.contacts import Contacts, make_contacts, select_contacts
 from ddgc_bench.sim.hand_points import HandPoints, hand_points
 
@@ -135,7 +136,26 @@ def link_min_distance(world_T_link: np.ndarray, field: DistanceField, points: Ha
     """Smallest signed distance of each link's points: ``world_T_link (B, L, 4, 4)`` ->
     ``(B, len(links))`` (exact below ``band``, a lower bound above)."""
     links = range(world_T_link.shape[1]) if links is None else links
+    if _compiled(field):
+        from ddgc_bench.sim import closing
+
+        grid, bvh = closing.field_arrays(field)
+        out = []
+        for l in links:
+            tree = closing.tree_arrays(points.tree(l))
+            T = world_T_link[:, l]
+            out.append(closing.tree_min_batch(np.ascontiguousarray(T[:, :3, :3]),
+                                              np.ascontiguousarray(T[:, :3, 3]), tree,
+                                              float(field.lipschitz), float(band), grid, bvh,
+                                              closing.Scratch(tree).arrays))
+        return np.stack(out, axis=1) if out else np.zeros((len(world_T_link), 0))
     return np.stack([points.tree(l).query(world_T_link[:, l], field, band)[0] for l in links], axis=1)
+
+
+def _compiled(field) -> bool:
+    """Whether the compiled closing and queries of :mod:`ddgc_bench.sim.closing` apply: numba is
+    there and the scene is one object's refined field (the canonical grasps' case)."""
+    return JIT and type(field) is RefinedGridField
 
 
 def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPoints,
@@ -146,6 +166,8 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
     """Contacts of posed hands with ``field``: ``world_T_link (B, L, 4, 4)`` -> :class:`Contacts`
     (every lattice point with signed distance ``< threshold``, chosen per link by the contact
     ``model``, see :func:`~ddgc_bench.sim.contacts.select_contacts`)."""
+    if model == "graspit" and _compiled(field):  # only each link's nearest point is refined
+        return _graspit_contacts_compiled(world_T_link, field, points, threshold)
     parts = []
     for l in range(world_T_link.shape[1]):
         _, (ri, pts, d) = points.tree(l).query(world_T_link[:, l], field, threshold, collect_below=threshold)
@@ -156,6 +178,59 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
         order = np.lexsort((c.link, c.grasp))
         c = c.select(order)
     return select_contacts(c, model, merge_cell, max_per_link)
+
+
+def _graspit_contacts_compiled(world_T_link: np.ndarray, field, points: HandPoints,
+                               threshold: float) -> Contacts:
+    """:func:`hand_contacts` with the ``"graspit"`` model on a refined field, compiled: per
+    (grasp, link) the point with the smallest signed distance below ``threshold`` (ties: the
+    first in tree order), the one :func:`~ddgc_bench.sim.contacts.graspit_contacts` keeps of
+    all the points in contact; the same contacts, in (grasp, link) order."""
+    from ddgc_bench.sim import closing
+
+    grid, bvh = closing.field_arrays(field)
+    B = len(world_T_link)
+    parts = []
+    for l in range(world_T_link.shape[1]):
+        tree = closing.tree_arrays(points.tree(l))
+        T = world_T_link[:, l]
+        point, dist = np.empty((B, 3)), np.empty(B)
+        found = closing.tree_contacts(np.ascontiguousarray(T[:, :3, :3]), np.ascontiguousarray(T[:, :3, 3]),
+                                      tree, float(field.lipschitz), float(threshold), float(threshold),
+                                      grid, bvh, closing.Scratch(tree).arrays, point, dist)
+        ri = np.flatnonzero(found)
+        if len(ri):
+            parts.append(make_contacts(ri, np.full(len(ri), l), point[ri], dist[ri], field))
+    c = Contacts.concat(parts) if parts else Contacts.empty()
+    return c.select(np.lexsort((c.link, c.grasp))) if len(c) else c
+
+
+def _close_compiled(W, s, joints0, theta, qp, qd, prox_stop, done, stopped, dmin_p, dmin_d,
+                    scene, pts: HandPoints, hand: HandModel, params: tuple) -> np.ndarray:
+    """The cycle loop of :func:`autograsp` compiled (:func:`ddgc_bench.sim.closing.close_fingers`),
+    in place on the ``(B, 3)`` state arrays; returns the cycles per grasp ``(B,) int64``."""
+    from ddgc_bench.sim import closing
+
+    B = len(W)
+    links = forward_kinematics_joints(joints0, hand, validate=False)
+    knuckles = np.empty((B, 3, 4, 4))
+    for f, (jp, jd) in enumerate(zip(PROXIMAL_JOINTS, DISTAL_JOINTS)):
+        if hand.joint_parent[jd] != jp:
+            raise ValueError("autograsp: the compiled closing needs each distal joint to follow its proximal one")
+        parent = hand.joint_parent[jp]
+        base = hand.chain_bases[hand.joints[jp].chain] if parent < 0 else links[:, hand.joint_link[parent]]
+        knuckles[:, f] = W @ base  # world_T_(frame the proximal joint turns in)
+    grid, bvh = closing.field_arrays(scene)
+    prox = closing.tree_arrays(pts.trees[hand.links[PROXIMAL_LINKS[0]].mesh])
+    dist = closing.tree_arrays(pts.trees[hand.links[DISTAL_LINKS[0]].mesh])
+    iters = np.zeros((B, 3), np.int64)
+    fingers = np.argwhere(~done).astype(np.int64)
+    closing.close_fingers(knuckles, fingers, theta, qp, qd, prox_stop, done, stopped, dmin_p, dmin_d,
+                          iters, PROXIMAL_JOINTS.astype(np.int64), DISTAL_JOINTS.astype(np.int64),
+                          np.ascontiguousarray(hand.dh, dtype=np.float64),
+                          np.ascontiguousarray(hand.dof_upper[1:4], dtype=np.float64), prox, dist,
+                          grid, bvh, closing.Scratch(prox).arrays, closing.Scratch(dist).arrays, params)
+    return iters.max(axis=1)
 
 
 class _Closer:
@@ -248,7 +323,12 @@ def autograsp(
     v_prox = pts.speed_proximal
     v_full = pts.proximal_length + pts.speed_distal * (1.0 + ratio)
     v_break = pts.speed_distal * ratio
-    for _ in range(int(tolerances.autograsp_max_cycles)):
+    if _compiled(scene):
+        params = (L, float(band), float(thr), float(bis), float(step), ratio, float(v_prox),
+                  float(v_full), float(v_break), int(tolerances.autograsp_max_cycles), _BISECT_ITERS)
+        cycles = _close_compiled(W, s, _joints(s, qp, qd), theta, qp, qd, prox_stop, done, stopped,
+                                 dmin_p, dmin_d, scene, pts, hand, params)
+    for _ in range(0 if _compiled(scene) else int(tolerances.autograsp_max_cycles)):
         b, f = np.nonzero(~done)
         if len(b) == 0:
             break

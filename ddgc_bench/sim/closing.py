@@ -1,0 +1,478 @@
+"""The autograsp's closing loop and its point-tree queries compiled, for a hand on one object.
+
+:func:`~ddgc_bench.sim.autograsp.autograsp` closes many grasps at once with numpy: every cycle
+poses the moving links of every finger still moving (forward kinematics of all links), walks
+each link's sphere tree, bounds the surviving points and refines the candidates with the exact
+nearest-face distance. Where the scene is one object's
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` (the canonical grasps: the target alone)
+and numba is there, the same loop runs here, finger by finger (the fingers of one hand do not
+interact: each finger's links depend only on its own joints and the fixed spread), with the same
+decisions in the same order:
+
+* :func:`tree_min` is :meth:`~ddgc_bench.sim.hand_points.PointTree.query` for one pose on a
+  refined field: the node walk of :func:`~ddgc_bench.geometry.packed_fields.walk_nodes`, the
+  certified bounds of every point of the surviving leaves (the arithmetic of
+  :func:`~ddgc_bench.geometry.packed_fields.leaf_bounds`), and the refinement
+  (:meth:`~ddgc_bench.geometry.fields.RefinedGridField.refine`) of the candidates, which the
+  numpy path refines all of, in increasing lower bound until no candidate left can be below the
+  minimum: the returned minimum is the numpy path's value (exact below ``band``, the same mix of
+  lower bounds above it);
+* :func:`close_fingers` is the cycle loop of ``autograsp`` (conservative advancement, bisection
+  of a colliding step, breakaway) for each (grasp, finger);
+* :func:`tree_contacts` gives the GraspIt! contact model's contact of each posed link (the point
+  with the smallest signed distance below the contact threshold, ties: the first in tree order)
+  without refining the link's other points.
+
+The link poses are composed here (``hand_T_knuckle`` once per finger, then the two flexion
+joints), so they differ from numpy's matrix products by rounding only (about 1e-17 m).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_feature
+from ddgc_bench.geometry.packed_fields import trilinear
+from ddgc_bench.geometry.triangles import _pair
+from ddgc_bench.jit import jit
+
+__all__ = ["field_arrays", "tree_arrays", "tree_min", "tree_min_batch", "close_fingers",
+           "tree_contacts"]
+
+#: a candidate whose lower bound is this far (m) above the running minimum cannot be below it,
+#: rounding of the exact distance included (rounding is ~1e-17 m at object scale)
+_MARGIN = 1.0e-13
+
+
+def field_arrays(field) -> tuple:
+    """The arrays of a :class:`~ddgc_bench.geometry.fields.RefinedGridField` for the kernels:
+    ``(origin, spacing, hi, shape, strides, flat, gap, exact_within)`` and the BVH's
+    ``(lo, hi, child, start, count, order, table, vertex normals, edge normals)``."""
+    grid = (field.origin, field.spacing, field._hi, np.asarray(field.shape, np.int64),
+            field._strides, field._flat, float(field.gap), float(field.exact_within))
+    bvh = field._bvh
+    return grid, (*bvh.nodes, bvh.table, bvh.vertex_normals, bvh.edge_normals)
+
+
+def tree_arrays(tree) -> tuple:
+    """The arrays of a :class:`~ddgc_bench.sim.hand_points.PointTree` for the kernels:
+    ``(points, leaf, centres, offsets, radii, fan, n_levels, real)``."""
+    lv = tree.node_levels
+    return (np.ascontiguousarray(tree.points), int(tree.leaf), lv.centres, lv.offsets, lv.radii,
+            lv.fan, len(lv.fan), np.ascontiguousarray(tree.real))
+
+
+@jit
+def _bounds(x, y, z, grid):
+    """Trilinear value and certified bounds of a refined grid at one point (the arithmetic of
+    :func:`~ddgc_bench.geometry.packed_fields._kernel` for one unposed refined leaf)."""
+    origin, spacing, hi, shape, strides, flat, floor, _ = grid
+    qx = min(max(x, origin[0]), hi[0])
+    qy = min(max(y, origin[1]), hi[1])
+    qz = min(max(z, origin[2]), hi[2])
+    dx, dy, dz = x - qx, y - qy, z - qz
+    outside = dx != 0.0 or dy != 0.0 or dz != 0.0
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
+    fx = (qx - origin[0]) / spacing[0]
+    fy = (qy - origin[1]) / spacing[1]
+    fz = (qz - origin[2]) / spacing[2]
+    ix = min(np.int64(fx), shape[0] - 2)
+    iy = min(np.int64(fy), shape[1] - 2)
+    iz = min(np.int64(fz), shape[2] - 2)
+    tx, ty, tz = fx - ix, fy - iy, fz - iz
+    sx, sy = strides[0], strides[1]
+    b = ix * sx + iy * sy + iz
+    c000, c001 = flat[b], flat[b + 1]
+    c010, c011 = flat[b + sy], flat[b + sy + 1]
+    c100, c101 = flat[b + sx], flat[b + sx + 1]
+    c110, c111 = flat[b + sx + sy], flat[b + sx + sy + 1]
+    v = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)[0]
+    if outside:
+        v = v + dist
+    ax0 = qx - (origin[0] + ix * spacing[0])
+    ax1 = qx - (origin[0] + (ix + 1) * spacing[0])
+    ay0 = qy - (origin[1] + iy * spacing[1])
+    ay1 = qy - (origin[1] + (iy + 1) * spacing[1])
+    az0 = qz - (origin[2] + iz * spacing[2])
+    az1 = qz - (origin[2] + (iz + 1) * spacing[2])
+    xx0, xx1, yy0, yy1 = ax0 * ax0, ax1 * ax1, ay0 * ay0, ay1 * ay1
+    zz0, zz1 = az0 * az0, az1 * az1
+    r000 = math.sqrt(xx0 + yy0 + zz0)
+    r001 = math.sqrt(xx0 + yy0 + zz1)
+    r010 = math.sqrt(xx0 + yy1 + zz0)
+    r011 = math.sqrt(xx0 + yy1 + zz1)
+    r100 = math.sqrt(xx1 + yy0 + zz0)
+    r101 = math.sqrt(xx1 + yy0 + zz1)
+    r110 = math.sqrt(xx1 + yy1 + zz0)
+    r111 = math.sqrt(xx1 + yy1 + zz1)
+    lo = max(c000 - r000, c001 - r001, c010 - r010, c011 - r011,
+             c100 - r100, c101 - r101, c110 - r110, c111 - r111)
+    up = min(c000 + r000, c001 + r001, c010 + r010, c011 + r011,
+             c100 + r100, c101 + r101, c110 + r110, c111 + r111)
+    if outside:
+        lo = max(lo - dist, dist + floor)
+        up = up + dist
+    return v, lo, up
+
+
+@jit
+def _nearest_from(px, py, pz, bound2, warm, nlo, nhi, child, start, count, order, T, stack):
+    """:func:`~ddgc_bench.geometry.bvh.bvh_nearest_one` with its bound tightened by the
+    distance to face ``warm`` (the last nearest face, usually still the nearest or close to it),
+    which prunes the search; the same face and distance as with ``bound2`` alone (the boxes it
+    prunes more hold no face as near as the nearest, and the others are searched in the same
+    order, so the first of equally near faces is still the one found)."""
+    if warm >= 0:
+        dw, _ = _pair(px, py, pz, T, warm)
+        bound2 = min(bound2, dw)
+    f, dd = bvh_nearest_one(px, py, pz, bound2, nlo, nhi, child, start, count, order, T, stack)
+    if f < 0:
+        f, dd = bvh_nearest_one(px, py, pz, np.inf, nlo, nhi, child, start, count, order, T, stack)
+    return f, dd
+
+
+@jit
+def _refine(x, y, z, lo, up, grid, bvh, stack, warm):
+    """:meth:`~ddgc_bench.geometry.fields.RefinedGridField.refine` of one point with bounds
+    ``lo, up``: the exact signed distance where the bounds do not rule out ``|d| <
+    exact_within``, else the coarse value clamped into the bounds. ``warm (1,)``: the last
+    nearest face (updated)."""
+    ew = grid[7]
+    if not (lo < ew and up > -ew):
+        return min(max(_bounds(x, y, z, grid)[0], lo), up)
+    nlo, nhi, child, start, count, order, T, VN, EN = bvh
+    bound = max(abs(lo), abs(up)) * (1.0 + 1e-9) + 1e-12
+    f, dd = _nearest_from(x, y, z, bound * bound, warm[0], nlo, nhi, child, start, count, order, T,
+                          stack)
+    warm[0] = f
+    dist = math.sqrt(dd)
+    if lo > 0.0:
+        return dist
+    if up < 0.0:
+        return -dist
+    cx, cy, cz, feat = closest_feature(x, y, z, T, f)
+    if feat == 0:
+        nx, ny, nz = T[9, f], T[10, f], T[11, f]
+    elif feat <= 3:
+        nx, ny, nz = VN[f, feat - 1, 0], VN[f, feat - 1, 1], VN[f, feat - 1, 2]
+    else:
+        nx, ny, nz = EN[f, feat - 4, 0], EN[f, feat - 4, 1], EN[f, feat - 4, 2]
+    side = 1.0 if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -1.0
+    return side * dist
+
+
+@jit
+def _walk(R, t, tree, L, band, grid, cur, nxt):
+    """The node levels of the sphere tree for one pose: the leaf nodes left (in ``cur`` or
+    ``nxt``, returned) and their count, and the smallest lower bound of the culled nodes."""
+    _, _, centres, offsets, radii, fan, n_levels, _ = tree
+    lower = np.inf
+    cur[0] = 0
+    n = 1
+    for li in range(n_levels):
+        k = 0
+        for i in range(n):
+            c = offsets[li] + cur[i]
+            px = ((R[0, 0] * centres[c, 0] + R[0, 2] * centres[c, 2]) + R[0, 1] * centres[c, 1]) + t[0]
+            py = ((R[1, 0] * centres[c, 0] + R[1, 2] * centres[c, 2]) + R[1, 1] * centres[c, 1]) + t[1]
+            pz = ((R[2, 0] * centres[c, 0] + R[2, 2] * centres[c, 2]) + R[2, 1] * centres[c, 1]) + t[2]
+            lb = _bounds(px, py, pz, grid)[1] - L * radii[c]
+            if lb >= band:
+                lower = min(lower, lb)
+            else:
+                for j in range(fan[li]):
+                    nxt[k] = cur[i] * fan[li] + j
+                    k += 1
+        cur, nxt = nxt, cur
+        n = k
+    return cur, n, lower
+
+
+@jit
+def _first_max(a, b):
+    """Python's ``max(a, b)`` (a unless b is greater), written so that loops vectorise."""
+    return b if b > a else a
+
+
+@jit
+def _first_min(a, b):
+    return b if b < a else a
+
+
+@jit
+def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
+    """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (``LO``, ``UP``: the
+    certified bounds of :func:`_bounds`, the same numbers); returns the number of points.
+    Two passes: the grid lookups point by point, then the corner distances and bounds in a loop
+    that the compiler vectorises (most of the work of a query)."""
+    pts, leaf = tree[0], tree[1]
+    origin, spacing, hi, shape, strides, flat, floor, _ = grid
+    sx, sy = strides[0], strides[1]
+    m = 0
+    for a in range(n):
+        base = nodes[a] * leaf
+        for p in range(leaf):
+            x, y, z = pts[base + p, 0], pts[base + p, 1], pts[base + p, 2]
+            px = ((R[0, 0] * x + R[0, 2] * z) + R[0, 1] * y) + t[0]
+            py = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
+            pz = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
+            P[m, 0], P[m, 1], P[m, 2] = px, py, pz
+            qx = min(max(px, origin[0]), hi[0])
+            qy = min(max(py, origin[1]), hi[1])
+            qz = min(max(pz, origin[2]), hi[2])
+            dx, dy, dz = px - qx, py - qy, pz - qz
+            outside = dx != 0.0 or dy != 0.0 or dz != 0.0
+            D[m] = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else -1.0
+            ix = min(np.int64((qx - origin[0]) / spacing[0]), shape[0] - 2)
+            iy = min(np.int64((qy - origin[1]) / spacing[1]), shape[1] - 2)
+            iz = min(np.int64((qz - origin[2]) / spacing[2]), shape[2] - 2)
+            b = ix * sx + iy * sy + iz
+            CS[0, m], CS[1, m] = flat[b], flat[b + 1]
+            CS[2, m], CS[3, m] = flat[b + sy], flat[b + sy + 1]
+            CS[4, m], CS[5, m] = flat[b + sx], flat[b + sx + 1]
+            CS[6, m], CS[7, m] = flat[b + sx + sy], flat[b + sx + sy + 1]
+            A[0, m] = qx - (origin[0] + ix * spacing[0])
+            A[1, m] = qx - (origin[0] + (ix + 1) * spacing[0])
+            A[2, m] = qy - (origin[1] + iy * spacing[1])
+            A[3, m] = qy - (origin[1] + (iy + 1) * spacing[1])
+            A[4, m] = qz - (origin[2] + iz * spacing[2])
+            A[5, m] = qz - (origin[2] + (iz + 1) * spacing[2])
+            m += 1
+    for i in range(m):
+        xx0, xx1 = A[0, i] * A[0, i], A[1, i] * A[1, i]
+        yy0, yy1 = A[2, i] * A[2, i], A[3, i] * A[3, i]
+        zz0, zz1 = A[4, i] * A[4, i], A[5, i] * A[5, i]
+        r000 = math.sqrt(xx0 + yy0 + zz0)
+        r001 = math.sqrt(xx0 + yy0 + zz1)
+        r010 = math.sqrt(xx0 + yy1 + zz0)
+        r011 = math.sqrt(xx0 + yy1 + zz1)
+        r100 = math.sqrt(xx1 + yy0 + zz0)
+        r101 = math.sqrt(xx1 + yy0 + zz1)
+        r110 = math.sqrt(xx1 + yy1 + zz0)
+        r111 = math.sqrt(xx1 + yy1 + zz1)
+        lo = CS[0, i] - r000
+        lo = _first_max(lo, CS[1, i] - r001)
+        lo = _first_max(lo, CS[2, i] - r010)
+        lo = _first_max(lo, CS[3, i] - r011)
+        lo = _first_max(lo, CS[4, i] - r100)
+        lo = _first_max(lo, CS[5, i] - r101)
+        lo = _first_max(lo, CS[6, i] - r110)
+        lo = _first_max(lo, CS[7, i] - r111)
+        up = CS[0, i] + r000
+        up = _first_min(up, CS[1, i] + r001)
+        up = _first_min(up, CS[2, i] + r010)
+        up = _first_min(up, CS[3, i] + r011)
+        up = _first_min(up, CS[4, i] + r100)
+        up = _first_min(up, CS[5, i] + r101)
+        up = _first_min(up, CS[6, i] + r110)
+        up = _first_min(up, CS[7, i] + r111)
+        d = D[i]
+        out = d >= 0.0  # outside the grid box: 1-Lipschitz from the box, mesh floor inside it
+        LO[i] = _first_max(lo - d, d + floor) if out else lo
+        UP[i] = up + d if out else up
+    return m
+
+
+class Scratch:
+    """Work arrays of the kernels for one tree (sized for its largest query)."""
+
+    def __init__(self, tree: tuple):
+        n_nodes = max(len(tree[0]) // tree[1], 1)
+        n_pts = len(tree[0])
+        self.arrays = (np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64),
+                       np.empty((n_pts, 3)), np.empty((8, n_pts)), np.empty((6, n_pts)),
+                       np.empty(n_pts), np.empty(n_pts), np.empty(n_pts),
+                       np.empty(n_pts, np.int64), np.empty(128, np.int64), np.full(1, -1, np.int64))
+
+
+@jit
+def tree_min(R, t, tree, L, band, grid, bvh, scratch):
+    """The minimum signed distance of the tree's points posed by ``R (3, 3)``, ``t (3,)``:
+    :meth:`~ddgc_bench.sim.hand_points.PointTree.query`'s value on a refined field (exact where
+    below ``band``, else the same lower bound)."""
+    cur, nxt, P, CS, A, D, LO, UP, cand, stack, warm = scratch
+    nodes, n, lower = _walk(R, t, tree, L, band, grid, cur, nxt)
+    if n == 0:
+        return lower
+    m = _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP)
+    upper = np.inf
+    for i in range(m):
+        upper = min(upper, UP[i])
+    # the numpy path refines every point with lo < band and lo <= upper ("todo") and keeps the
+    # lower bound of the others: the minimum is min(refined todo, lo of the others, lower)
+    other = lower
+    nc = 0
+    for i in range(m):
+        if LO[i] < band and LO[i] <= upper:
+            cand[nc] = i
+            nc += 1
+        else:
+            other = min(other, LO[i])
+    if nc == 0:
+        return other
+    order = np.argsort(LO[cand[:nc]])
+    best = np.inf
+    for j in range(nc):
+        i = cand[order[j]]
+        if LO[i] > min(best, other) + _MARGIN:  # every later one has an exact value above it
+            break
+        best = min(best, _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack, warm))
+    return min(best, other)
+
+
+@jit
+def tree_min_batch(rot, tr, tree, L, band, grid, bvh, scratch):
+    """:func:`tree_min` of ``R`` poses ``rot (R, 3, 3)``, ``tr (R, 3)`` -> ``(R,)``."""
+    out = np.empty(rot.shape[0])
+    for r in range(rot.shape[0]):
+        out[r] = tree_min(rot[r], tr[r], tree, L, band, grid, bvh, scratch)
+    return out
+
+
+@jit
+def tree_contacts(rot, tr, tree, L, band, threshold, grid, bvh, scratch, point, dist):
+    """Per pose ``rot (R, 3, 3)``, ``tr (R, 3)``, the GraspIt! model's contact: of the real tree
+    points with signed distance below ``threshold``, the one with the smallest (ties: the first
+    in tree order) -> ``found (R,) bool``, its posed coordinates in ``point (R, 3)`` and its
+    signed distance in ``dist (R,)``. ``threshold <= band``."""
+    cur, nxt, P, CS, A, D, LO, UP, cand, stack, warm = scratch
+    real = tree[7]
+    leaf = tree[1]
+    found = np.zeros(rot.shape[0], np.bool_)
+    for r in range(rot.shape[0]):
+        nodes, n, _ = _walk(rot[r], tr[r], tree, L, band, grid, cur, nxt)
+        if n == 0:
+            continue
+        m = _leaf_bounds(rot[r], tr[r], tree, grid, nodes, n, P, CS, A, D, LO, UP)
+        nc = 0
+        for i in range(m):
+            if LO[i] < threshold + _MARGIN and real[nodes[i // leaf] * leaf + i % leaf]:
+                cand[nc] = i
+                nc += 1
+        if nc == 0:
+            continue
+        order = np.argsort(LO[cand[:nc]])
+        best, bi = threshold, -1
+        for j in range(nc):
+            i = cand[order[j]]
+            if LO[i] > best + _MARGIN:
+                break
+            v = _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack, warm)
+            if v < best or (v == best and bi >= 0 and i < bi):
+                best, bi = v, i
+        if bi >= 0:
+            found[r] = True
+            point[r, 0], point[r, 1], point[r, 2] = P[bi, 0], P[bi, 1], P[bi, 2]
+            dist[r] = best
+    return found
+
+
+@jit
+def _dh(q, dh, j, out):
+    """The DH transform ``Rz(q + θ0)·Tz(d)·Tx(a)·Rx(α)`` of joint j into ``out (4, 4)``."""
+    th = q + dh[j, 0]
+    ct, st = math.cos(th), math.sin(th)
+    ca, sa = math.cos(dh[j, 3]), math.sin(dh[j, 3])
+    a, d = dh[j, 2], dh[j, 1]
+    out[0, 0], out[0, 1], out[0, 2], out[0, 3] = ct, -st * ca, st * sa, a * ct
+    out[1, 0], out[1, 1], out[1, 2], out[1, 3] = st, ct * ca, -ct * sa, a * st
+    out[2, 0], out[2, 1], out[2, 2], out[2, 3] = 0.0, sa, ca, d
+    out[3, 0], out[3, 1], out[3, 2], out[3, 3] = 0.0, 0.0, 0.0, 1.0
+
+
+@jit
+def _mul(A, B, out):
+    for i in range(4):
+        for j in range(4):
+            s = 0.0
+            for k in range(4):
+                s += A[i, k] * B[k, j]
+            out[i, j] = s
+
+
+@jit
+def _finger_eval(K, qp, qd, jp, jd, dh, ps, prox, dist, L, band, grid, bvh, sp, sd, work):
+    """Min signed distances (proximal, distal) of one finger with knuckle frame ``K (4, 4)`` at
+    joints (qp, qd); the proximal one is inf where ``ps`` (held: not evaluated)."""
+    A, Tp, Td = work[0], work[1], work[2]
+    _dh(qp, dh, jp, A)
+    _mul(K, A, Tp)
+    _dh(qd, dh, jd, A)
+    _mul(Tp, A, Td)
+    md = tree_min(Td[:3, :3], Td[:3, 3], dist, L, band, grid, bvh, sd)
+    mp = np.inf
+    if not ps:
+        mp = tree_min(Tp[:3, :3], Tp[:3, 3], prox, L, band, grid, bvh, sp)
+    return mp, md
+
+
+@jit
+def close_fingers(K, fingers, theta, qp, qd, prox_stop, done, stopped, dmin_p, dmin_d, iters,
+                  jp, jd, dh, upper, prox, dist, grid, bvh, sp, sd, params):
+    """The autograsp cycles of every (grasp, finger) ``fingers (n, 2)`` not done, in place on the
+    ``(B, 3)`` state arrays (``iters``: cycles each finger ran). ``K (B, 3, 4, 4)``: the knuckle
+    frames (world_T_hand · base · spread joint); jp, jd ``(3,)``: proximal and distal joint of
+    each finger; dh ``(8, 4)``; upper ``(3,)`` DOF limits; params: ``(L, band, thr, bisect tol,
+    step, ratio, v_prox, v_full, v_break, max_cycles, bisect_iters)``."""
+    L, band, thr, tol, step, ratio, v_prox, v_full, v_break, max_cycles, n_bisect = params
+    work = np.empty((3, 4, 4))
+    for a in range(fingers.shape[0]):
+        b, f = fingers[a, 0], fingers[a, 1]
+        Kb = K[b, f]
+        it = 0
+        while it < max_cycles and not done[b, f]:
+            it += 1
+            th, ps = theta[b, f], prox_stop[b, f]
+            safe = dmin_d[b, f] / (L * (v_break if ps else v_full))
+            if not ps:
+                safe = min(safe, dmin_p[b, f] / (L * v_prox))
+            k = max(np.floor(safe / step), 1.0)
+            th1 = min(th + k * step, upper[f])
+            qpe = qp[b, f] if ps else th1
+            mp, md = _finger_eval(Kb, qpe, th1 * ratio, jp[f], jd[f], dh, ps, prox, dist, L, band,
+                                  grid, bvh, sp, sd, work)
+            cp1 = (not ps) and mp < 0.0
+            cd1 = md < 0.0
+            touch_p, touch_d = False, False
+            if cp1 or cd1:  # bisect the step (autograsp.self_bisect, one finger)
+                lo, hi = 0.0, 1.0
+                mp_lo, md_lo = dmin_p[b, f], dmin_d[b, f]
+                hp, hd = cp1, cd1
+                width = th1 - th
+                for _ in range(n_bisect):
+                    mid = 0.5 * (lo + hi)
+                    te = th + mid * width
+                    qpe = qp[b, f] if ps else te
+                    mpm, mdm = _finger_eval(Kb, qpe, te * ratio, jp[f], jd[f], dh, ps, prox, dist,
+                                            L, band, grid, bvh, sp, sd, work)
+                    cp = (not ps) and mpm < 0.0
+                    cd = mdm < 0.0
+                    near = False
+                    if cp or cd:
+                        hi = mid
+                        hp, hd = cp, cd
+                    else:
+                        lo = mid
+                        mp_lo, md_lo = mpm, mdm
+                        near = min(np.inf if ps else mpm, mdm) <= tol
+                    if near or (hi - lo) * width < 1e-9:
+                        break
+                close = min(np.inf if ps else mp_lo, md_lo) <= tol
+                th1, mp, md = th + lo * width, mp_lo, md_lo
+                touch_p, touch_d = hp and not close, hd and not close
+            theta[b, f] = th1
+            if not ps:
+                qp[b, f] = th1
+                dmin_p[b, f] = mp
+            qd[b, f] = th1 * ratio
+            dmin_d[b, f] = md
+            if (not ps) and (mp < thr or touch_p):
+                prox_stop[b, f] = True
+            contact_d = md < thr or touch_d
+            if contact_d:
+                stopped[b, f] = True
+            if contact_d or th1 >= upper[f] - 1e-12:
+                done[b, f] = True
+        iters[b, f] = it
