@@ -14,9 +14,10 @@ which ``gen`` makes for the scenes anyway. The per-process hand point lattice an
 compiled kernels (cached on disk, in ``NUMBA_CACHE_DIR``, across processes) are made once
 before timing, on a warm-up object, and are not counted.
 
-Runs single-threaded (BLAS threads pinned to 1 before numpy is imported); pin the process to one
-core with ``taskset -c 1`` on a shared machine. Prints one line per object (total and phases)
-and the median per phase over the objects.
+Runs single-threaded (BLAS threads pinned to 1 before numpy is imported). Times are CPU time of
+the process (``time.process_time``: on a busy shared machine wall time also counts whatever else
+runs on the core; ``--wall`` for wall time), the wall time of each object beside them. Prints one
+line per object (total and phases) and the median per phase over the objects.
 
 ``--save`` writes every object's labels (ε, volume, start collision, force closure, DOFs) to an
 npz; ``--compare`` checks them against such a file (max |Δε|, max relative |Δvolume|, changed
@@ -50,10 +51,13 @@ DEFAULT_EGAD = ["egad-gen:val:A0", "egad-gen:val:C3", "egad-gen:val:G6"]
 DEFAULT_KIT = ["pyb-random:100", "pyb-random:101", "pyb-random:104"]
 
 _TIMES: dict[str, float] = defaultdict(float)
+#: the clock of the phases: CPU time of this process (a busy shared machine stretches wall time
+#: by whatever else runs on the core; ``--wall`` for wall time)
+_CLOCK = [time.process_time]
 
 
 def _timed(phase: str, fn):
-    """``fn`` adding its wall time to ``_TIMES[phase]`` (outer calls only, no double count)."""
+    """``fn`` adding its time to ``_TIMES[phase]`` (outer calls only, no double count)."""
     depth = [0]
 
     @functools.wraps(fn)
@@ -61,11 +65,11 @@ def _timed(phase: str, fn):
         if depth[0]:
             return fn(*a, **kw)
         depth[0] += 1
-        t0 = time.perf_counter()
+        t0 = _CLOCK[0]()
         try:
             return fn(*a, **kw)
         finally:
-            _TIMES[phase] += time.perf_counter() - t0
+            _TIMES[phase] += _CLOCK[0]() - t0
             depth[0] -= 1
     return wrapper
 
@@ -86,10 +90,10 @@ def _instrument() -> None:
     evaluator.autograsp = _timed("autograsp", evaluator.autograsp)
     ag.hand_contacts = _timed("contacts", ag.hand_contacts)
     evaluator.contact_quality = _timed("quality", evaluator.contact_quality)
-    wrench_hull.hull_epsilon = _timed("epsilon (hull)", wrench_hull.hull_epsilon)
-    quality.ConvexHull = _timed("volume (qhull)", quality.ConvexHull)
-    if hasattr(quality, "hull_volume"):
-        quality.hull_volume = _timed("volume (qhull)", quality.hull_volume)
+    wrench_hull.hull_epsilon = _timed("epsilon", wrench_hull.hull_epsilon)
+    if hasattr(wrench_hull, "hull_volume"):  # the compiled GWS volume (before it, qhull did it)
+        wrench_hull.hull_volume = _timed("volume", wrench_hull.hull_volume)
+    quality.ConvexHull = _timed("qhull", quality.ConvexHull)
 
 
 def _records(ids):
@@ -137,7 +141,10 @@ def main(argv=None) -> int:
     ap.add_argument("--save", default="", help="write the labels to this npz")
     ap.add_argument("--compare", default="", help="compare the labels with this npz")
     ap.add_argument("--profile", default="", help="write a cProfile of the timed part here")
+    ap.add_argument("--wall", action="store_true", help="phases and totals in wall time, not CPU time")
     args = ap.parse_args(argv)
+    if args.wall:
+        _CLOCK[0] = time.perf_counter
     cache = tempfile.mkdtemp(prefix="ddgc-bench-cold-")
     os.environ["DDGC_BENCH_CACHE"] = cache  # numba's kernels stay where NUMBA_CACHE_DIR says
     os.environ.setdefault("NUMBA_CACHE_DIR", os.path.expanduser("~/.cache/ddgc-bench/numba"))
@@ -161,32 +168,34 @@ def main(argv=None) -> int:
     prof = cProfile.Profile() if args.profile else None
     rows, labels = [], {}
     for rec in _records(ids):
-        t0 = time.perf_counter()
+        t0 = _CLOCK[0]()
         rec.mesh()
-        t_mesh = time.perf_counter() - t0
+        t_mesh = _CLOCK[0]() - t0
         scene._FIELDS.clear()
         _TIMES.clear()
         if prof:
             prof.enable()
-        t0 = time.perf_counter()
+        t0, w0 = _CLOCK[0](), time.perf_counter()
         gs, hit = load_or_generate(rec, params)
-        total = time.perf_counter() - t0
+        total, wall = _CLOCK[0]() - t0, time.perf_counter() - w0
         if prof:
             prof.disable()
         assert not hit and len(gs) == params.n_candidates
         phases = dict(_TIMES)
         phases["other"] = total - sum(phases[k] for k in ("sdf grid", "field (bvh)", "approach rays",
                                                           "autograsp", "quality") if k in phases)
-        rows.append((rec.id, total, t_mesh, phases))
+        rows.append((rec.id, total, t_mesh, phases, wall))
         labels[rec.id] = _labels(gs)
         s = gs.summary()
-        print(f"{rec.id:>18}: {total:6.2f} s  (mesh {t_mesh:.2f} s apart)  "
+        print(f"{rec.id:>18}: {total:6.2f} s {'wall' if args.wall else f'CPU ({wall:.2f} s wall)'}  "
+              f"(mesh {t_mesh:.2f} s apart)  "
               + "  ".join(f"{k} {v:.2f}" for k, v in phases.items())
               + f"  | force closure {s['force_closure']}, collision-free {s['collision_free']}",
               flush=True)
     keys = list(dict.fromkeys(k for r in rows for k in r[3]))
-    print(f"median over {len(rows)} objects: {statistics.median(r[1] for r in rows):.2f} s per object "
-          f"cold ({params.n_candidates} grasps; mesh {statistics.median(r[2] for r in rows):.2f} s apart); "
+    print(f"median over {len(rows)} objects: {statistics.median(r[1] for r in rows):.2f} s "
+          f"{'wall' if args.wall else 'CPU'} per object cold (wall {statistics.median(r[4] for r in rows):.2f} s; "
+          f"{params.n_candidates} grasps; mesh {statistics.median(r[2] for r in rows):.2f} s apart); "
           + ", ".join(f"{k} {statistics.median(r[3].get(k, 0.0) for r in rows):.2f}" for k in keys))
     if prof:
         prof.dump_stats(args.profile)

@@ -39,7 +39,10 @@ Definitions (``docs/reference/grasp-quality.md`` Part A; GraspIt! ``contact.cpp`
   inside, and ε = −1, volume 0 where that qhull stops with an error. It does stop on many
   soft-contact sets whose exact hull is force closure (BENCHMARK.md, metric section); the
   default ``"exact"`` hull does not.
-* volume = 6-D hull volume (qhull); 0.0 without a hull. For grasps whose origin is certified outside
+* volume = 6-D hull volume; 0.0 without a hull. Computed by the compiled full hull of
+  :func:`~ddgc_bench.metrics.wrench_hull.hull_volume` (certified; equal to qhull's unjoggled
+  ``Qt Qx`` hull to ~1e-14, where qhull's joggled ``QJ`` is up to ~1e-9 off), by qhull for the
+  few sets it cannot certify and without numba. For grasps whose origin is certified outside
   by the cheap pre-check the volume is reported as 0.0 unless
   :attr:`QualityConfig.volume_when_outside` (GraspIt! reports the hull volume there too).
 
@@ -284,8 +287,9 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
     com: ``(3,)`` or ``(B, 3)``; max_radius: scalar or ``(B,)`` (metres, > 0).
     mu, cone: default from ``config`` (1.0, "point8").
     torsion_limits: soft20 only; scalar, ``(B, n_max)`` or a list of ``(n_i,)`` (metres).
-    volume: also compute the hull volume (qhull); False skips it (volume NaN) and is several
-        times faster: epsilon alone comes from :mod:`~ddgc_bench.metrics.wrench_hull`.
+    volume: also compute the hull volume (the compiled full hull, qhull where it cannot certify
+        one); False skips it (volume NaN) and is faster: epsilon alone comes from
+        :mod:`~ddgc_bench.metrics.wrench_hull`.
     hull: ``"exact"`` or ``"graspit"`` (GraspIt!'s qhull call, failures included; see
         :class:`~ddgc_bench.config.QualityConfig`); default from ``config``.
     Returns :class:`BatchQuality` (epsilon (B,), volume (B,), reasons (B,), counts).
@@ -372,7 +376,12 @@ def epsilon_batch(points, normals, com, max_radius, mask=None, mu: float | None 
         failed = status == wrench_hull.FAIL
         if failed.any():
             log.debug("wrench hull: %d of %d sets not certified; qhull decides", failed.sum(), todo.size)
-        use_qhull = todo if volume else todo[failed]
+        use_qhull = todo[failed]
+        if volume:  # the compiled full hull; qhull where it cannot certify one
+            v, vstatus = wrench_hull.hull_volume(Wt, n_w[todo])
+            done = vstatus == wrench_hull.OK
+            vol[todo[done]] = v[done]
+            use_qhull = np.union1d(use_qhull, todo[~done])
         fallback = set(todo[failed].tolist())
     else:
         fallback = set(todo.tolist())

@@ -20,6 +20,14 @@ set is tried once more with every wrench moved by at most ``JOGGLE_REL ×`` the 
 (qhull's ``QJ`` idea); if that fails too the status is ``FAIL`` and the caller falls back to qhull.
 ``tol = TOL_REL ×`` the largest wrench norm, so epsilon is exact to about that (1e-9 after a joggle;
 qhull's joggled ``QJ`` hull is about 3e-11 off on autograsp contact sets).
+
+:func:`hull_volume` builds the whole hull instead, for the GWS volume: beneath–beyond over every
+wrench with facet adjacency (a new facet's plane from the pencil of its two neighbours across its
+horizon ridge, no elimination), certified the same way (every wrench beneath every facet, every
+facet's plane through its vertices, every ridge between two facets), with the same one joggled
+retry and ``FAIL`` (qhull) where that fails too. On autograsp contact sets it equals qhull's
+unjoggled ``Qt Qx`` hull volume to ~1e-14 relative (qhull's joggled ``QJ``, the volume stored
+before, is up to ~1e-9 off) at about a third of qhull's time.
 """
 
 from __future__ import annotations
@@ -30,7 +38,7 @@ import numpy as np
 
 from ddgc_bench.jit import AVAILABLE, jit
 
-__all__ = ["AVAILABLE", "OK", "OUTSIDE", "FAIL", "TOL_REL", "hull_epsilon"]
+__all__ = ["AVAILABLE", "OK", "OUTSIDE", "FAIL", "TOL_REL", "hull_epsilon", "hull_volume"]
 
 #: status codes of :func:`hull_epsilon`
 OK, OUTSIDE, FAIL = 0, 1, 2
@@ -45,17 +53,20 @@ TOL_REL = 1.0e-11
 _MAX_FACETS = 8192
 _BITS = 12  # ridge keys pack five vertex indices of 12 bits each into an int64
 _MAX_POINTS = 1 << _BITS
+_RIDGE_TABLE = 1 << 14  # slots of the open-addressing table of new ridges (a power of two)
 
 
 @jit
-def _plane(W, v, c, tol, out):
+def _plane(W, v, c, tol, out, sc):
     """Unit normal (into ``out (6,)``) and offset of the hyperplane through the six wrenches
-    ``W[v]``, oriented away from the interior point ``c (6,)`` -> (offset, ok)."""
-    A = np.empty((5, 6))
+    ``W[v]``, oriented away from the interior point ``c (6,)`` -> (offset, ok). ``sc``: the
+    scratch arrays of :func:`_scratch`."""
+    A, perm, x = sc[0], sc[1], sc[2]
     for r in range(5):
         for k in range(6):
             A[r, k] = W[v[r + 1], k] - W[v[0], k]
-    perm = np.arange(6)
+    for k in range(6):
+        perm[k] = k
     for r in range(5):  # Gaussian elimination with full pivoting
         pi, pj, best = r, r, 0.0
         for i in range(r, 5):
@@ -77,7 +88,6 @@ def _plane(W, v, c, tol, out):
             if f != 0.0:
                 for k in range(r, 6):
                     A[i, k] -= f * A[r, k]
-    x = np.empty(6)
     x[5] = 1.0
     for r in range(4, -1, -1):
         s = A[r, 5]
@@ -135,9 +145,17 @@ def _residual(W, i, i0, Q, m, passes, r):
 
 
 @jit
-def _add_facet(W, v, c, tol, fv, fn, fd, alive, f):
+def _scratch():
+    """Work arrays of :func:`_plane` (A, perm, x), the facet vertices being built and
+    :func:`_det6`'s matrix, allocated once per batch."""
+    return (np.empty((5, 6)), np.empty(6, np.int64), np.empty(6), np.empty(6, np.int64),
+            np.empty((6, 6)))
+
+
+@jit
+def _add_facet(W, v, c, tol, fv, fn, fd, alive, f, sc):
     """Store the facet through ``W[v]`` (v sorted) in slot f -> False if its plane is unsound."""
-    d, ok = _plane(W, v, c, tol, fn[f])
+    d, ok = _plane(W, v, c, tol, fn[f], sc)
     if ok:
         for k in range(6):
             fv[f, k] = v[k]
@@ -165,10 +183,12 @@ def _ridge_key(fv, g, omit):
 
 
 @jit
-def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis):
-    """(epsilon, status) of the wrenches ``W[:n] (n, 6)``; the other arguments are scratch."""
-    if n < 7 or n > _MAX_POINTS:
-        return -1.0, _FLAT
+def _start(W, n, fv, fn, fd, alive, chosen, sc):
+    """The initial full-dimensional simplex of the wrenches ``W[:n]``: the wrench farthest from
+    the mean, then greedily the farthest from the affine hull of those chosen; its 7 facets go
+    into slots 0-6. Returns ``(status, tol, interior point c (6,))`` with status ``OK``, ``FAIL``
+    or ``_FLAT`` (no full-dimensional simplex); ``chosen (7,)`` gets the simplex (sorted)."""
+    c = np.zeros(6)
     scale = 0.0
     mean = np.zeros(6)
     for i in range(n):
@@ -178,11 +198,8 @@ def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis):
             mean[k] += W[i, k] / n
         scale = max(scale, math.sqrt(s))
     if not (scale > 0.0):
-        return -1.0, FAIL
+        return FAIL, 0.0, c
     tol = TOL_REL * scale
-    # initial simplex: the wrench farthest from the mean, then greedily the farthest from the
-    # affine hull of those chosen
-    chosen = np.empty(7, np.int64)
     best, i0 = -1.0, 0
     for i in range(n):
         s = 0.0
@@ -200,31 +217,97 @@ def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis):
             if s > best:
                 best, bi = s, i
         if math.sqrt(best) <= 1e-9 * scale:
-            return -1.0, _FLAT  # (nearly) flat: the caller's rank test decides
+            return _FLAT, tol, c  # (nearly) flat: the caller's rank test decides
         s = math.sqrt(_residual(W, bi, i0, Q, step, 2, r))  # twice: an orthonormal basis
         for k in range(6):
             Q[step, k] = r[k] / s
         chosen[step + 1] = bi
-    c = np.zeros(6)
     for t in range(7):
         for k in range(6):
             c[k] += W[chosen[t], k] / 7.0
     chosen.sort()
-    added = np.zeros(n, np.bool_)
-    for t in range(7):
-        added[chosen[t]] = True
-    nf = 0
-    v = np.empty(6, np.int64)
+    v = sc[3]
     for omit in range(7):
         m = 0
         for t in range(7):
             if t != omit:
                 v[m] = chosen[t]
                 m += 1
-        if not _add_facet(W, v, c, tol, fv, fn, fd, alive, nf):
-            return -1.0, FAIL
-        nf += 1
+        if not _add_facet(W, v, c, tol, fv, fn, fd, alive, omit, sc):
+            return FAIL, tol, c
+    return OK, tol, c
+
+
+@jit
+def _cone(W, j, nv, nf, c, tol, fv, fn, fd, alive, keys, vis, sc):
+    """Replace the ``nv`` facets ``vis[:nv]`` that wrench ``W[j]`` sees by the cones from their
+    horizon ridges to it -> the new number of facet slots, or −1 where the facets do not fit or
+    a ridge joins more than two of them (numerically inconsistent)."""
     cap = fv.shape[0]
+    if 6 * nv > keys.shape[0]:
+        return -1
+    nk = 0
+    for t in range(nv):
+        for omit in range(6):
+            keys[nk] = _ridge_key(fv, vis[t], omit)
+            nk += 1
+        alive[vis[t]] = False
+    ks = np.sort(keys[:nk])
+    if nf + nk > cap:  # drop the dead facets first
+        m = 0
+        for g in range(nf):
+            if alive[g]:
+                for k in range(6):
+                    fv[m, k] = fv[g, k]
+                    fn[m, k] = fn[g, k]
+                fd[m] = fd[g]
+                alive[m] = True
+                m += 1
+        nf = m
+        if nf + nk > cap:
+            return -1
+    v = sc[3]
+    a = 0
+    while a < nk:
+        b = a + 1
+        while b < nk and ks[b] == ks[a]:
+            b += 1
+        if b - a > 2:
+            return -1
+        if b - a == 1:  # a horizon ridge: cone it to w*
+            key = ks[a]
+            m = 5
+            placed = False
+            for t in range(5):
+                vi = (key >> (_BITS * t)) & (_MAX_POINTS - 1)
+                if not placed and j > vi:
+                    v[m] = j
+                    m -= 1
+                    placed = True
+                v[m] = vi
+                m -= 1
+            if not placed:
+                v[0] = j
+            if not _add_facet(W, v, c, tol, fv, fn, fd, alive, nf, sc):
+                return -1
+            nf += 1
+        a = b
+    return nf
+
+
+@jit
+def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis, sc):
+    """(epsilon, status) of the wrenches ``W[:n] (n, 6)``; the other arguments are scratch."""
+    if n < 7 or n > _MAX_POINTS:
+        return -1.0, _FLAT
+    chosen = np.empty(7, np.int64)
+    st, tol, c = _start(W, n, fv, fn, fd, alive, chosen, sc)
+    if st != OK:
+        return -1.0, st
+    added = np.zeros(n, np.bool_)
+    for t in range(7):
+        added[chosen[t]] = True
+    nf = 7
     for _ in range(n + 1):
         f, dmin = -1, np.inf
         for g in range(nf):
@@ -250,53 +333,9 @@ def _one_set(W, n, closure_tol, fv, fn, fd, alive, keys, vis):
             if alive[g] and _height(W, j, fn, fd, g) > tol:
                 vis[nv] = g
                 nv += 1
-        if 6 * nv > keys.shape[0]:
+        nf = _cone(W, j, nv, nf, c, tol, fv, fn, fd, alive, keys, vis, sc)
+        if nf < 0:
             return -1.0, FAIL
-        nk = 0
-        for t in range(nv):
-            for omit in range(6):
-                keys[nk] = _ridge_key(fv, vis[t], omit)
-                nk += 1
-            alive[vis[t]] = False
-        ks = np.sort(keys[:nk])
-        if nf + nk > cap:  # drop the dead facets first
-            m = 0
-            for g in range(nf):
-                if alive[g]:
-                    for k in range(6):
-                        fv[m, k] = fv[g, k]
-                        fn[m, k] = fn[g, k]
-                    fd[m] = fd[g]
-                    alive[m] = True
-                    m += 1
-            nf = m
-            if nf + nk > cap:
-                return -1.0, FAIL
-        a = 0
-        while a < nk:
-            b = a + 1
-            while b < nk and ks[b] == ks[a]:
-                b += 1
-            if b - a > 2:
-                return -1.0, FAIL
-            if b - a == 1:  # a horizon ridge: cone it to w*
-                key = ks[a]
-                m = 5
-                placed = False
-                for t in range(5):
-                    vi = (key >> (_BITS * t)) & (_MAX_POINTS - 1)
-                    if not placed and j > vi:
-                        v[m] = j
-                        m -= 1
-                        placed = True
-                    v[m] = vi
-                    m -= 1
-                if not placed:
-                    v[0] = j
-                if not _add_facet(W, v, c, tol, fv, fn, fd, alive, nf):
-                    return -1.0, FAIL
-                nf += 1
-            a = b
         added[j] = True
     return -1.0, FAIL
 
@@ -335,9 +374,10 @@ def _batch(W, counts, closure_tol, jog, eps, status):
     alive = np.zeros(cap, np.bool_)
     keys = np.empty(6 * cap, np.int64)
     vis = np.empty(cap, np.int64)
+    sc = _scratch()
     for b in range(W.shape[0]):
         n = counts[b]
-        e, s = _one_set(W[b], n, closure_tol, fv, fn, fd, alive, keys, vis)
+        e, s = _one_set(W[b], n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
             scale = 0.0
             for i in range(n):
@@ -346,9 +386,241 @@ def _batch(W, counts, closure_tol, jog, eps, status):
             for i in range(n):
                 for k in range(6):
                     Wj[i, k] = W[b, i, k] + JOGGLE_REL * scale * jog[i, k]
-            e, s = _one_set(Wj, n, closure_tol, fv, fn, fd, alive, keys, vis)
+            e, s = _one_set(Wj, n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         eps[b] = e
         status[b] = FAIL if s == _FLAT else s
+
+
+@jit
+def _det6(W, v, c, M):
+    """``det(W[v[k]] − c)`` of six wrenches (Gaussian elimination, partial pivoting; ``M (6,
+    6)`` scratch)."""
+    for r in range(6):
+        for k in range(6):
+            M[r, k] = W[v[r], k] - c[k]
+    det = 1.0
+    for col in range(6):
+        p, best = col, abs(M[col, col])
+        for r in range(col + 1, 6):
+            if abs(M[r, col]) > best:
+                p, best = r, abs(M[r, col])
+        if best == 0.0:
+            return 0.0
+        if p != col:
+            for k in range(6):
+                M[col, k], M[p, k] = M[p, k], M[col, k]
+            det = -det
+        det *= M[col, col]
+        for r in range(col + 1, 6):
+            f = M[r, col] / M[col, col]
+            for k in range(col + 1, 6):
+                M[r, k] -= f * M[col, k]
+    return det
+
+
+@jit
+def _pair_ridge(key, N, q, table, used, nb):
+    """Enter ridge ``key`` of facet N (the one without its vertex q) in the open-addressing
+    ``table (T, 3)`` (rows: key, facet, slot; facet −1 empty, −2 paired); ``used``: the
+    number of rows taken, then their indices. The second facet with the key becomes the first
+    one's neighbour and it its. False for a third (a ridge of more than two facets) or a full
+    table."""
+    T = table.shape[0]
+    if used[0] >= len(used) - 1:
+        return False
+    h = ((key * 0x2545F4914F6CDD1D) >> 40) & (T - 1)  # the product's high bits
+    for _ in range(T):
+        f = table[h, 1]
+        if f == -1:
+            table[h, 0], table[h, 1], table[h, 2] = key, N, q
+            used[0] += 1
+            used[used[0]] = h
+            return True
+        if table[h, 0] == key:
+            if f < 0:
+                return False
+            nb[f, table[h, 2]] = N
+            nb[N, q] = f
+            table[h, 1] = -2
+            return True
+        h = (h + 1) & (T - 1)
+    return False
+
+
+@jit
+def _clear_ridges(table, used):
+    """Empty the ridge table -> whether every ridge entered was paired."""
+    ok = True
+    for u in range(1, used[0] + 1):
+        h = used[u]
+        ok = ok and table[h, 1] == -2
+        table[h, 1] = -1
+    used[0] = 0
+    return ok
+
+
+@jit
+def _full_volume(W, n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis):
+    """(volume, status) of the convex hull of the wrenches ``W[:n] (n, 6)``: beneath–beyond with
+    facet adjacency. Every wrench, farthest from the starting simplex first, replaces the facets
+    it sees by the cones from their horizon ridges to it; a new facet's hyperplane is the one of
+    the pencil of its two neighbours across the horizon ridge (the visible facet and the other)
+    that passes through the wrench. Certified before the volume is returned: every facet's plane
+    passes through its six vertices and has every wrench beneath it (within ``tol``), and every
+    new ridge joins exactly two new facets; else ``FAIL``. The volume is the sum over the facets
+    of the simplices they span with an interior point. ``nb (cap, 6)``: the neighbour across
+    the ridge without each vertex; ``free``, ``seen``, ``vis (cap,)``, ``keys``, ``used``: scratch
+    (:func:`_pair_ridge`)."""
+    if n < 7 or n > _MAX_POINTS:
+        return 0.0, _FLAT
+    cap = fv.shape[0]
+    chosen = np.empty(7, np.int64)
+    st, tol, c = _start(W, n, fv, fn, fd, alive, chosen, sc)
+    if st != OK:
+        return 0.0, st
+    for t in range(7):  # facet t omits chosen[t]; its ridge without chosen[u] is shared with facet u
+        seen[t] = -1
+        for k in range(6):
+            nb[t, k] = k if k < t else k + 1
+    far = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(6):
+            s += (W[i, k] - c[k]) ** 2
+        far[i] = -s
+    for t in range(7):
+        far[chosen[t]] = 0.0  # already vertices: last (they see no facet)
+    nf, n_free = 7, 0
+    for j in np.argsort(far, kind="mergesort"):
+        nv = 0
+        for g in range(nf):
+            if alive[g] and _height(W, j, fn, fd, g) > tol:
+                vis[nv] = g
+                nv += 1
+                seen[g] = j
+        if nv == 0:
+            continue  # inside (or on) the hull so far
+        for t in range(nv):
+            F = vis[t]
+            h1 = _height(W, j, fn, fd, F)
+            for k in range(6):
+                G = nb[F, k]
+                if seen[G] == j:
+                    continue  # both sides visible: the ridge goes
+                if n_free > 0:  # a slot: reuse a dead facet's (not one dying now), else a new one
+                    n_free -= 1
+                    N = free[n_free]
+                else:
+                    if nf >= cap:
+                        return 0.0, FAIL
+                    N = nf
+                    nf += 1
+                seen[N] = -1  # (seen: the wrench a facet was last found visible from)
+                m, placed = 0, False  # vertices: the ridge's and j, sorted
+                for q in range(6):
+                    if q == k:
+                        continue
+                    u = fv[F, q]
+                    if not placed and j < u:
+                        fv[N, m] = j
+                        m += 1
+                        placed = True
+                    fv[N, m] = u
+                    m += 1
+                if not placed:
+                    fv[N, m] = j
+                h2 = _height(W, j, fn, fd, G)
+                nn, dd, dc = 0.0, h1 * fd[G] - h2 * fd[F], 0.0
+                for q in range(6):
+                    x = h1 * fn[G, q] - h2 * fn[F, q]
+                    fn[N, q] = x
+                    nn += x * x
+                nn = math.sqrt(nn)
+                if not (nn > 0.0) or not math.isfinite(nn):
+                    return 0.0, FAIL
+                for q in range(6):
+                    fn[N, q] /= nn
+                    dc += fn[N, q] * c[q]
+                fd[N] = dd / nn
+                if fd[N] - dc <= tol:
+                    return 0.0, FAIL
+                alive[N] = True
+                for q in range(6):  # the other ridges pair up with other new facets'
+                    if fv[N, q] == j:
+                        nb[N, q] = G
+                    elif not _pair_ridge(_ridge_key(fv, N, q), N, q, keys, used, nb):
+                        return 0.0, FAIL
+                for q in range(6):
+                    if nb[G, q] == F:
+                        nb[G, q] = N
+        if not _clear_ridges(keys, used):  # every new ridge joins exactly two new facets
+            return 0.0, FAIL
+        for t in range(nv):
+            alive[vis[t]] = False
+            free[n_free] = vis[t]
+            n_free += 1
+    WT = np.ascontiguousarray(W[:n].T)
+    vol = 0.0
+    for g in range(nf):
+        if not alive[g]:
+            continue
+        hmax = -np.inf
+        for i in range(n):  # every wrench beneath; the plane through its own six
+            h = (((((fn[g, 0] * WT[0, i] + fn[g, 1] * WT[1, i]) + fn[g, 2] * WT[2, i])
+                   + fn[g, 3] * WT[3, i]) + fn[g, 4] * WT[4, i]) + fn[g, 5] * WT[5, i]) - fd[g]
+            hmax = max(hmax, h)
+        if hmax > tol:
+            return 0.0, FAIL
+        for q in range(6):
+            if abs(_height(W, fv[g, q], fn, fd, g)) > tol:
+                return 0.0, FAIL
+        vol += abs(_det6(W, fv[g], c, sc[4]))
+    return vol / 720.0, OK
+
+
+@jit
+def _volume_batch(W, counts, jog, vol, status):
+    cap = 4 * _MAX_FACETS
+    Wj = np.empty((W.shape[1], 6))
+    fv = np.empty((cap, 6), np.int64)
+    fn = np.empty((cap, 6))
+    fd = np.empty(cap)
+    alive = np.zeros(cap, np.bool_)
+    nb = np.empty((cap, 6), np.int64)
+    free = np.empty(cap, np.int64)
+    keys = np.empty((_RIDGE_TABLE, 3), np.int64)
+    keys[:, 1] = -1
+    used = np.zeros(_RIDGE_TABLE // 2, np.int64)
+    seen = np.empty(cap, np.int64)
+    vis = np.empty(cap, np.int64)
+    sc = _scratch()
+    for b in range(W.shape[0]):
+        n = counts[b]
+        v, s = _full_volume(W[b], n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis)
+        if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
+            scale = 0.0
+            for i in range(n):
+                for k in range(6):
+                    scale = max(scale, abs(W[b, i, k]))
+            for i in range(n):
+                for k in range(6):
+                    Wj[i, k] = W[b, i, k] + JOGGLE_REL * scale * jog[i, k]
+            v, s = _full_volume(Wj, n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis)
+        vol[b] = v
+        status[b] = FAIL if s == _FLAT else s
+
+
+def hull_volume(W: np.ndarray, counts: np.ndarray):
+    """6-D convex-hull volume of B wrench sets: ``W (B, M, 6) float64`` whose first ``counts
+    (B,) int`` rows are each set's wrenches. Returns ``volume (B,) float64`` (0 unless status
+    is ``OK``) and ``status (B,) int8``: ``OK`` or ``FAIL`` (not certified: use qhull)."""
+    W = np.ascontiguousarray(W, dtype=np.float64)
+    counts = np.ascontiguousarray(counts, dtype=np.int64)
+    vol = np.zeros(len(W))
+    status = np.full(len(W), FAIL, dtype=np.int8)
+    if len(W):
+        _volume_batch(W, counts, _joggle(W.shape[1]), vol, status)
+    return vol, status
 
 
 def _joggle(m: int) -> np.ndarray:

@@ -8,7 +8,7 @@ from scipy.spatial import ConvexHull
 
 from ddgc_bench.metrics import wrench_hull
 from ddgc_bench.metrics.quality import epsilon_batch, primitive_wrenches
-from ddgc_bench.metrics.wrench_hull import FAIL, OK, OUTSIDE, hull_epsilon
+from ddgc_bench.metrics.wrench_hull import FAIL, OK, OUTSIDE, hull_epsilon, hull_volume
 
 pytestmark = pytest.mark.skipif(not wrench_hull.AVAILABLE, reason="numba not installed")
 
@@ -110,4 +110,60 @@ def test_epsilon_batch_same_epsilon_with_or_without_volume(rng, monkeypatch):
     c = epsilon_batch(p, -p, np.zeros(3), 1.0, m, mu=0.5)
     assert list(c.reasons) == list(b.reasons)
     np.testing.assert_allclose(c.epsilon, b.epsilon, atol=1e-8)
-    np.testing.assert_allclose(c.volume, b.volume, rtol=1e-12)
+    np.testing.assert_allclose(c.volume, b.volume, rtol=1e-8)  # qhull's joggle (QJ) ~1e-9
+
+
+def _exact_volume(points: np.ndarray) -> float:
+    """qhull's volume without joggle (Qt: triangulated, Qx: exact merges)."""
+    return float(ConvexHull(points, qhull_options="Qt Qx").volume)
+
+
+def _padded(sets):
+    W = np.zeros((len(sets), max(len(s) for s in sets), 6))
+    for i, s in enumerate(sets):
+        W[i, :len(s)] = s
+    return W, [len(s) for s in sets]
+
+
+def test_volume_matches_exact_hull_on_contact_sets(rng):
+    """Sphere contacts and box contacts (many coplanar wrenches: the joggled retry), 3 to 7
+    contacts; inside or outside the origin alike."""
+    sets = [_contact_wrenches(rng, int(rng.integers(3, 8)), box=bool(i % 2)) for i in range(30)]
+    vol, status = hull_volume(*_padded(sets))
+    assert (status == OK).mean() > 0.9
+    for s, v, st in zip(sets, vol, status):
+        if st == OK:
+            assert v == pytest.approx(_exact_volume(s), rel=1e-8)
+        else:
+            assert v == 0.0
+
+
+def test_volume_in_general_position_and_closed_form(rng):
+    for m in (7, 12, 40, 90):
+        pts = rng.normal(size=(m, 6)) + rng.normal(size=6)
+        (v,), (st,) = hull_volume(pts[None], [m])
+        assert st == OK and v == pytest.approx(_exact_volume(pts), rel=1e-12)
+    cross = np.vstack([np.eye(6), -np.eye(6)]) * 2.0  # volume 2^6 a^6 / 6!
+    (v,), (st,) = hull_volume(cross[None], [12])
+    assert st == OK and v == pytest.approx(64 * 2.0 ** 6 / 720, rel=1e-13)
+    cube = np.array(np.meshgrid(*[[0.0, 1.0]] * 6, indexing="ij")).reshape(6, -1).T  # 64 corners
+    (v,), (st,) = hull_volume(cube[None], [64])
+    assert st == OK and v == pytest.approx(1.0, rel=1e-8)
+
+
+def test_volume_of_flat_and_small_sets_is_left_to_qhull(rng):
+    flat = rng.normal(size=(20, 6))
+    flat[:, 5] = 0.0
+    W = np.zeros((2, 20, 6))
+    W[0], W[1, :6] = flat, np.eye(6)
+    vol, status = hull_volume(W, [20, 6])
+    assert list(status) == [FAIL, FAIL] and list(vol) == [0.0, 0.0]
+
+
+def test_volume_batch_rows_are_independent(rng):
+    sets = [_contact_wrenches(rng, 5, box=bool(i % 3 == 0)) for i in range(12)]
+    W, counts = _padded(sets)
+    vol, status = hull_volume(W, counts)
+    for i, s in enumerate(sets):
+        v1, s1 = hull_volume(s[None], [len(s)])
+        assert v1[0] == vol[i] and s1[0] == status[i]
