@@ -23,6 +23,11 @@ decisions in the same order:
   with the smallest signed distance below the contact threshold, ties: the first in tree order)
   without refining the link's other points.
 
+Each exact distance is the numpy path's call (the nearest face searched within the point's
+certified bound, and everything where none is within it): a search started from a tighter bound
+(the last nearest face, or the running minimum) is faster but can end on the other of two faces
+whose distances differ in the last bits, as box and face distances round differently.
+
 The link poses are composed here (``hand_T_knuckle`` once per finger, then the two flexion
 joints), so they differ from numpy's matrix products by rounding only (about 1e-17 m).
 """
@@ -35,7 +40,6 @@ import numpy as np
 
 from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_feature
 from ddgc_bench.geometry.packed_fields import trilinear
-from ddgc_bench.geometry.triangles import _pair
 from ddgc_bench.jit import jit
 
 __all__ = ["field_arrays", "tree_arrays", "tree_min", "tree_min_batch", "close_fingers",
@@ -118,35 +122,19 @@ def _bounds(x, y, z, grid):
 
 
 @jit
-def _nearest_from(px, py, pz, bound2, warm, nlo, nhi, child, start, count, order, T, stack):
-    """:func:`~ddgc_bench.geometry.bvh.bvh_nearest_one` with its bound tightened by the
-    distance to face ``warm`` (the last nearest face, usually still the nearest or close to it),
-    which prunes the search; the same face and distance as with ``bound2`` alone (the boxes it
-    prunes more hold no face as near as the nearest, and the others are searched in the same
-    order, so the first of equally near faces is still the one found)."""
-    if warm >= 0:
-        dw, _ = _pair(px, py, pz, T, warm)
-        bound2 = min(bound2, dw)
-    f, dd = bvh_nearest_one(px, py, pz, bound2, nlo, nhi, child, start, count, order, T, stack)
-    if f < 0:
-        f, dd = bvh_nearest_one(px, py, pz, np.inf, nlo, nhi, child, start, count, order, T, stack)
-    return f, dd
-
-
-@jit
-def _refine(x, y, z, lo, up, grid, bvh, stack, warm):
+def _refine(x, y, z, lo, up, grid, bvh, stack):
     """:meth:`~ddgc_bench.geometry.fields.RefinedGridField.refine` of one point with bounds
     ``lo, up``: the exact signed distance where the bounds do not rule out ``|d| <
-    exact_within``, else the coarse value clamped into the bounds. ``warm (1,)``: the last
-    nearest face (updated)."""
+    exact_within`` (the nearest face searched within the certified bound, as there), else the
+    coarse value clamped into the bounds."""
     ew = grid[7]
     if not (lo < ew and up > -ew):
         return min(max(_bounds(x, y, z, grid)[0], lo), up)
     nlo, nhi, child, start, count, order, T, VN, EN = bvh
     bound = max(abs(lo), abs(up)) * (1.0 + 1e-9) + 1e-12
-    f, dd = _nearest_from(x, y, z, bound * bound, warm[0], nlo, nhi, child, start, count, order, T,
-                          stack)
-    warm[0] = f
+    f, dd = bvh_nearest_one(x, y, z, bound * bound, nlo, nhi, child, start, count, order, T, stack)
+    if f < 0:
+        f, dd = bvh_nearest_one(x, y, z, np.inf, nlo, nhi, child, start, count, order, T, stack)
     dist = math.sqrt(dd)
     if lo > 0.0:
         return dist
@@ -164,21 +152,24 @@ def _refine(x, y, z, lo, up, grid, bvh, stack, warm):
 
 
 @jit
-def _walk(R, t, tree, L, band, grid, cur, nxt):
+def _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP):
     """The node levels of the sphere tree for one pose: the leaf nodes left (in ``cur`` or
-    ``nxt``, returned) and their count, and the smallest lower bound of the culled nodes."""
+    ``nxt``, returned) and their count, and the smallest lower bound of the culled nodes.
+    Each level's node centres are bounded together (:func:`_bound_points`)."""
     _, _, centres, offsets, radii, fan, n_levels, _ = tree
     lower = np.inf
     cur[0] = 0
     n = 1
     for li in range(n_levels):
-        k = 0
         for i in range(n):
             c = offsets[li] + cur[i]
-            px = ((R[0, 0] * centres[c, 0] + R[0, 2] * centres[c, 2]) + R[0, 1] * centres[c, 1]) + t[0]
-            py = ((R[1, 0] * centres[c, 0] + R[1, 2] * centres[c, 2]) + R[1, 1] * centres[c, 1]) + t[1]
-            pz = ((R[2, 0] * centres[c, 0] + R[2, 2] * centres[c, 2]) + R[2, 1] * centres[c, 1]) + t[2]
-            lb = _bounds(px, py, pz, grid)[1] - L * radii[c]
+            P[i, 0] = ((R[0, 0] * centres[c, 0] + R[0, 2] * centres[c, 2]) + R[0, 1] * centres[c, 1]) + t[0]
+            P[i, 1] = ((R[1, 0] * centres[c, 0] + R[1, 2] * centres[c, 2]) + R[1, 1] * centres[c, 1]) + t[1]
+            P[i, 2] = ((R[2, 0] * centres[c, 0] + R[2, 2] * centres[c, 2]) + R[2, 1] * centres[c, 1]) + t[2]
+        _bound_points(P, n, grid, CS, A, D, LO, UP)
+        k = 0
+        for i in range(n):
+            lb = LO[i] - L * radii[offsets[li] + cur[i]]
             if lb >= band:
                 lower = min(lower, lb)
             else:
@@ -202,44 +193,34 @@ def _first_min(a, b):
 
 
 @jit
-def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
-    """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (``LO``, ``UP``: the
-    certified bounds of :func:`_bounds`, the same numbers); returns the number of points.
-    Two passes: the grid lookups point by point, then the corner distances and bounds in a loop
-    that the compiler vectorises (most of the work of a query)."""
-    pts, leaf = tree[0], tree[1]
+def _bound_points(P, m, grid, CS, A, D, LO, UP):
+    """The certified bounds ``LO``, ``UP`` of the points ``P[:m]`` (those of :func:`_bounds`,
+    the same numbers). Two passes: the grid lookups point by point, then the corner distances
+    and bounds in a loop that the compiler vectorises (most of the work of a query)."""
     origin, spacing, hi, shape, strides, flat, floor, _ = grid
     sx, sy = strides[0], strides[1]
-    m = 0
-    for a in range(n):
-        base = nodes[a] * leaf
-        for p in range(leaf):
-            x, y, z = pts[base + p, 0], pts[base + p, 1], pts[base + p, 2]
-            px = ((R[0, 0] * x + R[0, 2] * z) + R[0, 1] * y) + t[0]
-            py = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
-            pz = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
-            P[m, 0], P[m, 1], P[m, 2] = px, py, pz
-            qx = min(max(px, origin[0]), hi[0])
-            qy = min(max(py, origin[1]), hi[1])
-            qz = min(max(pz, origin[2]), hi[2])
-            dx, dy, dz = px - qx, py - qy, pz - qz
-            outside = dx != 0.0 or dy != 0.0 or dz != 0.0
-            D[m] = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else -1.0
-            ix = min(np.int64((qx - origin[0]) / spacing[0]), shape[0] - 2)
-            iy = min(np.int64((qy - origin[1]) / spacing[1]), shape[1] - 2)
-            iz = min(np.int64((qz - origin[2]) / spacing[2]), shape[2] - 2)
-            b = ix * sx + iy * sy + iz
-            CS[0, m], CS[1, m] = flat[b], flat[b + 1]
-            CS[2, m], CS[3, m] = flat[b + sy], flat[b + sy + 1]
-            CS[4, m], CS[5, m] = flat[b + sx], flat[b + sx + 1]
-            CS[6, m], CS[7, m] = flat[b + sx + sy], flat[b + sx + sy + 1]
-            A[0, m] = qx - (origin[0] + ix * spacing[0])
-            A[1, m] = qx - (origin[0] + (ix + 1) * spacing[0])
-            A[2, m] = qy - (origin[1] + iy * spacing[1])
-            A[3, m] = qy - (origin[1] + (iy + 1) * spacing[1])
-            A[4, m] = qz - (origin[2] + iz * spacing[2])
-            A[5, m] = qz - (origin[2] + (iz + 1) * spacing[2])
-            m += 1
+    for i in range(m):
+        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
+        qx = min(max(px, origin[0]), hi[0])
+        qy = min(max(py, origin[1]), hi[1])
+        qz = min(max(pz, origin[2]), hi[2])
+        dx, dy, dz = px - qx, py - qy, pz - qz
+        outside = dx != 0.0 or dy != 0.0 or dz != 0.0
+        D[i] = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else -1.0
+        ix = min(np.int64((qx - origin[0]) / spacing[0]), shape[0] - 2)
+        iy = min(np.int64((qy - origin[1]) / spacing[1]), shape[1] - 2)
+        iz = min(np.int64((qz - origin[2]) / spacing[2]), shape[2] - 2)
+        b = ix * sx + iy * sy + iz
+        CS[0, i], CS[1, i] = flat[b], flat[b + 1]
+        CS[2, i], CS[3, i] = flat[b + sy], flat[b + sy + 1]
+        CS[4, i], CS[5, i] = flat[b + sx], flat[b + sx + 1]
+        CS[6, i], CS[7, i] = flat[b + sx + sy], flat[b + sx + sy + 1]
+        A[0, i] = qx - (origin[0] + ix * spacing[0])
+        A[1, i] = qx - (origin[0] + (ix + 1) * spacing[0])
+        A[2, i] = qy - (origin[1] + iy * spacing[1])
+        A[3, i] = qy - (origin[1] + (iy + 1) * spacing[1])
+        A[4, i] = qz - (origin[2] + iz * spacing[2])
+        A[5, i] = qz - (origin[2] + (iz + 1) * spacing[2])
     for i in range(m):
         xx0, xx1 = A[0, i] * A[0, i], A[1, i] * A[1, i]
         yy0, yy1 = A[2, i] * A[2, i], A[3, i] * A[3, i]
@@ -272,7 +253,36 @@ def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
         out = d >= 0.0  # outside the grid box: 1-Lipschitz from the box, mesh floor inside it
         LO[i] = _first_max(lo - d, d + floor) if out else lo
         UP[i] = up + d if out else up
+
+
+@jit
+def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
+    """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (:func:`_bound_points`);
+    returns the number of points."""
+    pts, leaf = tree[0], tree[1]
+    m = 0
+    for a in range(n):
+        base = nodes[a] * leaf
+        for p in range(leaf):
+            x, y, z = pts[base + p, 0], pts[base + p, 1], pts[base + p, 2]
+            P[m, 0] = ((R[0, 0] * x + R[0, 2] * z) + R[0, 1] * y) + t[0]
+            P[m, 1] = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
+            P[m, 2] = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
+            m += 1
+    _bound_points(P, m, grid, CS, A, D, LO, UP)
     return m
+
+
+@jit
+def _select(LO, cand, j, nc):
+    """Move the candidate with the smallest lower bound of ``cand[j:nc]`` to position j and
+    return it (the candidates are refined in increasing lower bound, usually one or two)."""
+    b = j
+    for q in range(j + 1, nc):
+        if LO[cand[q]] < LO[cand[b]]:
+            b = q
+    cand[j], cand[b] = cand[b], cand[j]
+    return cand[j]
 
 
 class Scratch:
@@ -284,7 +294,7 @@ class Scratch:
         self.arrays = (np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64),
                        np.empty((n_pts, 3)), np.empty((8, n_pts)), np.empty((6, n_pts)),
                        np.empty(n_pts), np.empty(n_pts), np.empty(n_pts),
-                       np.empty(n_pts, np.int64), np.empty(128, np.int64), np.full(1, -1, np.int64))
+                       np.empty(n_pts, np.int64), np.empty(128, np.int64))
 
 
 @jit
@@ -292,8 +302,8 @@ def tree_min(R, t, tree, L, band, grid, bvh, scratch):
     """The minimum signed distance of the tree's points posed by ``R (3, 3)``, ``t (3,)``:
     :meth:`~ddgc_bench.sim.hand_points.PointTree.query`'s value on a refined field (exact where
     below ``band``, else the same lower bound)."""
-    cur, nxt, P, CS, A, D, LO, UP, cand, stack, warm = scratch
-    nodes, n, lower = _walk(R, t, tree, L, band, grid, cur, nxt)
+    cur, nxt, P, CS, A, D, LO, UP, cand, stack = scratch
+    nodes, n, lower = _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP)
     if n == 0:
         return lower
     m = _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP)
@@ -312,13 +322,13 @@ def tree_min(R, t, tree, L, band, grid, bvh, scratch):
             other = min(other, LO[i])
     if nc == 0:
         return other
-    order = np.argsort(LO[cand[:nc]])
     best = np.inf
     for j in range(nc):
-        i = cand[order[j]]
-        if LO[i] > min(best, other) + _MARGIN:  # every later one has an exact value above it
+        i = _select(LO, cand, j, nc)
+        cutoff = min(best, other)
+        if LO[i] > cutoff + _MARGIN:  # every later one has an exact value above it
             break
-        best = min(best, _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack, warm))
+        best = min(best, _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack))
     return min(best, other)
 
 
@@ -337,12 +347,12 @@ def tree_contacts(rot, tr, tree, L, band, threshold, grid, bvh, scratch, point, 
     points with signed distance below ``threshold``, the one with the smallest (ties: the first
     in tree order) -> ``found (R,) bool``, its posed coordinates in ``point (R, 3)`` and its
     signed distance in ``dist (R,)``. ``threshold <= band``."""
-    cur, nxt, P, CS, A, D, LO, UP, cand, stack, warm = scratch
+    cur, nxt, P, CS, A, D, LO, UP, cand, stack = scratch
     real = tree[7]
     leaf = tree[1]
     found = np.zeros(rot.shape[0], np.bool_)
     for r in range(rot.shape[0]):
-        nodes, n, _ = _walk(rot[r], tr[r], tree, L, band, grid, cur, nxt)
+        nodes, n, _ = _walk(rot[r], tr[r], tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP)
         if n == 0:
             continue
         m = _leaf_bounds(rot[r], tr[r], tree, grid, nodes, n, P, CS, A, D, LO, UP)
@@ -353,13 +363,12 @@ def tree_contacts(rot, tr, tree, L, band, threshold, grid, bvh, scratch, point, 
                 nc += 1
         if nc == 0:
             continue
-        order = np.argsort(LO[cand[:nc]])
         best, bi = threshold, -1
         for j in range(nc):
-            i = cand[order[j]]
+            i = _select(LO, cand, j, nc)
             if LO[i] > best + _MARGIN:
                 break
-            v = _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack, warm)
+            v = _refine(P[i, 0], P[i, 1], P[i, 2], LO[i], UP[i], grid, bvh, stack)
             if v < best or (v == best and bi >= 0 and i < bi):
                 best, bi = v, i
         if bi >= 0:
