@@ -202,6 +202,21 @@ def closest_feature(px, py, pz, T, f):
 
 
 @jit
+def closest_side(px, py, pz, T, VN, EN, f):
+    """The closest point ``(x, y, z)`` of face f to a point and the side of the surface the point
+    is on (+1 outside, −1 inside) by the closest feature's pseudo-normal (the face normal, or
+    the vertex or edge pseudo-normal ``VN``, ``EN`` of :func:`pseudo_normals`)."""
+    cx, cy, cz, feat = closest_feature(px, py, pz, T, f)
+    if feat == 0:
+        nx, ny, nz = T[9, f], T[10, f], T[11, f]
+    elif feat <= 3:
+        nx, ny, nz = VN[f, feat - 1, 0], VN[f, feat - 1, 1], VN[f, feat - 1, 2]
+    else:
+        nx, ny, nz = EN[f, feat - 4, 0], EN[f, feat - 4, 1], EN[f, feat - 4, 2]
+    return cx, cy, cz, 1.0 if (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz >= 0.0 else -1.0
+
+
+@jit
 def _nearest_kernel(P, bound, nlo, nhi, child, start, count, order, T, VN, EN, dist, face, closest, side):
     stack = np.empty(_STACK, np.int64)
     for i in range(P.shape[0]):
@@ -209,17 +224,10 @@ def _nearest_kernel(P, bound, nlo, nhi, child, start, count, order, T, VN, EN, d
         f, dd = bvh_nearest_one(px, py, pz, bound[i], nlo, nhi, child, start, count, order, T, stack)
         if f < 0:  # nothing within the bound (it was not one): search everything
             f, dd = bvh_nearest_one(px, py, pz, np.inf, nlo, nhi, child, start, count, order, T, stack)
-        cx, cy, cz, feat = closest_feature(px, py, pz, T, f)
-        if feat == 0:
-            nx, ny, nz = T[9, f], T[10, f], T[11, f]
-        elif feat <= 3:
-            nx, ny, nz = VN[f, feat - 1, 0], VN[f, feat - 1, 1], VN[f, feat - 1, 2]
-        else:
-            nx, ny, nz = EN[f, feat - 4, 0], EN[f, feat - 4, 1], EN[f, feat - 4, 2]
+        cx, cy, cz, side[i] = closest_side(px, py, pz, T, VN, EN, f)
         dist[i] = math.sqrt(dd)
         face[i] = f
         closest[i, 0], closest[i, 1], closest[i, 2] = cx, cy, cz
-        side[i] = 1.0 if (px - cx) * nx + (py - cy) * ny + (pz - cz) * nz >= 0.0 else -1.0
 
 
 class TriangleBVH:

@@ -30,8 +30,8 @@ import numpy as np
 
 from ddgc_bench.jit import jit
 
-__all__ = ["PackedFields", "PLANE", "GRID", "trilinear", "coarse_values", "leaf_bounds", "union_value",
-           "walk_nodes"]
+__all__ = ["PackedFields", "PLANE", "GRID", "trilinear", "box_clamp", "cell_corners", "corner_bounds",
+           "coarse_values", "leaf_bounds", "union_value", "walk_nodes"]
 
 PLANE, GRID = 0, 1  #: leaf kinds
 
@@ -57,6 +57,80 @@ def trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz):
 
 #: :func:`trilinear` as plain Python, for numpy arrays (numba's dispatcher keeps it as ``py_func``)
 trilinear_arrays = getattr(trilinear, "py_func", trilinear)
+
+
+@jit
+def box_clamp(x, y, z, ox, oy, oz, hx, hy, hz):
+    """A point clamped into a grid's box ``[o, h]``: ``(qx, qy, qz, distance to the box,
+    outside)`` (the distance is 0 inside)."""
+    qx = min(max(x, ox), hx)
+    qy = min(max(y, oy), hy)
+    qz = min(max(z, oz), hz)
+    dx, dy, dz = x - qx, y - qy, z - qz
+    outside = dx != 0.0 or dy != 0.0 or dz != 0.0
+    dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
+    return qx, qy, qz, dist, outside
+
+
+@jit
+def cell_corners(qx, qy, qz, ox, oy, oz, sx_, sy_, sz_, nx, ny, nz, sx, sy, base, flat):
+    """The grid cell of a point ``q`` inside the box (origin o, spacing s, shape n, strides sx,
+    sy (z: 1), values ``flat[base:]``): ``(ix, iy, iz, tx, ty, tz, corners)`` with the cell's
+    8 corner values in :func:`trilinear`'s order."""
+    fx = (qx - ox) / sx_
+    fy = (qy - oy) / sy_
+    fz = (qz - oz) / sz_
+    ix = min(np.int64(fx), nx - 2)
+    iy = min(np.int64(fy), ny - 2)
+    iz = min(np.int64(fz), nz - 2)
+    b = base + ix * sx + iy * sy + iz
+    c = (flat[b], flat[b + 1], flat[b + sy], flat[b + sy + 1],
+         flat[b + sx], flat[b + sx + 1], flat[b + sx + sy], flat[b + sx + sy + 1])
+    return ix, iy, iz, fx - ix, fy - iy, fz - iz, c
+
+
+@jit
+def corner_bounds(c, qx, qy, qz, ix, iy, iz, ox, oy, oz, sx_, sy_, sz_):
+    """Certified bounds ``(lo, up)`` of an exact signed distance at ``q`` from the exact values
+    ``c`` (8, :func:`cell_corners`' order) at the corners of its cell ``(ix, iy, iz)``: the
+    distance is 1-Lipschitz, so each corner k bounds it by ``c_k ∓ |q − node_k|``."""
+    ax0 = qx - (ox + ix * sx_)
+    ax1 = qx - (ox + (ix + 1) * sx_)
+    ay0 = qy - (oy + iy * sy_)
+    ay1 = qy - (oy + (iy + 1) * sy_)
+    az0 = qz - (oz + iz * sz_)
+    az1 = qz - (oz + (iz + 1) * sz_)
+    xx0, xx1, yy0, yy1 = ax0 * ax0, ax1 * ax1, ay0 * ay0, ay1 * ay1
+    zz0, zz1 = az0 * az0, az1 * az1
+    r000 = math.sqrt(xx0 + yy0 + zz0)
+    r001 = math.sqrt(xx0 + yy0 + zz1)
+    r010 = math.sqrt(xx0 + yy1 + zz0)
+    r011 = math.sqrt(xx0 + yy1 + zz1)
+    r100 = math.sqrt(xx1 + yy0 + zz0)
+    r101 = math.sqrt(xx1 + yy0 + zz1)
+    r110 = math.sqrt(xx1 + yy1 + zz0)
+    r111 = math.sqrt(xx1 + yy1 + zz1)
+    # max() and min() of the eight, as selects (the first of equal ones, as max() keeps), which
+    # a loop over points can vectorise
+    lo = _first_max(_first_max(_first_max(_first_max(_first_max(_first_max(_first_max(
+        c[0] - r000, c[1] - r001), c[2] - r010), c[3] - r011), c[4] - r100), c[5] - r101),
+        c[6] - r110), c[7] - r111)
+    up = _first_min(_first_min(_first_min(_first_min(_first_min(_first_min(_first_min(
+        c[0] + r000, c[1] + r001), c[2] + r010), c[3] + r011), c[4] + r100), c[5] + r101),
+        c[6] + r110), c[7] + r111)
+    return lo, up
+
+
+@jit
+def _first_max(a, b):
+    """``max(a, b)``: a unless b is greater."""
+    return b if b > a else a
+
+
+@jit
+def _first_min(a, b):
+    """``min(a, b)``: a unless b is smaller."""
+    return b if b < a else a
 
 COARSE, VALUE, LOWER, BOUNDS = 0, 1, 2, 3
 
@@ -93,12 +167,8 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                 v = z - height[m]
                 lo_v, up_v = v, v
             else:
-                qx = min(max(x, origin[m, 0]), hi[m, 0])
-                qy = min(max(y, origin[m, 1]), hi[m, 1])
-                qz = min(max(z, origin[m, 2]), hi[m, 2])
-                dx, dy, dz = x - qx, y - qy, z - qz
-                outside = dx != 0.0 or dy != 0.0 or dz != 0.0
-                dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
+                qx, qy, qz, dist, outside = box_clamp(x, y, z, origin[m, 0], origin[m, 1], origin[m, 2],
+                                                      hi[m, 0], hi[m, 1], hi[m, 2])
                 # shrunk by a relative 1e-9 so that rounding cannot lift the bound above the value
                 if (not every and outside and umin < np.inf
                         and dist * (1.0 - 1e-9) + floor[m] - 1e-12 > umin):
@@ -106,44 +176,17 @@ def _kernel(P, mode, posed, rot, tr, kind, height, origin, spacing, hi, shape, s
                     lo[i, m] = np.inf
                     up[i, m] = np.inf
                     continue
-                fx = (qx - origin[m, 0]) / spacing[m, 0]
-                fy = (qy - origin[m, 1]) / spacing[m, 1]
-                fz = (qz - origin[m, 2]) / spacing[m, 2]
-                ix = min(np.int64(fx), shape[m, 0] - 2)
-                iy = min(np.int64(fy), shape[m, 1] - 2)
-                iz = min(np.int64(fz), shape[m, 2] - 2)
-                tx, ty, tz = fx - ix, fy - iy, fz - iz
-                sx, sy = strides[m, 0], strides[m, 1]
-                b = offset[m] + ix * sx + iy * sy + iz
-                c000, c001 = flat[b], flat[b + 1]
-                c010, c011 = flat[b + sy], flat[b + sy + 1]
-                c100, c101 = flat[b + sx], flat[b + sx + 1]
-                c110, c111 = flat[b + sx + sy], flat[b + sx + sy + 1]
-                v = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)[0]
+                ix, iy, iz, tx, ty, tz, c = cell_corners(
+                    qx, qy, qz, origin[m, 0], origin[m, 1], origin[m, 2], spacing[m, 0], spacing[m, 1],
+                    spacing[m, 2], shape[m, 0], shape[m, 1], shape[m, 2], strides[m, 0], strides[m, 1],
+                    offset[m], flat)
+                v = trilinear(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], tx, ty, tz)[0]
                 if outside:
                     v = v + dist
                 lo_v, up_v = v, v
                 if band[m] > -np.inf:  # refined: |d(q) − d(node)| <= |q − node| at each corner
-                    ax0 = qx - (origin[m, 0] + ix * spacing[m, 0])
-                    ax1 = qx - (origin[m, 0] + (ix + 1) * spacing[m, 0])
-                    ay0 = qy - (origin[m, 1] + iy * spacing[m, 1])
-                    ay1 = qy - (origin[m, 1] + (iy + 1) * spacing[m, 1])
-                    az0 = qz - (origin[m, 2] + iz * spacing[m, 2])
-                    az1 = qz - (origin[m, 2] + (iz + 1) * spacing[m, 2])
-                    xx0, xx1, yy0, yy1 = ax0 * ax0, ax1 * ax1, ay0 * ay0, ay1 * ay1
-                    zz0, zz1 = az0 * az0, az1 * az1
-                    r000 = math.sqrt(xx0 + yy0 + zz0)
-                    r001 = math.sqrt(xx0 + yy0 + zz1)
-                    r010 = math.sqrt(xx0 + yy1 + zz0)
-                    r011 = math.sqrt(xx0 + yy1 + zz1)
-                    r100 = math.sqrt(xx1 + yy0 + zz0)
-                    r101 = math.sqrt(xx1 + yy0 + zz1)
-                    r110 = math.sqrt(xx1 + yy1 + zz0)
-                    r111 = math.sqrt(xx1 + yy1 + zz1)
-                    lo_v = max(c000 - r000, c001 - r001, c010 - r010, c011 - r011,
-                               c100 - r100, c101 - r101, c110 - r110, c111 - r111)
-                    up_v = min(c000 + r000, c001 + r001, c010 + r010, c011 + r011,
-                               c100 + r100, c101 + r101, c110 + r110, c111 + r111)
+                    lo_v, up_v = corner_bounds(c, qx, qy, qz, ix, iy, iz, origin[m, 0], origin[m, 1],
+                                               origin[m, 2], spacing[m, 0], spacing[m, 1], spacing[m, 2])
                     if outside:  # 1-Lipschitz from q, and the mesh lies floor inside the box
                         lo_v = max(lo_v - dist, dist + floor[m])
                         up_v = up_v + dist

@@ -365,6 +365,20 @@ def _certified(W, n, added, fv, fn, fd, alive, nf, keys, tol):
 
 
 @jit
+def _joggled(W, n, jog, Wj):
+    """``Wj[:n]`` = the wrenches ``W[:n]`` each moved by ``JOGGLE_REL`` × the largest coordinate
+    × ``jog`` (fixed offsets in [−1, 1])."""
+    scale = 0.0
+    for i in range(n):
+        for k in range(6):
+            scale = max(scale, abs(W[i, k]))
+    for i in range(n):
+        for k in range(6):
+            Wj[i, k] = W[i, k] + JOGGLE_REL * scale * jog[i, k]
+    return Wj
+
+
+@jit
 def _batch(W, counts, closure_tol, jog, eps, status):
     cap = _MAX_FACETS
     Wj = np.empty((W.shape[1], 6))
@@ -379,14 +393,7 @@ def _batch(W, counts, closure_tol, jog, eps, status):
         n = counts[b]
         e, s = _one_set(W[b], n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
-            scale = 0.0
-            for i in range(n):
-                for k in range(6):
-                    scale = max(scale, abs(W[b, i, k]))
-            for i in range(n):
-                for k in range(6):
-                    Wj[i, k] = W[b, i, k] + JOGGLE_REL * scale * jog[i, k]
-            e, s = _one_set(Wj, n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
+            e, s = _one_set(_joggled(W[b], n, jog, Wj), n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         eps[b] = e
         status[b] = FAIL if s == _FLAT else s
 
@@ -598,14 +605,8 @@ def _volume_batch(W, counts, jog, vol, status):
         n = counts[b]
         v, s = _full_volume(W[b], n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis)
         if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
-            scale = 0.0
-            for i in range(n):
-                for k in range(6):
-                    scale = max(scale, abs(W[b, i, k]))
-            for i in range(n):
-                for k in range(6):
-                    Wj[i, k] = W[b, i, k] + JOGGLE_REL * scale * jog[i, k]
-            v, s = _full_volume(Wj, n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis)
+            v, s = _full_volume(_joggled(W[b], n, jog, Wj), n, fv, fn, fd, alive, nb, free, keys, used,
+                                sc, seen, vis)
         vol[b] = v
         status[b] = FAIL if s == _FLAT else s
 

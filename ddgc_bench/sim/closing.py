@@ -38,8 +38,8 @@ import math
 
 import numpy as np
 
-from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_feature
-from ddgc_bench.geometry.packed_fields import trilinear
+from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_side
+from ddgc_bench.geometry.packed_fields import box_clamp, cell_corners, corner_bounds, trilinear
 from ddgc_bench.jit import jit
 
 __all__ = ["field_arrays", "tree_arrays", "tree_min", "tree_min_batch", "close_fingers",
@@ -69,56 +69,15 @@ def tree_arrays(tree) -> tuple:
 
 
 @jit
-def _bounds(x, y, z, grid):
-    """Trilinear value and certified bounds of a refined grid at one point (the arithmetic of
-    :func:`~ddgc_bench.geometry.packed_fields._kernel` for one unposed refined leaf)."""
-    origin, spacing, hi, shape, strides, flat, floor, _ = grid
-    qx = min(max(x, origin[0]), hi[0])
-    qy = min(max(y, origin[1]), hi[1])
-    qz = min(max(z, origin[2]), hi[2])
-    dx, dy, dz = x - qx, y - qy, z - qz
-    outside = dx != 0.0 or dy != 0.0 or dz != 0.0
-    dist = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else 0.0
-    fx = (qx - origin[0]) / spacing[0]
-    fy = (qy - origin[1]) / spacing[1]
-    fz = (qz - origin[2]) / spacing[2]
-    ix = min(np.int64(fx), shape[0] - 2)
-    iy = min(np.int64(fy), shape[1] - 2)
-    iz = min(np.int64(fz), shape[2] - 2)
-    tx, ty, tz = fx - ix, fy - iy, fz - iz
-    sx, sy = strides[0], strides[1]
-    b = ix * sx + iy * sy + iz
-    c000, c001 = flat[b], flat[b + 1]
-    c010, c011 = flat[b + sy], flat[b + sy + 1]
-    c100, c101 = flat[b + sx], flat[b + sx + 1]
-    c110, c111 = flat[b + sx + sy], flat[b + sx + sy + 1]
-    v = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)[0]
-    if outside:
-        v = v + dist
-    ax0 = qx - (origin[0] + ix * spacing[0])
-    ax1 = qx - (origin[0] + (ix + 1) * spacing[0])
-    ay0 = qy - (origin[1] + iy * spacing[1])
-    ay1 = qy - (origin[1] + (iy + 1) * spacing[1])
-    az0 = qz - (origin[2] + iz * spacing[2])
-    az1 = qz - (origin[2] + (iz + 1) * spacing[2])
-    xx0, xx1, yy0, yy1 = ax0 * ax0, ax1 * ax1, ay0 * ay0, ay1 * ay1
-    zz0, zz1 = az0 * az0, az1 * az1
-    r000 = math.sqrt(xx0 + yy0 + zz0)
-    r001 = math.sqrt(xx0 + yy0 + zz1)
-    r010 = math.sqrt(xx0 + yy1 + zz0)
-    r011 = math.sqrt(xx0 + yy1 + zz1)
-    r100 = math.sqrt(xx1 + yy0 + zz0)
-    r101 = math.sqrt(xx1 + yy0 + zz1)
-    r110 = math.sqrt(xx1 + yy1 + zz0)
-    r111 = math.sqrt(xx1 + yy1 + zz1)
-    lo = max(c000 - r000, c001 - r001, c010 - r010, c011 - r011,
-             c100 - r100, c101 - r101, c110 - r110, c111 - r111)
-    up = min(c000 + r000, c001 + r001, c010 + r010, c011 + r011,
-             c100 + r100, c101 + r101, c110 + r110, c111 + r111)
-    if outside:
-        lo = max(lo - dist, dist + floor)
-        up = up + dist
-    return v, lo, up
+def _coarse(x, y, z, grid):
+    """The refined grid's trilinear value at one point (plus the distance to the box outside it)."""
+    origin, spacing, hi, shape, strides, flat, _, _ = grid
+    qx, qy, qz, dist, outside = box_clamp(x, y, z, origin[0], origin[1], origin[2], hi[0], hi[1], hi[2])
+    _, _, _, tx, ty, tz, c = cell_corners(qx, qy, qz, origin[0], origin[1], origin[2], spacing[0],
+                                          spacing[1], spacing[2], shape[0], shape[1], shape[2],
+                                          strides[0], strides[1], 0, flat)
+    v = trilinear(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], tx, ty, tz)[0]
+    return v + dist if outside else v
 
 
 @jit
@@ -129,7 +88,7 @@ def _refine(x, y, z, lo, up, grid, bvh, stack):
     coarse value clamped into the bounds."""
     ew = grid[7]
     if not (lo < ew and up > -ew):
-        return min(max(_bounds(x, y, z, grid)[0], lo), up)
+        return min(max(_coarse(x, y, z, grid), lo), up)
     nlo, nhi, child, start, count, order, T, VN, EN = bvh
     bound = max(abs(lo), abs(up)) * (1.0 + 1e-9) + 1e-12
     f, dd = bvh_nearest_one(x, y, z, bound * bound, nlo, nhi, child, start, count, order, T, stack)
@@ -140,19 +99,11 @@ def _refine(x, y, z, lo, up, grid, bvh, stack):
         return dist
     if up < 0.0:
         return -dist
-    cx, cy, cz, feat = closest_feature(x, y, z, T, f)
-    if feat == 0:
-        nx, ny, nz = T[9, f], T[10, f], T[11, f]
-    elif feat <= 3:
-        nx, ny, nz = VN[f, feat - 1, 0], VN[f, feat - 1, 1], VN[f, feat - 1, 2]
-    else:
-        nx, ny, nz = EN[f, feat - 4, 0], EN[f, feat - 4, 1], EN[f, feat - 4, 2]
-    side = 1.0 if (x - cx) * nx + (y - cy) * ny + (z - cz) * nz >= 0.0 else -1.0
-    return side * dist
+    return closest_side(x, y, z, T, VN, EN, f)[3] * dist
 
 
 @jit
-def _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP):
+def _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, Q, IX, D, LO, UP):
     """The node levels of the sphere tree for one pose: the leaf nodes left (in ``cur`` or
     ``nxt``, returned) and their count, and the smallest lower bound of the culled nodes.
     Each level's node centres are bounded together (:func:`_bound_points`)."""
@@ -166,7 +117,7 @@ def _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP):
             P[i, 0] = ((R[0, 0] * centres[c, 0] + R[0, 2] * centres[c, 2]) + R[0, 1] * centres[c, 1]) + t[0]
             P[i, 1] = ((R[1, 0] * centres[c, 0] + R[1, 2] * centres[c, 2]) + R[1, 1] * centres[c, 1]) + t[1]
             P[i, 2] = ((R[2, 0] * centres[c, 0] + R[2, 2] * centres[c, 2]) + R[2, 1] * centres[c, 1]) + t[2]
-        _bound_points(P, n, grid, CS, A, D, LO, UP)
+        _bound_points(P, n, grid, CS, Q, IX, D, LO, UP)
         k = 0
         for i in range(n):
             lb = LO[i] - L * radii[offsets[li] + cur[i]]
@@ -182,81 +133,34 @@ def _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP):
 
 
 @jit
-def _first_max(a, b):
-    """Python's ``max(a, b)`` (a unless b is greater), written so that loops vectorise."""
-    return b if b > a else a
-
-
-@jit
-def _first_min(a, b):
-    return b if b < a else a
-
-
-@jit
-def _bound_points(P, m, grid, CS, A, D, LO, UP):
-    """The certified bounds ``LO``, ``UP`` of the points ``P[:m]`` (those of :func:`_bounds`,
-    the same numbers). Two passes: the grid lookups point by point, then the corner distances
-    and bounds in a loop that the compiler vectorises (most of the work of a query)."""
+def _bound_points(P, m, grid, CS, Q, IX, D, LO, UP):
+    """The certified bounds ``LO``, ``UP`` of the points ``P[:m]`` (those of
+    :func:`~ddgc_bench.geometry.packed_fields.leaf_bounds`, the same numbers). Two passes: the
+    grid lookups point by point, then the corner distances and bounds in a loop that the compiler
+    vectorises (most of the work of a query)."""
     origin, spacing, hi, shape, strides, flat, floor, _ = grid
-    sx, sy = strides[0], strides[1]
     for i in range(m):
-        px, py, pz = P[i, 0], P[i, 1], P[i, 2]
-        qx = min(max(px, origin[0]), hi[0])
-        qy = min(max(py, origin[1]), hi[1])
-        qz = min(max(pz, origin[2]), hi[2])
-        dx, dy, dz = px - qx, py - qy, pz - qz
-        outside = dx != 0.0 or dy != 0.0 or dz != 0.0
-        D[i] = math.sqrt(dx * dx + dy * dy + dz * dz) if outside else -1.0
-        ix = min(np.int64((qx - origin[0]) / spacing[0]), shape[0] - 2)
-        iy = min(np.int64((qy - origin[1]) / spacing[1]), shape[1] - 2)
-        iz = min(np.int64((qz - origin[2]) / spacing[2]), shape[2] - 2)
-        b = ix * sx + iy * sy + iz
-        CS[0, i], CS[1, i] = flat[b], flat[b + 1]
-        CS[2, i], CS[3, i] = flat[b + sy], flat[b + sy + 1]
-        CS[4, i], CS[5, i] = flat[b + sx], flat[b + sx + 1]
-        CS[6, i], CS[7, i] = flat[b + sx + sy], flat[b + sx + sy + 1]
-        A[0, i] = qx - (origin[0] + ix * spacing[0])
-        A[1, i] = qx - (origin[0] + (ix + 1) * spacing[0])
-        A[2, i] = qy - (origin[1] + iy * spacing[1])
-        A[3, i] = qy - (origin[1] + (iy + 1) * spacing[1])
-        A[4, i] = qz - (origin[2] + iz * spacing[2])
-        A[5, i] = qz - (origin[2] + (iz + 1) * spacing[2])
+        qx, qy, qz, dist, outside = box_clamp(P[i, 0], P[i, 1], P[i, 2], origin[0], origin[1],
+                                              origin[2], hi[0], hi[1], hi[2])
+        ix, iy, iz, _, _, _, c = cell_corners(qx, qy, qz, origin[0], origin[1], origin[2], spacing[0],
+                                              spacing[1], spacing[2], shape[0], shape[1], shape[2],
+                                              strides[0], strides[1], 0, flat)
+        CS[0, i], CS[1, i], CS[2, i], CS[3, i], CS[4, i], CS[5, i], CS[6, i], CS[7, i] = c
+        Q[0, i], Q[1, i], Q[2, i] = qx, qy, qz
+        IX[0, i], IX[1, i], IX[2, i] = ix, iy, iz  # (as floats: exact, and the next loop vectorises)
+        D[i] = dist if outside else -1.0
     for i in range(m):
-        xx0, xx1 = A[0, i] * A[0, i], A[1, i] * A[1, i]
-        yy0, yy1 = A[2, i] * A[2, i], A[3, i] * A[3, i]
-        zz0, zz1 = A[4, i] * A[4, i], A[5, i] * A[5, i]
-        r000 = math.sqrt(xx0 + yy0 + zz0)
-        r001 = math.sqrt(xx0 + yy0 + zz1)
-        r010 = math.sqrt(xx0 + yy1 + zz0)
-        r011 = math.sqrt(xx0 + yy1 + zz1)
-        r100 = math.sqrt(xx1 + yy0 + zz0)
-        r101 = math.sqrt(xx1 + yy0 + zz1)
-        r110 = math.sqrt(xx1 + yy1 + zz0)
-        r111 = math.sqrt(xx1 + yy1 + zz1)
-        lo = CS[0, i] - r000
-        lo = _first_max(lo, CS[1, i] - r001)
-        lo = _first_max(lo, CS[2, i] - r010)
-        lo = _first_max(lo, CS[3, i] - r011)
-        lo = _first_max(lo, CS[4, i] - r100)
-        lo = _first_max(lo, CS[5, i] - r101)
-        lo = _first_max(lo, CS[6, i] - r110)
-        lo = _first_max(lo, CS[7, i] - r111)
-        up = CS[0, i] + r000
-        up = _first_min(up, CS[1, i] + r001)
-        up = _first_min(up, CS[2, i] + r010)
-        up = _first_min(up, CS[3, i] + r011)
-        up = _first_min(up, CS[4, i] + r100)
-        up = _first_min(up, CS[5, i] + r101)
-        up = _first_min(up, CS[6, i] + r110)
-        up = _first_min(up, CS[7, i] + r111)
+        lo, up = corner_bounds((CS[0, i], CS[1, i], CS[2, i], CS[3, i], CS[4, i], CS[5, i], CS[6, i],
+                                CS[7, i]), Q[0, i], Q[1, i], Q[2, i], IX[0, i], IX[1, i], IX[2, i],
+                               origin[0], origin[1], origin[2], spacing[0], spacing[1], spacing[2])
         d = D[i]
         out = d >= 0.0  # outside the grid box: 1-Lipschitz from the box, mesh floor inside it
-        LO[i] = _first_max(lo - d, d + floor) if out else lo
+        LO[i] = max(lo - d, d + floor) if out else lo
         UP[i] = up + d if out else up
 
 
 @jit
-def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
+def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP):
     """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (:func:`_bound_points`);
     returns the number of points."""
     pts, leaf = tree[0], tree[1]
@@ -269,7 +173,7 @@ def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP):
             P[m, 1] = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
             P[m, 2] = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
             m += 1
-    _bound_points(P, m, grid, CS, A, D, LO, UP)
+    _bound_points(P, m, grid, CS, Q, IX, D, LO, UP)
     return m
 
 
@@ -292,7 +196,8 @@ class Scratch:
         n_nodes = max(len(tree[0]) // tree[1], 1)
         n_pts = len(tree[0])
         self.arrays = (np.empty(n_nodes, np.int64), np.empty(n_nodes, np.int64),
-                       np.empty((n_pts, 3)), np.empty((8, n_pts)), np.empty((6, n_pts)),
+                       np.empty((n_pts, 3)), np.empty((8, n_pts)), np.empty((3, n_pts)),
+                       np.empty((3, n_pts)),
                        np.empty(n_pts), np.empty(n_pts), np.empty(n_pts),
                        np.empty(n_pts, np.int64), np.empty(128, np.int64))
 
@@ -302,11 +207,11 @@ def tree_min(R, t, tree, L, band, grid, bvh, scratch):
     """The minimum signed distance of the tree's points posed by ``R (3, 3)``, ``t (3,)``:
     :meth:`~ddgc_bench.sim.hand_points.PointTree.query`'s value on a refined field (exact where
     below ``band``, else the same lower bound)."""
-    cur, nxt, P, CS, A, D, LO, UP, cand, stack = scratch
-    nodes, n, lower = _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP)
+    cur, nxt, P, CS, Q, IX, D, LO, UP, cand, stack = scratch
+    nodes, n, lower = _walk(R, t, tree, L, band, grid, cur, nxt, P, CS, Q, IX, D, LO, UP)
     if n == 0:
         return lower
-    m = _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, A, D, LO, UP)
+    m = _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP)
     upper = np.inf
     for i in range(m):
         upper = min(upper, UP[i])
@@ -347,15 +252,15 @@ def tree_contacts(rot, tr, tree, L, band, threshold, grid, bvh, scratch, point, 
     points with signed distance below ``threshold``, the one with the smallest (ties: the first
     in tree order) -> ``found (R,) bool``, its posed coordinates in ``point (R, 3)`` and its
     signed distance in ``dist (R,)``. ``threshold <= band``."""
-    cur, nxt, P, CS, A, D, LO, UP, cand, stack = scratch
+    cur, nxt, P, CS, Q, IX, D, LO, UP, cand, stack = scratch
     real = tree[7]
     leaf = tree[1]
     found = np.zeros(rot.shape[0], np.bool_)
     for r in range(rot.shape[0]):
-        nodes, n, _ = _walk(rot[r], tr[r], tree, L, band, grid, cur, nxt, P, CS, A, D, LO, UP)
+        nodes, n, _ = _walk(rot[r], tr[r], tree, L, band, grid, cur, nxt, P, CS, Q, IX, D, LO, UP)
         if n == 0:
             continue
-        m = _leaf_bounds(rot[r], tr[r], tree, grid, nodes, n, P, CS, A, D, LO, UP)
+        m = _leaf_bounds(rot[r], tr[r], tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP)
         nc = 0
         for i in range(m):
             if LO[i] < threshold + _MARGIN and real[nodes[i // leaf] * leaf + i % leaf]:

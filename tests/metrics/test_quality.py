@@ -173,8 +173,17 @@ def test_degenerate_sets_inside_batch_never_raise(monkeypatch):
     assert bad.reasons[0] == Reason.QHULL_ERROR and bad.epsilon[0] == -1.0
     assert bad.counts == {"qhull_error": 1}
     monkeypatch.undo()
-    # ... and costs only the volume where the compiled wrench hull gave epsilon
+    # ... is not called where the compiled hulls give epsilon and the volume ...
     good = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0)
+    bad = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0,
+                        config=QualityConfig(qhull_options="E-1"))
+    assert bad.reasons[0] == Reason.OK and bad.epsilon[0] == good.epsilon[0]
+    assert bad.volume[0] == good.volume[0] > 0
+    # ... and costs only the volume where the compiled full hull could not certify one
+    monkeypatch.setattr(wrench_hull, "hull_volume",
+                        lambda W, counts: (np.zeros(len(W)), np.full(len(W), wrench_hull.FAIL, np.int8)))
+    qh = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0)
+    assert qh.volume[0] == pytest.approx(good.volume[0], rel=1e-8)  # qhull's, to its joggle
     bad = epsilon_batch([SPHERE6], [-SPHERE6], np.zeros(3), 1.0,
                         config=QualityConfig(qhull_options="E-1"))
     assert bad.reasons[0] == Reason.OK and bad.epsilon[0] == good.epsilon[0] and bad.volume[0] == 0.0
