@@ -2,8 +2,10 @@
 generation time for one egad-val object.
 
 The rate is the harness's path: epsilon alone (``epsilon_batch(..., volume=False)``, the compiled
-wrench hull). The canonical grasp sets also store the GWS volume, which needs qhull's full hull;
-its cost per grasp is printed beside the rate ("+ volume").
+wrench hull). The canonical grasp sets also store the GWS volume, which needs the full hull (the
+compiled ``wrench_hull.hull_volume``; qhull before); its cost per grasp is printed beside the rate
+("+ volume"). For the cold canonical grasps of several objects with a phase breakdown, see
+``benchmarks/bench_canonical.py``.
 
     python benchmarks/bench_grasp_eval.py [--grasps 512] [--repeats 3] [--profile]
 

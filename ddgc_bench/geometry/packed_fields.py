@@ -124,13 +124,13 @@ def corner_bounds(c, qx, qy, qz, ix, iy, iz, ox, oy, oz, sx_, sy_, sz_):
 @jit
 def _first_max(a, b):
     """``max(a, b)``: a unless b is greater."""
-    return b if b > a else a
+    return b if b > a else a  # noqa: FURB136 - a select, which loops vectorise
 
 
 @jit
 def _first_min(a, b):
     """``min(a, b)``: a unless b is smaller."""
-    return b if b < a else a
+    return b if b < a else a  # noqa: FURB136 - a select, which loops vectorise
 
 COARSE, VALUE, LOWER, BOUNDS = 0, 1, 2, 3
 

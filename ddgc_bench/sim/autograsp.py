@@ -27,7 +27,10 @@ advancement): the moving points are at least ``d`` from the scene, every point m
 ``L`` per metre, so ``k = floor(d / (L·v·step))`` steps cannot create a contact. The result is the
 same as stepping one step at a time (it can only differ where single steps would tunnel through a
 feature thinner than one step's motion). Points far from the scene are culled by the sphere trees
-of :mod:`ddgc_bench.sim.hand_points`.
+of :mod:`ddgc_bench.sim.hand_points`. Where the scene is the target's
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` alone (the canonical grasps) and numba is
+there, the cycle loop, the start distances and the GraspIt! contacts run compiled
+(:mod:`ddgc_bench.sim.closing`): the same decisions in the same order, the same numbers.
 """
 
 from __future__ import annotations

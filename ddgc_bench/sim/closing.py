@@ -39,7 +39,12 @@ import math
 import numpy as np
 
 from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_side
-from ddgc_bench.geometry.packed_fields import box_clamp, cell_corners, corner_bounds, trilinear
+from ddgc_bench.geometry.packed_fields import (
+    box_clamp,
+    cell_corners,
+    corner_bounds,
+    trilinear,
+)
 from ddgc_bench.jit import jit
 
 __all__ = ["field_arrays", "tree_arrays", "tree_min", "tree_min_batch", "close_fingers",

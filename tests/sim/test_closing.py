@@ -81,9 +81,9 @@ def test_compiled_queries_equal_numpy(case, monkeypatch):
     pts = hand_points()
     for T in (links, deep):
         for band in (1e-3, 2e-2):
-            fast, slow = _both(monkeypatch, lambda: ag.link_min_distance(T, field, pts, band))
+            fast, slow = _both(monkeypatch, lambda T=T, band=band: ag.link_min_distance(T, field, pts, band))
             np.testing.assert_array_equal(fast, slow)
-        fast, slow = _both(monkeypatch, lambda: ag.hand_contacts(T, field, pts))
+        fast, slow = _both(monkeypatch, lambda T=T: ag.hand_contacts(T, field, pts))
         _same_contacts(fast, slow)
 
 
