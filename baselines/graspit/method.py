@@ -68,7 +68,9 @@ class GraspItConfig:
     (flexions 0, spread kept) and moved along its approach direction (palm +z) by up to this
     distance, in 1 mm steps, to the last collision-free pose before contact (GraspIt!'s
     ``approachToContact``; not in SimAnnPlanner; not applied to the strong configuration's
-    children, whose energy approaches by itself)."""
+    children, whose energy approaches by itself); threads: threads for the chains (0: one per
+    core when called directly, 1 inside the harness's work units, as every method gets;
+    results do not depend on it)."""
 
     steps: int = 75000
     chains: int = 2
@@ -83,6 +85,7 @@ class GraspItConfig:
     block: int = 8
     backend: str = "auto"
     approach: float = 0.0
+    threads: int = 0
 
 
 def _get(scene_input, name, default=None):
@@ -177,7 +180,7 @@ class GraspItMethod:
         c = self.config
         return PlannerConfig(steps=c.steps, chains=max(c.chains, math.ceil(n_grasps / 20)),
                              energy=c.energy, block=c.block, backend=c.backend, restarts=c.restarts,
-                             random_start_fraction=c.random_starts)
+                             random_start_fraction=c.random_starts, threads=c.threads)
 
     #: small enough for the conformance check's tiny scene
     conformance_options: ClassVar[dict] = {"steps": 31000, "chains": 2, "block": 4, "child_steps": 3}

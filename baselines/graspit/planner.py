@@ -33,7 +33,6 @@ GuidedPlanner stage, :mod:`.guided`.)
 from __future__ import annotations
 
 import logging
-import os
 import time
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field, replace
@@ -41,6 +40,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ddgc_bench.errors import InputError
+from ddgc_bench.jobs.executors import thread_budget
 
 from .energy import ENERGIES, Evaluator, SceneGeometry, hand_collider
 from .schedule import ANNEAL_DEFAULT, AnnealParams, accept_probability, evaluations, neighbours
@@ -65,7 +65,8 @@ class PlannerConfig:
     illegal states); ``backend``: ``"numba"`` (compiled sequential chains, :mod:`.kernel_chain`),
     ``"numpy"`` (the vectorised reference with speculative blocks) or ``"auto"`` (numba when
     installed and the scene has only grids and planes); ``threads``: worker threads for the
-    compiled chains (0: one per CPU core)."""
+    compiled chains (0: :func:`~ddgc_bench.jobs.executors.thread_budget`, one per CPU core, but
+    1 inside a harness work unit; results do not depend on it)."""
 
     steps: int = 75000
     chains: int = 4
@@ -284,12 +285,13 @@ def _run_kernel(ev: Evaluator, x: np.ndarray, cfg: PlannerConfig, best: BestList
             stuck[c] |= k < cfg.steps and chain_stats[c, 0] - s0 >= max_tries
         x[c] = xc
 
-    threads = cfg.threads or (os.cpu_count() or 1)
-    if threads <= 1 or C == 1:
+    threads = min(cfg.threads or thread_budget(), C)
+    stats["threads"] = threads
+    if threads <= 1:
         for c in range(C):
             one(c)
     else:
-        with ThreadPoolExecutor(max_workers=min(threads, C)) as pool:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
             list(pool.map(one, range(C)))
     tot = dict(zip(KC.STAT_NAMES, chain_stats.sum(axis=0).tolist()))
     best.offers += tot["offers"]

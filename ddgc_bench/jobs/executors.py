@@ -42,6 +42,7 @@ J = TypeVar("J")
 R = TypeVar("R")
 
 _THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+_units_running = 0  # work units open in this process (SerialExecutor nests them in the caller)
 
 
 def default_workers() -> int:
@@ -51,6 +52,18 @@ def default_workers() -> int:
     except AttributeError:  # not Linux
         n = os.cpu_count() or 1
     return max(1, min(n, 8))
+
+
+def thread_budget() -> int:
+    """Threads a computation may start now: 1 inside a work unit (:func:`single_threaded`), else
+    the CPUs this process may use. Code with its own thread pool (the GraspIt! planner's chains)
+    sizes it with this, so a unit never runs more than one thread however it was scheduled."""
+    if _units_running:
+        return 1
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not Linux
+        return os.cpu_count() or 1
 
 
 def _worker_init() -> None:
@@ -65,9 +78,11 @@ def single_threaded() -> Iterator[None]:
     """For the duration of a work unit: BLAS and OpenMP pools of the libraries loaded now
     limited to one thread (threadpoolctl, when installed), ``OMP/OPENBLAS/MKL_NUM_THREADS=1``
     for those a unit loads (torch reads it at import), and ``torch.set_num_threads(1)`` when torch
-    is loaded; everything is put back afterwards (this matters for :class:`SerialExecutor`, whose
-    units run in the caller's process). A method option that sets its own threads inside the unit
-    (``--option threads=N``) still wins."""
+    is loaded, and :func:`thread_budget` 1 for the code's own pools; everything is put back
+    afterwards (this matters for :class:`SerialExecutor`, whose units run in the caller's
+    process). A method option that sets its own threads inside the unit (``--option threads=N``)
+    still wins."""
+    global _units_running
     saved_env = {var: os.environ.get(var) for var in _THREAD_VARS}
     torch = sys.modules.get("torch")
     torch_threads = torch.get_num_threads() if torch is not None else None
@@ -75,6 +90,7 @@ def single_threaded() -> Iterator[None]:
         from threadpoolctl import threadpool_limits
     except ImportError:  # optional: the variables below still cover libraries loaded later
         threadpool_limits = None
+    _units_running += 1
     try:
         with threadpool_limits(limits=1) if threadpool_limits is not None else contextlib.nullcontext():
             for var in _THREAD_VARS:
@@ -83,6 +99,7 @@ def single_threaded() -> Iterator[None]:
                 torch.set_num_threads(1)
             yield
     finally:  # after threadpoolctl has put back the pools it limited
+        _units_running -= 1
         for var, value in saved_env.items():
             if value is None:
                 os.environ.pop(var, None)

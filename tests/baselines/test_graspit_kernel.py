@@ -154,3 +154,21 @@ def test_kernel_chains_independent_of_batch(scene):
     for c in (0, 1):
         np.testing.assert_array_equal(a.states[a.chain == c], b.states[b.chain == c])
     assert math.isfinite(b.energy[b.chain == 2][0])
+
+
+def test_chains_take_one_thread_inside_a_work_unit(scene, monkeypatch):
+    """The one-thread rule: inside a harness work unit the chains run on one thread (0 =
+    thread_budget()), outside on one per CPU, and an explicit ``threads`` still wins; the
+    planned states are the same whatever the count."""
+    from ddgc_bench.jobs import executors
+
+    monkeypatch.setattr(executors.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+    mesh, field, obst, W, _ = scene
+    kw = dict(steps=30500, max_radius=0.07, energy="contact", n_chains=3)
+    outside = plan(field, obst, W, rng=np.random.default_rng(2), **kw)
+    inside = executors.run_unit(lambda _: plan(field, obst, W, rng=np.random.default_rng(2), **kw), None)
+    forced = executors.run_unit(lambda _: plan(field, obst, W, rng=np.random.default_rng(2),
+                                               config=PlannerConfig(threads=2), **kw), None)
+    assert (outside.stats["threads"], inside.stats["threads"], forced.stats["threads"]) == (3, 1, 2)
+    for other in (inside, forced):
+        np.testing.assert_array_equal(outside.states, other.states)

@@ -88,3 +88,21 @@ def test_shared_values_reach_every_job():
         with ex:
             assert sorted(r for _, r in ex.run(shared_sum, [1, 2, 3], shared={"a": 10, "b": 100})) == [111, 112, 113]
     assert SerialExecutor.shares_files and ProcessExecutor.shares_files and not DaskExecutor.shares_files
+
+
+def budget(_: int) -> int:
+    from ddgc_bench.jobs.executors import thread_budget
+
+    return thread_budget()
+
+
+def test_thread_budget_is_one_inside_work_units():
+    from ddgc_bench.jobs.executors import thread_budget
+
+    outside = thread_budget()
+    assert outside == len(os.sched_getaffinity(0))
+    with SerialExecutor() as ex:
+        assert [r for _, r in ex.run(budget, [0, 1])] == [1, 1]
+    assert thread_budget() == outside  # put back after the units
+    with ProcessExecutor(2) as ex:
+        assert [r for _, r in ex.run(budget, [0, 1])] == [1, 1]
