@@ -25,6 +25,7 @@ import numpy as np
 
 from ddgc_bench.geometry.packed_fields import trilinear
 from ddgc_bench.jit import jit
+from ddgc_bench.metrics.wrench_hull import joggled
 
 __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_kernel"]
 
@@ -453,14 +454,7 @@ def hull_epsilon_robust(P, n, ws):
     eps, ok = hull_epsilon_kernel(P, n, faces, planes, alive, edges)
     if ok:
         return eps, ok
-    scale = 0.0
-    for i in range(n):
-        for a in range(3):
-            scale = max(scale, abs(P[i, a]))
-    for i in range(n):
-        for a in range(3):
-            Q[i, a] = P[i, a] + 1.0e-11 * scale * jog[i, a]
-    return hull_epsilon_kernel(Q, n, faces, planes, alive, edges)
+    return hull_epsilon_kernel(joggled(P, n, _JOGGLE, jog, Q), n, faces, planes, alive, edges)
 
 
 @jit

@@ -365,17 +365,19 @@ def _certified(W, n, added, fv, fn, fd, alive, nf, keys, tol):
 
 
 @jit
-def _joggled(W, n, jog, Wj):
-    """``Wj[:n]`` = the wrenches ``W[:n]`` each moved by ``JOGGLE_REL`` × the largest coordinate
-    × ``jog`` (fixed offsets in [−1, 1])."""
+def joggled(P, n, rel, jog, out):
+    """``out[:n]`` = the points ``P[:n] (n, d)`` each moved by ``rel`` × their largest absolute
+    coordinate × ``jog`` (fixed offsets in [−1, 1], ``(≥n, d)``): qhull's ``QJ`` joggle, for a
+    retry on coplanar input (the wrenches here, GraspIt!'s 3-D force hull). Returns ``out``."""
+    d = P.shape[1]
     scale = 0.0
     for i in range(n):
-        for k in range(6):
-            scale = max(scale, abs(W[i, k]))
+        for k in range(d):
+            scale = max(scale, abs(P[i, k]))
     for i in range(n):
-        for k in range(6):
-            Wj[i, k] = W[i, k] + JOGGLE_REL * scale * jog[i, k]
-    return Wj
+        for k in range(d):
+            out[i, k] = P[i, k] + rel * scale * jog[i, k]
+    return out
 
 
 @jit
@@ -393,7 +395,7 @@ def _batch(W, counts, closure_tol, jog, eps, status):
         n = counts[b]
         e, s = _one_set(W[b], n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
-            e, s = _one_set(_joggled(W[b], n, jog, Wj), n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
+            e, s = _one_set(joggled(W[b], n, JOGGLE_REL, jog, Wj), n, closure_tol, fv, fn, fd, alive, keys, vis, sc)
         eps[b] = e
         status[b] = FAIL if s == _FLAT else s
 
@@ -605,7 +607,7 @@ def _volume_batch(W, counts, jog, vol, status):
         n = counts[b]
         v, s = _full_volume(W[b], n, fv, fn, fd, alive, nb, free, keys, used, sc, seen, vis)
         if s == FAIL:  # coplanar wrenches defeated the checks: once more on joggled wrenches
-            v, s = _full_volume(_joggled(W[b], n, jog, Wj), n, fv, fn, fd, alive, nb, free, keys, used,
+            v, s = _full_volume(joggled(W[b], n, JOGGLE_REL, jog, Wj), n, fv, fn, fd, alive, nb, free, keys, used,
                                 sc, seen, vis)
         vol[b] = v
         status[b] = FAIL if s == _FLAT else s
