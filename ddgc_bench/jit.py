@@ -1,7 +1,7 @@
 """The numba decorator of the compiled kernels (GraspIt! planner, packed distance fields), with fallbacks.
 
 ``jit(f)`` is ``numba.njit(cache=True, nogil=True, fastmath=False)``. Compiled code is cached in
-:func:`ddgc_bench.paths.numba_cache_dir` (``$NUMBA_CACHE_DIR``, else ``<user cache>/numba``), never
+:func:`ddgc_bench.paths.numba_cache_dir` (``$NUMBA_CACHE_DIR``, else ``<user cache>/numba/<sources digest>``), never
 next to the sources: numba's default, the package's ``__pycache__``, would leave files in the
 installed package that ``pip uninstall`` does not remove. When that folder cannot be created the
 kernel is compiled per process instead (one debug log line, no warnings). Without numba

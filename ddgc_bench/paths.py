@@ -4,7 +4,8 @@
   the object library that ``ddgc-bench objects import`` fills with sanitised real meshes.
 * ``DDGC_BENCH_CACHE`` (default ``$XDG_CACHE_HOME/ddgc-bench``, i.e. ``~/.cache/ddgc-bench``):
   derived data keyed by content (generated meshes, stable poses, SDF grids, surface samples,
-  canonical grasps) and numba's compiled kernels (``numba/``, unless ``NUMBA_CACHE_DIR`` is set).
+  canonical grasps) and numba's compiled kernels (``numba/<sources digest>/``, unless
+  ``NUMBA_CACHE_DIR`` is set).
   Safe to delete.
 
 Nothing is ever written inside the installed package: a cache file left there survives
@@ -13,6 +14,9 @@ Nothing is ever written inside the installed package: a cache file left there su
 
 from __future__ import annotations
 
+import functools
+import hashlib
+import importlib.util
 import os
 from pathlib import Path
 
@@ -36,6 +40,33 @@ def cache_dir() -> Path:
 
 
 def numba_cache_dir() -> Path:
-    """Where numba caches the compiled kernels: ``$NUMBA_CACHE_DIR`` or ``<cache_dir>/numba``."""
+    """Where numba caches the compiled kernels: ``$NUMBA_CACHE_DIR``, or
+    ``<cache_dir>/numba/<kernel_sources_digest()>``.
+
+    numba checks a cached kernel against its own file only: a kernel that inlines one from
+    another file (the planner's chain, the evaluation it calls) would keep running the old
+    callee after that file changed (an upgrade, an edit). One folder per state of the sources
+    rules that out; a ``$NUMBA_CACHE_DIR`` of the user's is taken as it is."""
     env = os.environ.get("NUMBA_CACHE_DIR")
-    return Path(env) if env else cache_dir() / "numba"
+    return Path(env) if env else cache_dir() / "numba" / kernel_sources_digest()
+
+
+@functools.lru_cache(maxsize=1)
+def kernel_sources_digest() -> str:
+    """16 hex digits over the path, size and modification time of every ``.py`` file of the
+    toolkit's packages with compiled kernels (``ddgc_bench``, ``ddgc_baselines``)."""
+    roots = [Path(__file__).resolve().parent]
+    spec = importlib.util.find_spec("ddgc_baselines")
+    roots += [Path(p).resolve() for p in (spec.submodule_search_locations or [])] if spec else []
+    return sources_digest(roots)
+
+
+def sources_digest(roots) -> str:
+    """16 hex digits over (relative path, size, mtime) of the ``.py`` files under ``roots``."""
+    h = hashlib.sha256()
+    for root in roots:
+        root = Path(root)
+        for f in sorted(root.rglob("*.py")):
+            st = f.stat()
+            h.update(f"{root.name}/{f.relative_to(root).as_posix()}:{st.st_size}:{st.st_mtime_ns}\n".encode())
+    return h.hexdigest()[:16]
