@@ -7,7 +7,8 @@ the harness's scoring, as the run records them) and the projection to the paper'
 
 The paper's sets have 400 scenes, 100 per level of 1–4 objects, so 1000 targets per set. The
 projection is per-target compute × targets ÷ workers (it leaves out loading, start-up and the
-dataset generation, which is measured separately); the runs' figures are from whatever machine and
+dataset generation, which is measured separately), from the mean and from the median per-target
+time (a busy machine's stalls inflate the mean); the runs' figures are from whatever machine and
 load they ran on.
 """
 
@@ -30,6 +31,22 @@ def _label(doc: dict) -> str:
     return c["method"] + (f" ({opts})" if opts else "")
 
 
+def target_seconds(records: list[dict]) -> np.ndarray:
+    """``(n, 3)`` seconds of each finished record: its method's request for ``n_grasps``, for
+    ``n_timing``, and the harness's scoring (a missing part counts 0)."""
+    ok = [r for r in records if r.get("ok")]
+    return np.array([[float(r.get(k) or 0.0) for k in PARTS] for r in ok], np.float64).reshape(-1, len(PARTS))
+
+
+def projection(per_target: dict[str, list[float]], targets: int, workers: int) -> dict[str, np.ndarray]:
+    """Hours for ``targets`` targets on ``workers`` workers per method label, ``(2,)`` from the
+    mean and the median per-target seconds; ``"all methods"`` is their sum."""
+    out = {label: np.array([np.mean(t), np.median(t)]) * targets / workers / 3600.0
+           for label, t in per_target.items()}
+    out["all methods"] = sum(out.values(), np.zeros(2))
+    return out
+
+
 def main(argv=None) -> int:
     from ddgc_bench.runner.run import load_records, load_run
 
@@ -44,23 +61,23 @@ def main(argv=None) -> int:
           f"{'total':>7s} {'median':>7s}   (s per target)")
     for run in a.runs:
         doc = load_run(run)
-        recs = [r for r in load_records(run) if r["ok"]]
-        if not recs:
+        parts = target_seconds(load_records(run))
+        if not len(parts):
             print(f"{run:48s} no finished targets")
             continue
-        parts = np.array([[float(r.get(k) or 0.0) for k in PARTS] for r in recs])
         tot = parts.sum(axis=1)
         per_method.setdefault(_label(doc), []).extend(tot.tolist())
         m = parts.mean(axis=0)
-        print(f"{run:48s} {len(recs):7d} {m[0]:9.2f} {m[1]:9.2f} {m[2]:8.2f} {tot.mean():7.2f} {np.median(tot):7.2f}")
+        print(f"{run:48s} {len(parts):7d} {m[0]:9.2f} {m[1]:9.2f} {m[2]:8.2f} {tot.mean():7.2f} {np.median(tot):7.2f}")
     n = a.targets_per_set * a.sets
     print(f"\nprojection: {n} targets ({a.sets} sets of {a.targets_per_set}), {a.workers} workers")
-    hours = 0.0
+    print(f"  {'':40s} {'mean s':>8s} {'median s':>9s}   hours (mean, median)")
+    hours = projection(per_method, n, a.workers)
     for label, t in per_method.items():
-        h = float(np.mean(t)) * n / a.workers / 3600.0
-        hours += h
-        print(f"  {label:40s} {np.mean(t):7.2f} s per target -> {h:6.2f} h")
-    print(f"  {'all methods':40s} {'':7s}                -> {hours:6.2f} h")
+        h = hours[label]
+        print(f"  {label:40s} {np.mean(t):8.2f} {np.median(t):9.2f}   {h[0]:6.2f} {h[1]:6.2f}")
+    h = hours["all methods"]
+    print(f"  {'all methods':40s} {'':8s} {'':9s}   {h[0]:6.2f} {h[1]:6.2f}")
     return 0
 
 
