@@ -1,8 +1,9 @@
 """Where a GraspIt! planner chain spends its time: the compiled evaluation of one search state.
 
 A 4-object egad-val scene (``generate_scene(get_object_set("egad-val"), 4, seed)``, target 0);
-a plan (2 chains, 75,000 steps, one thread; its tries and illegal tries are printed) gives its best states, and ``--states`` neighbours of them are drawn at the
-neighbour temperatures ``--temperatures`` (the chain's late phase). Each set is evaluated by the
+a plan (2 chains, 75,000 steps, one thread; its tries and illegal tries are printed) gives its
+best states, and ``--states`` neighbours of them are drawn at the neighbour temperatures
+``--temperatures`` (the chain's late phase). Each set is evaluated by the
 chain's own kernel (``kernel_chain.evaluate_batch``, one thread) with the contact energy
 (collision test and the 16 virtual contacts) and with the planner's default
 ``guided_potential_quality`` (adds the ε force hull); then the legal and the illegal states
@@ -61,7 +62,7 @@ def main(argv=None) -> int:
     packed = KE.pack(geo, ev.collider, ev.vc_link, ev.vc_loc, ev.vc_normal, MU)
     rng = np.random.default_rng(a.seed)
     base = res.states[rng.integers(0, len(res.states), a.states)]
-    codes = {"contact": KE.ENERGY_CODES["contact"], "guided_potential_quality": KE.ENERGY_CODES["guided_potential_quality"]}
+    codes = {name: KE.ENERGY_CODES[name] for name in ("contact", "guided_potential_quality")}
     for Ty in (float(t) for t in a.temperatures.split(",")):
         X = np.ascontiguousarray(neighbours(base[:, None, :], np.full((len(base), 1), Ty), rng, AXIS_ANGLE)[:, 0])
         legal = KC.evaluate_batch(X, 0, *packed, KE.workspace())[0]
