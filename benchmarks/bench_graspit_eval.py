@@ -7,7 +7,9 @@ best states, and ``--states`` neighbours of them are drawn at the neighbour temp
 chain's own kernel (``kernel_chain.evaluate_batch``, one thread) with the contact energy
 (collision test and the 16 virtual contacts) and with the planner's default
 ``guided_potential_quality`` (adds the ε force hull); then the legal and the illegal states
-apart (collision test only for the illegal ones, which stop there).
+apart (collision test only for the illegal ones, which stop there). Last, one trilinear lookup
+of the target's SDF grid (``kernel_eval.grid_value``, the unit of the collision test) timed over
+200,000 points drawn around the target's centre (standard deviation 1 cm).
 
     python benchmarks/bench_graspit_eval.py [--seed 0] [--states 20000] [--temperatures 1e-3,1e-2]
 """
@@ -73,7 +75,35 @@ def main(argv=None) -> int:
             row[f"contact, {name} only"] = _per_state(lambda Z: KC.evaluate_batch(Z, 0, *packed, KE.workspace()), Y)
         print(f"T_y = {Ty:g}: {len(X)} states, {legal.mean():.0%} legal; µs per state: "
               + ", ".join(f"{k} {v:.1f}" for k, v in row.items()))
+    pts = np.random.default_rng(a.seed).normal(0.0, 0.01, (200000, 3))
+    lookups = _grid_lookups(packed[2], pts[:10])
+    t0 = time.perf_counter()
+    lookups = _grid_lookups(packed[2], pts)
+    dt = time.perf_counter() - t0
+    print(f"grid lookup: {dt / len(pts) * 1e9:.0f} ns per point ({len(pts)} points, checksum {lookups:.4f})")
     return 0
+
+
+def _grid_lookups(geo, pts) -> float:
+    from ddgc_baselines.graspit import kernel_eval as KE
+    from ddgc_bench.jit import jit
+
+    global _LOOKUPS
+    if _LOOKUPS is None:
+        grid_value = KE.grid_value
+
+        @jit
+        def lookups(geo, pts):
+            s = 0.0
+            for i in range(len(pts)):
+                s += grid_value(geo, 0, pts[i, 0], pts[i, 1], pts[i, 2])
+            return s
+
+        _LOOKUPS = lookups
+    return _LOOKUPS(geo, pts)
+
+
+_LOOKUPS = None
 
 
 if __name__ == "__main__":
