@@ -9,7 +9,7 @@ chain's own kernel (``kernel_chain.evaluate_batch``, one thread) with the contac
 ``guided_potential_quality`` (adds the ε force hull); then the legal and the illegal states
 apart (collision test only for the illegal ones, which stop there). Last, one trilinear lookup
 of the target's SDF grid (``kernel_eval.grid_value``, the unit of the collision test) timed over
-200,000 points drawn around the target's centre (standard deviation 1 cm).
+200,000 points drawn around the target's centre (standard deviation 1 mm, then 1 cm).
 
     python benchmarks/bench_graspit_eval.py [--seed 0] [--states 20000] [--temperatures 1e-3,1e-2]
 """
@@ -75,12 +75,14 @@ def main(argv=None) -> int:
             row[f"contact, {name} only"] = _per_state(lambda Z: KC.evaluate_batch(Z, 0, *packed, KE.workspace()), Y)
         print(f"T_y = {Ty:g}: {len(X)} states, {legal.mean():.0%} legal; µs per state: "
               + ", ".join(f"{k} {v:.1f}" for k, v in row.items()))
-    pts = np.random.default_rng(a.seed).normal(0.0, 0.01, (200000, 3))
-    lookups = _grid_lookups(packed[2], pts[:10])
-    t0 = time.perf_counter()
-    lookups = _grid_lookups(packed[2], pts)
-    dt = time.perf_counter() - t0
-    print(f"grid lookup: {dt / len(pts) * 1e9:.0f} ns per point ({len(pts)} points, checksum {lookups:.4f})")
+    for sd in (0.001, 0.01):
+        pts = np.random.default_rng(a.seed).normal(0.0, sd, (200000, 3))
+        _grid_lookups(packed[2], pts[:10])
+        t0 = time.perf_counter()
+        total = _grid_lookups(packed[2], pts)
+        dt = time.perf_counter() - t0
+        print(f"grid lookup, points within {sd * 1e3:g} mm (sd): {dt / len(pts) * 1e9:.0f} ns per point "
+              f"({len(pts)} points, checksum {total:.4f})")
     return 0
 
 
