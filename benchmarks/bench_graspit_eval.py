@@ -95,14 +95,14 @@ def _grid_lookups(geo, pts) -> float:
         grid_value = KE.grid_value
 
         @jit
-        def lookups(geo, pts):
+        def lookups(values, rows, pts):
             s = 0.0
             for i in range(len(pts)):
-                s += grid_value(geo, 0, pts[i, 0], pts[i, 1], pts[i, 2])
+                s += grid_value(values, rows, 0, pts[i, 0], pts[i, 1], pts[i, 2])
             return s
 
         _LOOKUPS = lookups
-    return _LOOKUPS(geo, pts)
+    return _LOOKUPS(geo[0], geo[1], pts)
 
 
 _LOOKUPS = None

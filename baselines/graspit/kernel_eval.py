@@ -7,7 +7,10 @@ on arrays packed once per plan by :func:`pack`:
 * ``col``: the collider's sphere-tree stages flattened into one node table (depth first here,
   breadth first in the reference: the same set of nodes is reached, so the same verdict);
 * ``geo``: the stacked SDF grids of :class:`~.energy.SceneGeometry` (trilinear, in the target's
-  frame), their bounding spheres and the table planes;
+  frame), their bounding spheres and the table planes, as four arrays: the grids' values, one
+  row of numbers per grid (:data:`_GRID_COLUMNS`), ``(G, 4)`` spheres and ``(P, 4)`` planes. A
+  tuple of a dozen arrays cost a reference count per array at every lookup, more than the
+  lookup itself;
 * ``vc``: the 16 virtual contacts, μ, the 26 cheap-reject directions and the hull joggle table.
 
 The potential quality's 3-D force hull is built here by an incremental (beneath–beyond) convex
@@ -30,6 +33,10 @@ from ddgc_bench.metrics.wrench_hull import joggled
 __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_kernel"]
 
 ENERGY_CODES = {"contact": 0, "potential_quality": 1, "guided_potential_quality": 2}
+# one row per grid in ``geo[1]``: offset into the values, origin, spacing, shape, strides, upper
+# corner, grid_T_object's top three rows (row-major), identity flag; integers are exact in float64
+_OFFSET, _ORIGIN, _SPACING, _SHAPE, _STRIDES, _HI, _G_T_O, _IDENT = 0, 1, 4, 7, 10, 13, 16, 28
+_GRID_COLUMNS = 29
 _MAX_POINTS = 128
 _MAX_FACES = 4096
 _JOGGLE = 1.0e-11
@@ -63,12 +70,19 @@ def pack(scene, collider, vc_link, vc_loc, vc_normal, mu):
     leaf_c, leaf_r = collider.leaf_centre, collider.leaf_radius
     col = (node_c, node_r, node_link, cstart.astype(np.int64), ccount, last,
            np.arange(sizes[0], dtype=np.int64), pts, leaf_c, leaf_r, collider.leaf_count.astype(np.int64))
-    planes_n = np.array([n for n, _ in scene.planes], np.float64).reshape(-1, 3)
-    planes_d = np.array([d for _, d in scene.planes], np.float64)
-    geo = (scene._values, scene._offset.astype(np.int64), scene._origin, scene._spacing,
-           scene._shape.astype(np.int64), scene._strides.astype(np.int64), scene._hi,
-           np.ascontiguousarray(scene._grid_T_obj), scene._identity.copy(), scene.sphere_centre,
-           scene.sphere_radius, planes_n, planes_d)
+    planes = np.array([[*n, d] for n, d in scene.planes], np.float64).reshape(-1, 4)
+    G = len(scene._offset)
+    rows = np.zeros((G, _GRID_COLUMNS))
+    rows[:, _OFFSET] = scene._offset
+    rows[:, _ORIGIN:_ORIGIN + 3] = scene._origin
+    rows[:, _SPACING:_SPACING + 3] = scene._spacing
+    rows[:, _SHAPE:_SHAPE + 3] = scene._shape
+    rows[:, _STRIDES:_STRIDES + 3] = scene._strides
+    rows[:, _HI:_HI + 3] = scene._hi
+    rows[:, _G_T_O:_G_T_O + 12] = np.asarray(scene._grid_T_obj)[:, :3, :].reshape(G, 12)
+    rows[:, _IDENT] = scene._identity
+    spheres = np.column_stack([scene.sphere_centre, scene.sphere_radius]).reshape(-1, 4)
+    geo = (np.ascontiguousarray(scene._values, np.float64), rows, np.ascontiguousarray(spheres), planes)
     vc = (np.asarray(vc_link, np.int64), np.asarray(vc_loc, np.float64), np.asarray(vc_normal, np.float64),
           float(mu), _DIRS.copy())
     return fk, col, geo, vc
@@ -147,25 +161,27 @@ def link_poses(x, fk, links):
 # ----------------------------------------------------------------------------- fields
 
 @jit
-def grid_value(geo, g, px, py, pz):
-    """Trilinear value of grid ``g`` at the object-frame point (as ``SceneGeometry.grid_value``)."""
-    values, offset, origin, spacing, shape, strides, hi, gTo, ident = geo[:9]
-    if not ident[g]:
-        A = gTo[g]
-        qx = A[0, 0] * px + A[0, 1] * py + A[0, 2] * pz + A[0, 3]
-        qy = A[1, 0] * px + A[1, 1] * py + A[1, 2] * pz + A[1, 3]
-        qz = A[2, 0] * px + A[2, 1] * py + A[2, 2] * pz + A[2, 3]
+def grid_value(values, rows, g, px, py, pz):
+    """Trilinear value of grid ``g`` at the object-frame point (as ``SceneGeometry.grid_value``);
+    ``values``, ``rows``: ``geo[0]``, ``geo[1]``."""
+    r = rows[g]
+    if r[_IDENT] == 0.0:
+        qx = r[_G_T_O] * px + r[_G_T_O + 1] * py + r[_G_T_O + 2] * pz + r[_G_T_O + 3]
+        qy = r[_G_T_O + 4] * px + r[_G_T_O + 5] * py + r[_G_T_O + 6] * pz + r[_G_T_O + 7]
+        qz = r[_G_T_O + 8] * px + r[_G_T_O + 9] * py + r[_G_T_O + 10] * pz + r[_G_T_O + 11]
         px, py, pz = qx, qy, qz
-    cx = min(max(px, origin[g, 0]), hi[g, 0])
-    cy = min(max(py, origin[g, 1]), hi[g, 1])
-    cz = min(max(pz, origin[g, 2]), hi[g, 2])
-    fx = (cx - origin[g, 0]) / spacing[g, 0]
-    fy = (cy - origin[g, 1]) / spacing[g, 1]
-    fz = (cz - origin[g, 2]) / spacing[g, 2]
-    ix, iy, iz = min(int(fx), shape[g, 0] - 2), min(int(fy), shape[g, 1] - 2), min(int(fz), shape[g, 2] - 2)
+    cx = min(max(px, r[_ORIGIN]), r[_HI])
+    cy = min(max(py, r[_ORIGIN + 1]), r[_HI + 1])
+    cz = min(max(pz, r[_ORIGIN + 2]), r[_HI + 2])
+    fx = (cx - r[_ORIGIN]) / r[_SPACING]
+    fy = (cy - r[_ORIGIN + 1]) / r[_SPACING + 1]
+    fz = (cz - r[_ORIGIN + 2]) / r[_SPACING + 2]
+    ix = min(int(fx), int(r[_SHAPE]) - 2)
+    iy = min(int(fy), int(r[_SHAPE + 1]) - 2)
+    iz = min(int(fz), int(r[_SHAPE + 2]) - 2)
     tx, ty, tz = fx - ix, fy - iy, fz - iz
-    sx, sy, sz = strides[g, 0], strides[g, 1], strides[g, 2]
-    b = offset[g] + ix * sx + iy * sy + iz * sz
+    sx, sy, sz = int(r[_STRIDES]), int(r[_STRIDES + 1]), int(r[_STRIDES + 2])
+    b = int(r[_OFFSET]) + ix * sx + iy * sy + iz * sz
     b1 = b + sx
     v = trilinear(values[b], values[b + sz], values[b + sy], values[b + sy + sz],
                   values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz], tx, ty, tz)[0]
@@ -174,26 +190,28 @@ def grid_value(geo, g, px, py, pz):
 
 
 @jit
-def target_value(geo, p, nout):
+def target_value(values, rows, p, nout):
     """Target (grid 0) signed distance at ``p (3,)``; its unit outward normal into ``nout (3,)``."""
-    values, offset, origin, spacing, shape, strides, hi, gTo, ident = geo[:9]
-    A = gTo[0]
-    if ident[0]:
+    r = rows[0]
+    ident = r[_IDENT] != 0.0
+    if ident:
         px, py, pz = p[0], p[1], p[2]
     else:
-        px = A[0, 0] * p[0] + A[0, 1] * p[1] + A[0, 2] * p[2] + A[0, 3]
-        py = A[1, 0] * p[0] + A[1, 1] * p[1] + A[1, 2] * p[2] + A[1, 3]
-        pz = A[2, 0] * p[0] + A[2, 1] * p[1] + A[2, 2] * p[2] + A[2, 3]
-    cx = min(max(px, origin[0, 0]), hi[0, 0])
-    cy = min(max(py, origin[0, 1]), hi[0, 1])
-    cz = min(max(pz, origin[0, 2]), hi[0, 2])
-    fx = (cx - origin[0, 0]) / spacing[0, 0]
-    fy = (cy - origin[0, 1]) / spacing[0, 1]
-    fz = (cz - origin[0, 2]) / spacing[0, 2]
-    ix, iy, iz = min(int(fx), shape[0, 0] - 2), min(int(fy), shape[0, 1] - 2), min(int(fz), shape[0, 2] - 2)
+        px = r[_G_T_O] * p[0] + r[_G_T_O + 1] * p[1] + r[_G_T_O + 2] * p[2] + r[_G_T_O + 3]
+        py = r[_G_T_O + 4] * p[0] + r[_G_T_O + 5] * p[1] + r[_G_T_O + 6] * p[2] + r[_G_T_O + 7]
+        pz = r[_G_T_O + 8] * p[0] + r[_G_T_O + 9] * p[1] + r[_G_T_O + 10] * p[2] + r[_G_T_O + 11]
+    cx = min(max(px, r[_ORIGIN]), r[_HI])
+    cy = min(max(py, r[_ORIGIN + 1]), r[_HI + 1])
+    cz = min(max(pz, r[_ORIGIN + 2]), r[_HI + 2])
+    fx = (cx - r[_ORIGIN]) / r[_SPACING]
+    fy = (cy - r[_ORIGIN + 1]) / r[_SPACING + 1]
+    fz = (cz - r[_ORIGIN + 2]) / r[_SPACING + 2]
+    ix = min(int(fx), int(r[_SHAPE]) - 2)
+    iy = min(int(fy), int(r[_SHAPE + 1]) - 2)
+    iz = min(int(fz), int(r[_SHAPE + 2]) - 2)
     tx, ty, tz = fx - ix, fy - iy, fz - iz
-    sx, sy, sz = strides[0, 0], strides[0, 1], strides[0, 2]
-    b = offset[0] + ix * sx + iy * sy + iz * sz
+    sx, sy, sz = int(r[_STRIDES]), int(r[_STRIDES + 1]), int(r[_STRIDES + 2])
+    b = int(r[_OFFSET]) + ix * sx + iy * sy + iz * sz
     b1 = b + sx
     c000, c001, c010, c011 = values[b], values[b + sz], values[b + sy], values[b + sy + sz]
     c100, c101, c110, c111 = values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz]
@@ -206,15 +224,15 @@ def target_value(geo, p, nout):
     e0 = (c001 - c000) * (1 - ty) + (c011 - c010) * ty
     e1 = (c101 - c100) * (1 - ty) + (c111 - c110) * ty
     gz = e0 * (1 - tx) + e1 * tx
-    gx, gy, gz = gx / spacing[0, 0], gy / spacing[0, 1], gz / spacing[0, 2]
+    gx, gy, gz = gx / r[_SPACING], gy / r[_SPACING + 1], gz / r[_SPACING + 2]
     if od > 0:
         gx = (0.0 if dx != 0 else gx) + dx / od
         gy = (0.0 if dy != 0 else gy) + dy / od
         gz = (0.0 if dz != 0 else gz) + dz / od
-    if not ident[0]:
-        hx = A[0, 0] * gx + A[1, 0] * gy + A[2, 0] * gz
-        hy = A[0, 1] * gx + A[1, 1] * gy + A[2, 1] * gz
-        hz = A[0, 2] * gx + A[1, 2] * gy + A[2, 2] * gz
+    if not ident:
+        hx = r[_G_T_O] * gx + r[_G_T_O + 4] * gy + r[_G_T_O + 8] * gz
+        hy = r[_G_T_O + 1] * gx + r[_G_T_O + 5] * gy + r[_G_T_O + 9] * gz
+        hz = r[_G_T_O + 2] * gx + r[_G_T_O + 6] * gy + r[_G_T_O + 10] * gz
         gx, gy, gz = hx, hy, hz
     n = math.sqrt(gx * gx + gy * gy + gz * gz)
     if n <= 1e-12:
@@ -226,18 +244,18 @@ def target_value(geo, p, nout):
 @jit
 def _classify(geo, cx, cy, cz, r):
     """Sphere -> 0 free, 1 undecided, 2 inside (every point penetrates): ``SceneGeometry.classify``."""
-    sc, sr, pn, pd = geo[9], geo[10], geo[11], geo[12]
+    values, rows, sph, pl = geo
     free = True
-    for g in range(len(sr)):
-        dx, dy, dz = cx - sc[g, 0], cy - sc[g, 1], cz - sc[g, 2]
-        if dx * dx + dy * dy + dz * dz < (sr[g] + r) * (sr[g] + r):
-            v = grid_value(geo, g, cx, cy, cz)
+    for g in range(len(sph)):
+        dx, dy, dz = cx - sph[g, 0], cy - sph[g, 1], cz - sph[g, 2]
+        if dx * dx + dy * dy + dz * dz < (sph[g, 3] + r) * (sph[g, 3] + r):
+            v = grid_value(values, rows, g, cx, cy, cz)
             if v < -r:
                 return 2
             if v < r:
                 free = False
-    for i in range(len(pd)):
-        h = cx * pn[i, 0] + cy * pn[i, 1] + cz * pn[i, 2] - pd[i]
+    for i in range(len(pl)):
+        h = cx * pl[i, 0] + cy * pl[i, 1] + cz * pl[i, 2] - pl[i, 3]
         if h < -r:
             return 2
         if h < r:
@@ -252,23 +270,23 @@ def _block_hits(geo, pts, m, links, link, lr, cx, cy, cz):
     v = _classify(geo, cx, cy, cz, lr)
     if v != 1:
         return v == 2
-    sc, sr, pn, pd = geo[9], geo[10], geo[11], geo[12]
+    values, rows, sph, pl = geo
     L = links[link]
-    for g in range(len(sr)):
-        dx, dy, dz = cx - sc[g, 0], cy - sc[g, 1], cz - sc[g, 2]
-        if dx * dx + dy * dy + dz * dz < (sr[g] + lr) * (sr[g] + lr):
+    for g in range(len(sph)):
+        dx, dy, dz = cx - sph[g, 0], cy - sph[g, 1], cz - sph[g, 2]
+        if dx * dx + dy * dy + dz * dz < (sph[g, 3] + lr) * (sph[g, 3] + lr):
             for i in range(m):
                 x = L[0, 0] * pts[i, 0] + L[0, 1] * pts[i, 1] + L[0, 2] * pts[i, 2] + L[0, 3]
                 y = L[1, 0] * pts[i, 0] + L[1, 1] * pts[i, 1] + L[1, 2] * pts[i, 2] + L[1, 3]
                 z = L[2, 0] * pts[i, 0] + L[2, 1] * pts[i, 1] + L[2, 2] * pts[i, 2] + L[2, 3]
-                if grid_value(geo, g, x, y, z) < 0:
+                if grid_value(values, rows, g, x, y, z) < 0:
                     return True
-    for k in range(len(pd)):
+    for k in range(len(pl)):
         for i in range(m):
             x = L[0, 0] * pts[i, 0] + L[0, 1] * pts[i, 1] + L[0, 2] * pts[i, 2] + L[0, 3]
             y = L[1, 0] * pts[i, 0] + L[1, 1] * pts[i, 1] + L[1, 2] * pts[i, 2] + L[1, 3]
             z = L[2, 0] * pts[i, 0] + L[2, 1] * pts[i, 1] + L[2, 2] * pts[i, 2] + L[2, 3]
-            if x * pn[k, 0] + y * pn[k, 1] + z * pn[k, 2] - pd[k] < 0:
+            if x * pl[k, 0] + y * pl[k, 1] + z * pl[k, 2] - pl[k, 3] < 0:
                 return True
     return False
 
@@ -544,7 +562,7 @@ def evaluate_state(x, energy, fk, col, geo, vc, ws):
         for a in range(3):
             p[a] = L[a, 0] * vc_loc[i, 0] + L[a, 1] * vc_loc[i, 1] + L[a, 2] * vc_loc[i, 2] + L[a, 3]
             cn[i, a] = L[a, 0] * vc_nrm[i, 0] + L[a, 1] * vc_nrm[i, 1] + L[a, 2] * vc_nrm[i, 2]
-        sd = target_value(geo, p, nrm[i])
+        sd = target_value(geo[0], geo[1], p, nrm[i])
         sg = 1.0 if sd > 0 else (-1.0 if sd < 0 else 0.0)
         dist[i] = abs(sd) * 1.0e3
         cos[i] = -sg * (cn[i, 0] * nrm[i, 0] + cn[i, 1] * nrm[i, 1] + cn[i, 2] * nrm[i, 2])
