@@ -161,10 +161,10 @@ def link_poses(x, fk, links):
 # ----------------------------------------------------------------------------- fields
 
 @jit
-def grid_value(values, rows, g, px, py, pz):
-    """Trilinear value of grid ``g`` at the object-frame point (as ``SceneGeometry.grid_value``);
-    ``values``, ``rows``: ``geo[0]``, ``geo[1]``."""
-    r = rows[g]
+def _cell(r, px, py, pz):
+    """The cell of the object-frame point in the grid of row ``r`` (``geo[1][g]``): the flat index
+    ``b`` of its first corner, the strides, the position ``t`` in the cell and the offset ``d``
+    of the point from its clamp into the grid's box -> ``(b, sx, sy, sz, tx, ty, tz, dx, dy, dz)``."""
     if r[_IDENT] == 0.0:
         qx = r[_G_T_O] * px + r[_G_T_O + 1] * py + r[_G_T_O + 2] * pz + r[_G_T_O + 3]
         qy = r[_G_T_O + 4] * px + r[_G_T_O + 5] * py + r[_G_T_O + 6] * pz + r[_G_T_O + 7]
@@ -179,13 +179,19 @@ def grid_value(values, rows, g, px, py, pz):
     ix = min(int(fx), int(r[_SHAPE]) - 2)
     iy = min(int(fy), int(r[_SHAPE + 1]) - 2)
     iz = min(int(fz), int(r[_SHAPE + 2]) - 2)
-    tx, ty, tz = fx - ix, fy - iy, fz - iz
     sx, sy, sz = int(r[_STRIDES]), int(r[_STRIDES + 1]), int(r[_STRIDES + 2])
     b = int(r[_OFFSET]) + ix * sx + iy * sy + iz * sz
+    return b, sx, sy, sz, fx - ix, fy - iy, fz - iz, px - cx, py - cy, pz - cz
+
+
+@jit
+def grid_value(values, rows, g, px, py, pz):
+    """Trilinear value of grid ``g`` at the object-frame point (as ``SceneGeometry.grid_value``);
+    ``values``, ``rows``: ``geo[0]``, ``geo[1]``."""
+    b, sx, sy, sz, tx, ty, tz, dx, dy, dz = _cell(rows[g], px, py, pz)
     b1 = b + sx
     v = trilinear(values[b], values[b + sz], values[b + sy], values[b + sy + sz],
                   values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz], tx, ty, tz)[0]
-    dx, dy, dz = px - cx, py - cy, pz - cz
     return v + math.sqrt(dx * dx + dy * dy + dz * dz)
 
 
@@ -193,30 +199,11 @@ def grid_value(values, rows, g, px, py, pz):
 def target_value(values, rows, p, nout):
     """Target (grid 0) signed distance at ``p (3,)``; its unit outward normal into ``nout (3,)``."""
     r = rows[0]
-    ident = r[_IDENT] != 0.0
-    if ident:
-        px, py, pz = p[0], p[1], p[2]
-    else:
-        px = r[_G_T_O] * p[0] + r[_G_T_O + 1] * p[1] + r[_G_T_O + 2] * p[2] + r[_G_T_O + 3]
-        py = r[_G_T_O + 4] * p[0] + r[_G_T_O + 5] * p[1] + r[_G_T_O + 6] * p[2] + r[_G_T_O + 7]
-        pz = r[_G_T_O + 8] * p[0] + r[_G_T_O + 9] * p[1] + r[_G_T_O + 10] * p[2] + r[_G_T_O + 11]
-    cx = min(max(px, r[_ORIGIN]), r[_HI])
-    cy = min(max(py, r[_ORIGIN + 1]), r[_HI + 1])
-    cz = min(max(pz, r[_ORIGIN + 2]), r[_HI + 2])
-    fx = (cx - r[_ORIGIN]) / r[_SPACING]
-    fy = (cy - r[_ORIGIN + 1]) / r[_SPACING + 1]
-    fz = (cz - r[_ORIGIN + 2]) / r[_SPACING + 2]
-    ix = min(int(fx), int(r[_SHAPE]) - 2)
-    iy = min(int(fy), int(r[_SHAPE + 1]) - 2)
-    iz = min(int(fz), int(r[_SHAPE + 2]) - 2)
-    tx, ty, tz = fx - ix, fy - iy, fz - iz
-    sx, sy, sz = int(r[_STRIDES]), int(r[_STRIDES + 1]), int(r[_STRIDES + 2])
-    b = int(r[_OFFSET]) + ix * sx + iy * sy + iz * sz
+    b, sx, sy, sz, tx, ty, tz, dx, dy, dz = _cell(r, p[0], p[1], p[2])
     b1 = b + sx
     c000, c001, c010, c011 = values[b], values[b + sz], values[b + sy], values[b + sy + sz]
     c100, c101, c110, c111 = values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz]
     inner, c00, c01, c10, c11, c0, c1 = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)
-    dx, dy, dz = px - cx, py - cy, pz - cz
     od = math.sqrt(dx * dx + dy * dy + dz * dz)
     val = inner + od
     gx = c1 - c0
@@ -229,7 +216,7 @@ def target_value(values, rows, p, nout):
         gx = (0.0 if dx != 0 else gx) + dx / od
         gy = (0.0 if dy != 0 else gy) + dy / od
         gz = (0.0 if dz != 0 else gz) + dz / od
-    if not ident:
+    if r[_IDENT] == 0.0:
         hx = r[_G_T_O] * gx + r[_G_T_O + 4] * gy + r[_G_T_O + 8] * gz
         hy = r[_G_T_O + 1] * gx + r[_G_T_O + 5] * gy + r[_G_T_O + 9] * gz
         hz = r[_G_T_O + 2] * gx + r[_G_T_O + 6] * gy + r[_G_T_O + 10] * gz
