@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from ddgc_bench.geometry.packed_fields import trilinear
+from ddgc_bench.geometry.packed_fields import box_clamp, cell_corners, trilinear
 from ddgc_bench.jit import jit
 from ddgc_bench.metrics.wrench_hull import joggled
 
@@ -35,6 +35,7 @@ __all__ = ["pack", "ENERGY_CODES", "evaluate_state", "workspace", "hull_epsilon_
 ENERGY_CODES = {"contact": 0, "potential_quality": 1, "guided_potential_quality": 2}
 # one row per grid in ``geo[1]``: offset into the values, origin, spacing, shape, strides, upper
 # corner, grid_T_object's top three rows (row-major), identity flag; integers are exact in float64
+# (the z stride is kept for the record: the grids are C-ordered, cell_corners takes it as 1)
 _OFFSET, _ORIGIN, _SPACING, _SHAPE, _STRIDES, _HI, _G_T_O, _IDENT = 0, 1, 4, 7, 10, 13, 16, 28
 _GRID_COLUMNS = 29
 _MAX_POINTS = 128
@@ -161,50 +162,41 @@ def link_poses(x, fk, links):
 # ----------------------------------------------------------------------------- fields
 
 @jit
-def _cell(r, px, py, pz):
-    """The cell of the object-frame point in the grid of row ``r`` (``geo[1][g]``): the flat index
-    ``b`` of its first corner, the strides, the position ``t`` in the cell and the offset ``d``
-    of the point from its clamp into the grid's box -> ``(b, sx, sy, sz, tx, ty, tz, dx, dy, dz)``."""
+def _cell(values, r, px, py, pz):
+    """The cell of the object-frame point in the grid of row ``r`` (``geo[1][g]``), with the
+    package's grid arithmetic (:func:`~ddgc_bench.geometry.packed_fields.box_clamp`,
+    :func:`~ddgc_bench.geometry.packed_fields.cell_corners`; the grids' z stride is 1) ->
+    ``(corners, tx, ty, tz, dx, dy, dz, dist)``: the 8 corner values, the position in the cell,
+    the offset of the point from its clamp into the grid's box and its length."""
     if r[_IDENT] == 0.0:
         qx = r[_G_T_O] * px + r[_G_T_O + 1] * py + r[_G_T_O + 2] * pz + r[_G_T_O + 3]
         qy = r[_G_T_O + 4] * px + r[_G_T_O + 5] * py + r[_G_T_O + 6] * pz + r[_G_T_O + 7]
         qz = r[_G_T_O + 8] * px + r[_G_T_O + 9] * py + r[_G_T_O + 10] * pz + r[_G_T_O + 11]
         px, py, pz = qx, qy, qz
-    cx = min(max(px, r[_ORIGIN]), r[_HI])
-    cy = min(max(py, r[_ORIGIN + 1]), r[_HI + 1])
-    cz = min(max(pz, r[_ORIGIN + 2]), r[_HI + 2])
-    fx = (cx - r[_ORIGIN]) / r[_SPACING]
-    fy = (cy - r[_ORIGIN + 1]) / r[_SPACING + 1]
-    fz = (cz - r[_ORIGIN + 2]) / r[_SPACING + 2]
-    ix = min(int(fx), int(r[_SHAPE]) - 2)
-    iy = min(int(fy), int(r[_SHAPE + 1]) - 2)
-    iz = min(int(fz), int(r[_SHAPE + 2]) - 2)
-    sx, sy, sz = int(r[_STRIDES]), int(r[_STRIDES + 1]), int(r[_STRIDES + 2])
-    b = int(r[_OFFSET]) + ix * sx + iy * sy + iz * sz
-    return b, sx, sy, sz, fx - ix, fy - iy, fz - iz, px - cx, py - cy, pz - cz
+    cx, cy, cz, dist, _ = box_clamp(px, py, pz, r[_ORIGIN], r[_ORIGIN + 1], r[_ORIGIN + 2],
+                                    r[_HI], r[_HI + 1], r[_HI + 2])
+    _, _, _, tx, ty, tz, c = cell_corners(cx, cy, cz, r[_ORIGIN], r[_ORIGIN + 1], r[_ORIGIN + 2],
+                                          r[_SPACING], r[_SPACING + 1], r[_SPACING + 2], int(r[_SHAPE]),
+                                          int(r[_SHAPE + 1]), int(r[_SHAPE + 2]), int(r[_STRIDES]),
+                                          int(r[_STRIDES + 1]), int(r[_OFFSET]), values)
+    return c, tx, ty, tz, px - cx, py - cy, pz - cz, dist
 
 
 @jit
 def grid_value(values, rows, g, px, py, pz):
     """Trilinear value of grid ``g`` at the object-frame point (as ``SceneGeometry.grid_value``);
     ``values``, ``rows``: ``geo[0]``, ``geo[1]``."""
-    b, sx, sy, sz, tx, ty, tz, dx, dy, dz = _cell(rows[g], px, py, pz)
-    b1 = b + sx
-    v = trilinear(values[b], values[b + sz], values[b + sy], values[b + sy + sz],
-                  values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz], tx, ty, tz)[0]
-    return v + math.sqrt(dx * dx + dy * dy + dz * dz)
+    c, tx, ty, tz, _, _, _, dist = _cell(values, rows[g], px, py, pz)
+    return trilinear(c[0], c[1], c[2], c[3], c[4], c[5], c[6], c[7], tx, ty, tz)[0] + dist
 
 
 @jit
 def target_value(values, rows, p, nout):
     """Target (grid 0) signed distance at ``p (3,)``; its unit outward normal into ``nout (3,)``."""
     r = rows[0]
-    b, sx, sy, sz, tx, ty, tz, dx, dy, dz = _cell(r, p[0], p[1], p[2])
-    b1 = b + sx
-    c000, c001, c010, c011 = values[b], values[b + sz], values[b + sy], values[b + sy + sz]
-    c100, c101, c110, c111 = values[b1], values[b1 + sz], values[b1 + sy], values[b1 + sy + sz]
+    c, tx, ty, tz, dx, dy, dz, od = _cell(values, r, p[0], p[1], p[2])
+    c000, c001, c010, c011, c100, c101, c110, c111 = c
     inner, c00, c01, c10, c11, c0, c1 = trilinear(c000, c001, c010, c011, c100, c101, c110, c111, tx, ty, tz)
-    od = math.sqrt(dx * dx + dy * dy + dz * dz)
     val = inner + od
     gx = c1 - c0
     gy = (c01 - c00) * (1 - tx) + (c11 - c10) * tx
