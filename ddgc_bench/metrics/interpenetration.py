@@ -74,25 +74,53 @@ class Interpenetration:
     table: float
 
 
+def _bounds(mesh) -> np.ndarray:
+    """``(2, 3)`` axis-aligned bounds of a trimesh or manifold3d solid."""
+    if isinstance(mesh, manifold3d.Manifold):
+        b = np.asarray(mesh.bounding_box(), dtype=np.float64)
+        return b.reshape(2, 3)
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    return np.stack([v.min(axis=0), v.max(axis=0)]) if len(v) else np.array([[np.inf] * 3, [-np.inf] * 3])
+
+
 def hand_interpenetration(link_meshes_posed: Sequence[trimesh.Trimesh],
-                          object_meshes: Sequence[trimesh.Trimesh],
+                          object_meshes: Sequence,
                           table_height: float | None = 0.0) -> Interpenetration:
     """Intersection volume between the posed hand and each object, and below the table.
 
     link_meshes_posed: watertight link meshes already in the world frame. They are united first,
     so regions where links overlap each other are counted once.
-    object_meshes: watertight object meshes in the world frame.
+    object_meshes: watertight object meshes in the world frame (trimesh, or solids already made
+    by :func:`to_manifold`, which a caller scoring many hands against the same objects makes
+    once).
     table_height: the table is the half-space z <= table_height; None for no table.
+
+    Only the links whose bounding boxes reach an object (or below the table) are united for it:
+    a link whose box misses the object's adds nothing to the intersection. The united hand of the
+    same links is reused between objects.
     """
-    links = [to_manifold(m, f"link_meshes_posed[{i}]") for i, m in enumerate(link_meshes_posed)]
-    if links:
-        hand = manifold3d.Manifold.batch_boolean(links, manifold3d.OpType.Add)
-    else:
-        hand = manifold3d.Manifold()
+    lb = np.array([_bounds(m) for m in link_meshes_posed]).reshape(-1, 2, 3)
+    solids: dict[int, manifold3d.Manifold] = {}
+    unions: dict[tuple, manifold3d.Manifold] = {}
+
+    def hand_of(links: tuple) -> manifold3d.Manifold:
+        if links not in unions:
+            for i in links:
+                if i not in solids:
+                    solids[i] = to_manifold(link_meshes_posed[i], f"link_meshes_posed[{i}]")
+            parts = [solids[i] for i in links]
+            unions[links] = parts[0] if len(parts) == 1 else manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+        return unions[links]
+
     vols = np.zeros(len(object_meshes))
     for i, m in enumerate(object_meshes):
-        vols[i] = _volume(hand ^ to_manifold(m, f"object_meshes[{i}]"))
+        ob = _bounds(m)
+        links = tuple(int(j) for j in np.flatnonzero(((lb[:, 0] <= ob[1]) & (lb[:, 1] >= ob[0])).all(axis=1)))
+        if links:
+            vols[i] = _volume(hand_of(links) ^ to_manifold(m, f"object_meshes[{i}]"))
     table = 0.0
-    if table_height is not None and not hand.is_empty():
-        table = _volume(hand.trim_by_plane((0.0, 0.0, -1.0), -float(table_height)))
+    if table_height is not None:
+        links = tuple(int(j) for j in np.flatnonzero(lb[:, 0, 2] <= float(table_height)))
+        if links:
+            table = _volume(hand_of(links).trim_by_plane((0.0, 0.0, -1.0), -float(table_height)))
     return Interpenetration(objects=vols, table=table)

@@ -209,11 +209,14 @@ def score_grasps(scene: SceneInput, out: MethodOutput, geometry: list[ObjectGeom
                                      (np.zeros(n, bool), np.zeros(n, bool)))
 
     meshes = load_link_meshes()
-    world_objs = [g.mesh.copy().apply_transform(world_T_obj[j]) for j, g in enumerate(geometry)]
+    world_objs: list = []
 
     def penetration(i):
-        from ddgc_bench.metrics.interpenetration import hand_interpenetration
+        from ddgc_bench.metrics.interpenetration import hand_interpenetration, to_manifold
 
+        if not world_objs:  # the objects' solids once per target, for all its top grasps
+            world_objs.extend([to_manifold(g.mesh.copy().apply_transform(world_T_obj[j]), f"object {j}")
+                               for j, g in enumerate(geometry)])
         posed = [meshes[link.mesh].copy().apply_transform(world_links[int(i[0]), l])
                  for l, link in enumerate(BARRETT.links)]
         pen = hand_interpenetration(posed, world_objs, scene.table_height)

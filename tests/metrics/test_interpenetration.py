@@ -69,3 +69,30 @@ def test_open_mesh_is_a_mesh_error():
     open_mesh = trimesh.Trimesh(m.vertices, m.faces[:-2], process=False)
     with pytest.raises(MeshError, match="mesh_b"):
         intersection_volume(m, open_mesh)
+
+
+def test_hand_interpenetration_unites_only_the_links_near_each_object():
+    """Per object only the links whose boxes reach it are united: the volumes equal those of the
+    whole hand united (to rounding), the object solids may be passed made already, and a link
+    that reaches nothing is never converted (so a broken one there is no error)."""
+    import manifold3d
+
+    from ddgc_bench.metrics.interpenetration import to_manifold
+
+    rng = np.random.default_rng(3)
+    links = [box((0.02, 0.02, 0.05), (0.015 * i, 0.0, 0.02 + 0.01 * i)) for i in range(4)]
+    objs = [trimesh.creation.icosphere(3, 0.02).apply_translation(c)
+            for c in ((0.0, 0.0, 0.03), (0.05, 0.01, 0.06), (0.4, 0.0, 0.0))]
+    for _ in range(5):
+        shift = rng.normal(0.0, 0.004, 3)
+        posed = [m.copy().apply_translation(shift) for m in links]
+        res = hand_interpenetration(posed, [to_manifold(o) for o in objs], table_height=0.0)
+        whole = manifold3d.Manifold.batch_boolean([to_manifold(m) for m in posed], manifold3d.OpType.Add)
+        want = [max(float((whole ^ to_manifold(o)).volume()), 0.0) for o in objs]
+        np.testing.assert_allclose(res.objects, want, rtol=1e-12, atol=1e-18)
+        assert res.objects[0] > 0 and res.objects[2] == 0.0
+        below = whole.trim_by_plane((0.0, 0.0, -1.0), 0.0)
+        assert res.table == pytest.approx(max(float(below.volume()), 0.0), rel=1e-12, abs=1e-18)
+    broken = box((0.01, 0.01, 0.01), (2.0, 2.0, 2.0))
+    broken = trimesh.Trimesh(broken.vertices, broken.faces[:-2], process=False)  # open, far away
+    assert hand_interpenetration([links[0], broken], objs[:1], 0.0).objects[0] > 0
