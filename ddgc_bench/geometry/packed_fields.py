@@ -250,10 +250,19 @@ class PackedFields:
         return len(self.fields)
 
     def local(self, m: int, points: np.ndarray) -> np.ndarray:
-        """``points (n, 3)`` in leaf ``m``'s own frame."""
+        """``points (n, 3)`` in leaf ``m``'s own frame, summed as :func:`_kernel` (and the
+        compiled closing) sum it, so every path refines a posed leaf at the same coordinates."""
         if not self.posed[m]:
             return points
-        return points @ self.rot[m].T + self.tr[m]
+        R, t = self.rot[m], self.tr[m]
+        p = np.asarray(points, dtype=np.float64)
+        return np.stack([R[a, 0] * p[:, 0] + R[a, 1] * p[:, 1] + R[a, 2] * p[:, 2] + t[a] for a in range(3)], axis=1)
+
+    def arrays(self) -> tuple:
+        """The leaf arrays in :func:`_kernel`'s order: ``(posed, rot, tr, kind, height, origin,
+        spacing, hi, shape, strides, offset, flat, band, floor)``."""
+        return (self.posed, self.rot, self.tr, self.kind, self.height, self.origin, self.spacing,
+                self.hi, self.shape, self.strides, self.offset, self.flat, self.band, self.floor)
 
 
 def _run(pack: PackedFields, P: np.ndarray, mode: int):
@@ -264,9 +273,7 @@ def _run(pack: PackedFields, P: np.ndarray, mode: int):
     need = np.empty((0, M) if every else (n, M), bool)
     count = 0
     if n:
-        count = _kernel(P, mode, pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
-                        pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
-                        pack.band, pack.floor, coarse, lo, up, val, need)
+        count = _kernel(P, mode, *pack.arrays(), coarse, lo, up, val, need)
     return coarse, lo, up, val, need, count
 
 
@@ -354,9 +361,7 @@ def walk_nodes(pack: PackedFields, rot: np.ndarray, tr: np.ndarray, tree, L: flo
     n = 0
     if R:
         n = _walk_kernel(np.ascontiguousarray(rot), np.ascontiguousarray(tr), lv.centres,
-                         lv.offsets, lv.radii, lv.fan, nl, float(L), float(band),
-                         pack.posed, pack.rot, pack.tr, pack.kind, pack.height, pack.origin,
-                         pack.spacing, pack.hi, pack.shape, pack.strides, pack.offset, pack.flat,
-                         pack.band, pack.floor, lower, *bufs)
+                         lv.offsets, lv.radii, lv.fan, nl, float(L), float(band), *pack.arrays(),
+                         lower, *bufs)
     r_idx, nodes = (bufs[0], bufs[1]) if nl % 2 == 0 else (bufs[2], bufs[3])
     return lower, r_idx[:n].copy(), nodes[:n].copy()

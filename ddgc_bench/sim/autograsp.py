@@ -27,10 +27,12 @@ advancement): the moving points are at least ``d`` from the scene, every point m
 ``L`` per metre, so ``k = floor(d / (L·v·step))`` steps cannot create a contact. The result is the
 same as stepping one step at a time (it can only differ where single steps would tunnel through a
 feature thinner than one step's motion). Points far from the scene are culled by the sphere trees
-of :mod:`ddgc_bench.sim.hand_points`. Where the scene is the target's
-:class:`~ddgc_bench.geometry.fields.RefinedGridField` alone (the canonical grasps) and numba is
-there, the cycle loop, the start distances and the GraspIt! contacts run compiled
-(:mod:`ddgc_bench.sim.closing`): the same decisions in the same order, the same numbers.
+of :mod:`ddgc_bench.sim.hand_points`. Where numba is there and the scene is the target's
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` alone (the canonical grasps) or a union of
+planes and grids (a scene with obstacles and the table), the cycle loop and the start distances
+run compiled (:mod:`ddgc_bench.sim.closing`), and on the target alone also the GraspIt!
+contacts: the same decisions in the same order, the same numbers (link poses are composed in
+another order, so distances differ by rounding, ~1e-15 m).
 """
 
 from __future__ import annotations
@@ -142,23 +144,39 @@ def link_min_distance(world_T_link: np.ndarray, field: DistanceField, points: Ha
     if _compiled(field):
         from ddgc_bench.sim import closing
 
-        grid, bvh = closing.field_arrays(field)
+        grid, bvh, union = _scene_arrays(field)
         out = []
         for l in links:
             tree = closing.tree_arrays(points.tree(l))
             T = world_T_link[:, l]
-            out.append(closing.tree_min_batch(np.ascontiguousarray(T[:, :3, :3]),
-                                              np.ascontiguousarray(T[:, :3, 3]), tree,
-                                              float(field.lipschitz), float(band), grid, bvh,
-                                              closing.Scratch(tree).arrays))
+            rot, tr = np.ascontiguousarray(T[:, :3, :3]), np.ascontiguousarray(T[:, :3, 3])
+            L = float(field.lipschitz)
+            if type(field) is RefinedGridField:
+                out.append(closing.tree_min_batch(rot, tr, tree, L, float(band), grid, bvh,
+                                                  closing.Scratch(tree).arrays))
+            else:
+                out.append(closing.union_min_batch(rot, tr, tree, L, float(band), union,
+                                                   closing.scratch_arrays(tree, union)[1]))
         return np.stack(out, axis=1) if out else np.zeros((len(world_T_link), 0))
     return np.stack([points.tree(l).query(world_T_link[:, l], field, band)[0] for l in links], axis=1)
 
 
 def _compiled(field) -> bool:
     """Whether the compiled closing and queries of :mod:`ddgc_bench.sim.closing` apply: numba is
-    there and the scene is one object's refined field (the canonical grasps' case)."""
-    return JIT and type(field) is RefinedGridField
+    there and the scene is one object's refined field (the canonical grasps' case) or a union
+    the packed kernels evaluate (a scene: the target, the other objects posed in its frame and
+    the table)."""
+    return JIT and (type(field) is RefinedGridField
+                    or (type(field) is UnionField and field._pack is not None))
+
+
+def _scene_arrays(field) -> tuple:
+    """:func:`ddgc_bench.sim.closing.scene_arrays` of a field that :func:`_compiled` accepts."""
+    from ddgc_bench.sim import closing
+
+    if type(field) is RefinedGridField:
+        return closing.scene_arrays(refined=field)
+    return closing.scene_arrays(pack=field._pack)
 
 
 def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPoints,
@@ -169,7 +187,7 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
     """Contacts of posed hands with ``field``: ``world_T_link (B, L, 4, 4)`` -> :class:`Contacts`
     (every lattice point with signed distance ``< threshold``, chosen per link by the contact
     ``model``, see :func:`~ddgc_bench.sim.contacts.select_contacts`)."""
-    if model == "graspit" and _compiled(field):  # only each link's nearest point is refined
+    if model == "graspit" and type(field) is RefinedGridField and _compiled(field):  # only each link's nearest point is refined
         return _graspit_contacts_compiled(world_T_link, field, points, threshold)
     parts = []
     for l in range(world_T_link.shape[1]):
@@ -223,7 +241,7 @@ def _close_compiled(W, s, joints0, theta, qp, qd, prox_stop, done, stopped, dmin
         parent = hand.joint_parent[jp]
         base = hand.chain_bases[hand.joints[jp].chain] if parent < 0 else links[:, hand.joint_link[parent]]
         knuckles[:, f] = W @ base  # world_T_(frame the proximal joint turns in)
-    grid, bvh = closing.field_arrays(scene)
+    grid, bvh, union = _scene_arrays(scene)
     prox = closing.tree_arrays(pts.trees[hand.links[PROXIMAL_LINKS[0]].mesh])
     dist = closing.tree_arrays(pts.trees[hand.links[DISTAL_LINKS[0]].mesh])
     iters = np.zeros((B, 3), np.int64)
@@ -232,7 +250,8 @@ def _close_compiled(W, s, joints0, theta, qp, qd, prox_stop, done, stopped, dmin
                           iters, PROXIMAL_JOINTS.astype(np.int64), DISTAL_JOINTS.astype(np.int64),
                           np.ascontiguousarray(hand.dh, dtype=np.float64),
                           np.ascontiguousarray(hand.dof_upper[1:4], dtype=np.float64), prox, dist,
-                          grid, bvh, closing.Scratch(prox).arrays, closing.Scratch(dist).arrays, params)
+                          grid, bvh, union, closing.scratch_arrays(prox, union),
+                          closing.scratch_arrays(dist, union), params)
     return iters.max(axis=1)
 
 

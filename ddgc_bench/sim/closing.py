@@ -1,13 +1,14 @@
-"""The autograsp's closing loop and its point-tree queries compiled, for a hand on one object.
+"""The autograsp's closing loop and its point-tree queries compiled, on one object or in a scene.
 
 :func:`~ddgc_bench.sim.autograsp.autograsp` closes many grasps at once with numpy: every cycle
 poses the moving links of every finger still moving (forward kinematics of all links), walks
 each link's sphere tree, bounds the surviving points and refines the candidates with the exact
 nearest-face distance. Where the scene is one object's
-:class:`~ddgc_bench.geometry.fields.RefinedGridField` (the canonical grasps: the target alone)
-and numba is there, the same loop runs here, finger by finger (the fingers of one hand do not
-interact: each finger's links depend only on its own joints and the fixed spread), with the same
-decisions in the same order:
+:class:`~ddgc_bench.geometry.fields.RefinedGridField` (the canonical grasps: the target alone),
+or a union that :mod:`~ddgc_bench.geometry.packed_fields` packs (the harness's scenes: the
+target, the other objects posed in its frame, the table), and numba is there, the same loop runs
+here, finger by finger (the fingers of one hand do not interact: each finger's links depend only
+on its own joints and the fixed spread), with the same decisions in the same order:
 
 * :func:`tree_min` is :meth:`~ddgc_bench.sim.hand_points.PointTree.query` for one pose on a
   refined field: the node walk of :func:`~ddgc_bench.geometry.packed_fields.walk_nodes`, the
@@ -17,6 +18,11 @@ decisions in the same order:
   numpy path refines all of, in increasing lower bound until no candidate left can be below the
   minimum: the returned minimum is the numpy path's value (exact below ``band``, the same mix of
   lower bounds above it);
+* :func:`union_min` is the same query on a packed union: the node walk, the union's value at
+  the leaf points (:func:`~ddgc_bench.geometry.packed_fields.union_value`, whose refined leaves
+  are exact where they can be a point's minimum), and of those exact values only the ones that
+  can still lower the pose's minimum, in increasing lower bound (the numpy path computes all of
+  them; the minimum is the same number);
 * :func:`close_fingers` is the cycle loop of ``autograsp`` (conservative advancement, bisection
   of a colliding step, breakaway) for each (grasp, finger);
 * :func:`tree_contacts` gives the GraspIt! contact model's contact of each posed link (the point
@@ -40,6 +46,9 @@ import numpy as np
 
 from ddgc_bench.geometry.bvh import bvh_nearest_one, closest_side
 from ddgc_bench.geometry.packed_fields import (
+    VALUE,
+    _kernel,
+    _walk_kernel,
     box_clamp,
     cell_corners,
     corner_bounds,
@@ -47,8 +56,8 @@ from ddgc_bench.geometry.packed_fields import (
 )
 from ddgc_bench.jit import jit
 
-__all__ = ["field_arrays", "tree_arrays", "tree_min", "tree_min_batch", "close_fingers",
-           "tree_contacts"]
+__all__ = ["field_arrays", "union_arrays", "scene_arrays", "scratch_arrays", "tree_arrays", "tree_min", "tree_min_batch", "union_min",
+           "union_min_batch", "close_fingers", "tree_contacts", "UnionScratch"]
 
 #: a candidate whose lower bound is this far (m) above the running minimum cannot be below it,
 #: rounding of the exact distance included (rounding is ~1e-17 m at object scale)
@@ -63,6 +72,56 @@ def field_arrays(field) -> tuple:
             field._strides, field._flat, float(field.gap), float(field.exact_within))
     bvh = field._bvh
     return grid, (*bvh.nodes, bvh.table, bvh.vertex_normals, bvh.edge_normals)
+
+
+def union_arrays(pack) -> tuple:
+    """The arrays of a :class:`~ddgc_bench.geometry.packed_fields.PackedFields` union for the
+    kernels: ``(leaf arrays, BVHs)``, the leaf arrays as :meth:`PackedFields.arrays` gives them
+    and the refined leaves' hierarchies end to end, ``(lo, hi, child, start, count, order, table,
+    vertex normals, edge normals, node offsets, order offsets, face offsets)``, leaf m's in
+    ``[offsets[m], offsets[m + 1])`` (empty for planes and plain grids)."""
+    bvhs = [f._bvh if pack.band[m] > -np.inf else None for m, f in enumerate(pack.fields)]
+    real = [b for b in bvhs if b is not None]
+    rows = real[0].table.shape[0] if real else 1
+
+    def cat(get, empty, axis=0):
+        return np.ascontiguousarray(np.concatenate([get(b) for b in real], axis=axis)) if real else empty
+
+    def offsets(size):
+        return np.concatenate([[0], np.cumsum([size(b) if b is not None else 0 for b in bvhs])]).astype(np.int64)
+
+    i64 = np.zeros(0, np.int64)
+    bvh = tuple(cat(lambda b, k=k: b.nodes[k], e) for k, e in
+                enumerate((np.zeros((0, 3)), np.zeros((0, 3)), i64, i64, i64, i64)))
+    bvh += (cat(lambda b: b.table, np.zeros((rows, 0)), axis=1), cat(lambda b: b.vertex_normals, np.zeros((0, 3, 3))),
+            cat(lambda b: b.edge_normals, np.zeros((0, 3, 3))), offsets(lambda b: len(b.nodes[0])),
+            offsets(lambda b: len(b.nodes[5])), offsets(lambda b: b.table.shape[1]))
+    return pack.arrays(), bvh
+
+
+_I64 = np.zeros(0, np.int64)
+#: the unused half of :func:`scene_arrays` (the kernels take both kinds of scene, one of them empty)
+_NO_GRID = (np.zeros(3), np.ones(3), np.zeros(3), np.full(3, 2, np.int64), np.zeros(3, np.int64), np.zeros(1), 0.0, 0.0)
+_NO_BVH = (np.zeros((0, 3)), np.zeros((0, 3)), _I64, _I64, _I64, _I64, np.zeros((1, 0)), np.zeros((0, 3, 3)),
+           np.zeros((0, 3, 3)))
+_NO_UNION = ((np.zeros(0, np.bool_), np.zeros((0, 3, 3)), np.zeros((0, 3)), _I64, np.zeros(0), np.zeros((0, 3)),
+              np.zeros((0, 3)), np.zeros((0, 3)), np.zeros((0, 3), np.int64), np.zeros((0, 3), np.int64), _I64,
+              np.zeros(1), np.zeros(0), np.zeros(0)),
+             (*_NO_BVH, np.zeros(1, np.int64), np.zeros(1, np.int64), np.zeros(1, np.int64)))
+
+
+def scene_arrays(refined=None, pack=None) -> tuple:
+    """``(grid, bvh, union)`` for the kernels of a scene that is one refined field
+    (:func:`field_arrays`, with an empty union) or a packed union (:func:`union_arrays`, with an
+    unused grid and bvh)."""
+    if refined is not None:
+        return (*field_arrays(refined), _NO_UNION)
+    return (_NO_GRID, _NO_BVH, union_arrays(pack))
+
+
+def scratch_arrays(tree: tuple, union: tuple) -> tuple:
+    """``(Scratch, UnionScratch)`` arrays of one tree for the kernels of :func:`close_fingers`."""
+    return Scratch(tree).arrays, UnionScratch(tree, max(len(union[0][0]), 1)).arrays
 
 
 def tree_arrays(tree) -> tuple:
@@ -288,6 +347,122 @@ def tree_contacts(rot, tr, tree, L, band, threshold, grid, bvh, scratch, point, 
     return found
 
 
+class UnionScratch:
+    """Work arrays of :func:`union_min` for one tree on a union of M leaves."""
+
+    def __init__(self, tree: tuple, M: int):
+        n_nodes = max(len(tree[0]) // tree[1], 1)
+        n_pts = len(tree[0])
+        self.arrays = (np.empty((1, 3, 3)), np.empty((1, 3)), np.empty(1),
+                       *(np.empty(n_nodes, np.int64) for _ in range(4)),
+                       np.empty((n_pts, 3)), np.empty((n_pts, M)), np.empty((n_pts, M)),
+                       np.empty((n_pts, M)), np.empty(n_pts), np.empty((n_pts, M), np.bool_),
+                       np.empty(n_pts * M, np.int64), np.empty(n_pts * M, np.int64), np.empty(128, np.int64))
+
+
+@jit
+def _union_refine(m, x, y, z, lo, up, leaves, bvh, stack):
+    """Leaf m's :meth:`~ddgc_bench.geometry.fields.RefinedGridField.refine` at a point of the
+    union's frame whose bounds ``lo, up`` do not rule out ``|d| < band``: the exact signed
+    distance, at the leaf coordinates :meth:`~ddgc_bench.geometry.packed_fields.PackedFields.local`
+    computes (the nearest face searched within the certified bound, as there)."""
+    posed, rot, tr = leaves[0], leaves[1], leaves[2]
+    if posed[m]:
+        lx = rot[m, 0, 0] * x + rot[m, 0, 1] * y + rot[m, 0, 2] * z + tr[m, 0]
+        ly = rot[m, 1, 0] * x + rot[m, 1, 1] * y + rot[m, 1, 2] * z + tr[m, 1]
+        lz = rot[m, 2, 0] * x + rot[m, 2, 1] * y + rot[m, 2, 2] * z + tr[m, 2]
+    else:
+        lx, ly, lz = x, y, z
+    nlo, nhi, child, start, count, order, T, VN, EN, no, oo, fo = bvh
+    a, b, c, d, e, f = no[m], no[m + 1], oo[m], oo[m + 1], fo[m], fo[m + 1]
+    Tm = T[:, e:f]
+    bound = max(abs(lo), abs(up)) * (1.0 + 1e-9) + 1e-12
+    face, dd = bvh_nearest_one(lx, ly, lz, bound * bound, nlo[a:b], nhi[a:b], child[a:b], start[a:b],
+                               count[a:b], order[c:d], Tm, stack)
+    if face < 0:
+        face, dd = bvh_nearest_one(lx, ly, lz, np.inf, nlo[a:b], nhi[a:b], child[a:b], start[a:b],
+                                   count[a:b], order[c:d], Tm, stack)
+    dist = math.sqrt(dd)
+    if lo > 0.0:
+        return dist
+    if up < 0.0:
+        return -dist
+    return closest_side(lx, ly, lz, Tm, VN[e:f], EN[e:f], face)[3] * dist
+
+
+@jit
+def union_min(R, t, tree, L, band, union, scratch):
+    """:meth:`~ddgc_bench.sim.hand_points.PointTree.query`'s minimum on a packed union for the
+    tree posed by ``R (3, 3)``, ``t (3,)``: the node walk of
+    :func:`~ddgc_bench.geometry.packed_fields.walk_nodes`, the union's value at the points of
+    the leaves left (:func:`~ddgc_bench.geometry.packed_fields.union_value`: every leaf's value,
+    a refined leaf's exact one where it can be the minimum), and of those exact values only the
+    ones that can lower the minimum, in increasing lower bound: the same minimum."""
+    leaves, bvh = union
+    rot1, tr1, low1, cur_r, cur_n, nxt_r, nxt_n, P, coarse, lo, up, val, need, ci, cm, stack = scratch
+    pts, leaf, centres, offsets, radii, fan, n_levels, _ = tree
+    for a in range(3):
+        for b in range(3):
+            rot1[0, a, b] = R[a, b]
+        tr1[0, a] = t[a]
+    low1[0] = np.inf
+    n = _walk_kernel(rot1, tr1, centres, offsets, radii, fan, n_levels, L, band, *leaves, low1,
+                     cur_r, cur_n, nxt_r, nxt_n)
+    lower = low1[0]
+    if n == 0:
+        return lower
+    nodes = cur_n if n_levels % 2 == 0 else nxt_n
+    m = 0
+    for a in range(n):
+        base = nodes[a] * leaf
+        for p in range(leaf):
+            x, y, z = pts[base + p, 0], pts[base + p, 1], pts[base + p, 2]
+            P[m, 0] = ((R[0, 0] * x + R[0, 2] * z) + R[0, 1] * y) + t[0]
+            P[m, 1] = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
+            P[m, 2] = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
+            m += 1
+    _kernel(P[:m], VALUE, *leaves, coarse[:m], lo[:m], up[:m], val[:m], need[:m])
+    other = lower
+    nc = 0
+    M = need.shape[1]
+    for i in range(m):
+        other = min(other, val[i])
+        for k in range(M):
+            if need[i, k]:
+                ci[nc], cm[nc] = i, k
+                nc += 1
+    best = np.inf
+    for j in range(nc):
+        b = j
+        for q in range(j + 1, nc):  # the candidate of smallest lower bound next
+            if lo[ci[q], cm[q]] < lo[ci[b], cm[b]]:
+                b = q
+        ci[j], ci[b] = ci[b], ci[j]
+        cm[j], cm[b] = cm[b], cm[j]
+        i, k = ci[j], cm[j]
+        if lo[i, k] > min(best, other) + _MARGIN:  # every later one has an exact value above it
+            break
+        best = min(best, _union_refine(k, P[i, 0], P[i, 1], P[i, 2], lo[i, k], up[i, k], leaves, bvh, stack))
+    return min(best, other)
+
+
+@jit
+def union_min_batch(rot, tr, tree, L, band, union, scratch):
+    """:func:`union_min` of ``R`` poses ``rot (R, 3, 3)``, ``tr (R, 3)`` -> ``(R,)``."""
+    out = np.empty(rot.shape[0])
+    for r in range(rot.shape[0]):
+        out[r] = union_min(rot[r], tr[r], tree, L, band, union, scratch)
+    return out
+
+
+@jit
+def _link_min(R, t, tree, L, band, grid, bvh, union, scratch):
+    """:func:`tree_min` on a refined field, or :func:`union_min` where ``union`` has leaves."""
+    if len(union[0][0]) > 0:
+        return union_min(R, t, tree, L, band, union, scratch[1])
+    return tree_min(R, t, tree, L, band, grid, bvh, scratch[0])
+
+
 @jit
 def _dh(q, dh, j, out):
     """The DH transform ``Rz(q + θ0)·Tz(d)·Tx(a)·Rx(α)`` of joint j into ``out (4, 4)``."""
@@ -312,7 +487,7 @@ def _mul(A, B, out):
 
 
 @jit
-def _finger_eval(K, qp, qd, jp, jd, dh, ps, prox, dist, L, band, grid, bvh, sp, sd, work):
+def _finger_eval(K, qp, qd, jp, jd, dh, ps, prox, dist, L, band, grid, bvh, union, sp, sd, work):
     """Min signed distances (proximal, distal) of one finger with knuckle frame ``K (4, 4)`` at
     joints (qp, qd); the proximal one is inf where ``ps`` (held: not evaluated)."""
     A, Tp, Td = work[0], work[1], work[2]
@@ -320,21 +495,24 @@ def _finger_eval(K, qp, qd, jp, jd, dh, ps, prox, dist, L, band, grid, bvh, sp, 
     _mul(K, A, Tp)
     _dh(qd, dh, jd, A)
     _mul(Tp, A, Td)
-    md = tree_min(Td[:3, :3], Td[:3, 3], dist, L, band, grid, bvh, sd)
+    md = _link_min(Td[:3, :3], Td[:3, 3], dist, L, band, grid, bvh, union, sd)
     mp = np.inf
     if not ps:
-        mp = tree_min(Tp[:3, :3], Tp[:3, 3], prox, L, band, grid, bvh, sp)
+        mp = _link_min(Tp[:3, :3], Tp[:3, 3], prox, L, band, grid, bvh, union, sp)
     return mp, md
 
 
 @jit
 def close_fingers(K, fingers, theta, qp, qd, prox_stop, done, stopped, dmin_p, dmin_d, iters,
-                  jp, jd, dh, upper, prox, dist, grid, bvh, sp, sd, params):
+                  jp, jd, dh, upper, prox, dist, grid, bvh, union, sp, sd, params):
     """The autograsp cycles of every (grasp, finger) ``fingers (n, 2)`` not done, in place on the
     ``(B, 3)`` state arrays (``iters``: cycles each finger ran). ``K (B, 3, 4, 4)``: the knuckle
     frames (world_T_hand · base · spread joint); jp, jd ``(3,)``: proximal and distal joint of
-    each finger; dh ``(8, 4)``; upper ``(3,)`` DOF limits; params: ``(L, band, thr, bisect tol,
-    step, ratio, v_prox, v_full, v_break, max_cycles, bisect_iters)``."""
+    each finger; dh ``(8, 4)``; upper ``(3,)`` DOF limits; the scene: a refined field's
+    ``grid, bvh`` (:func:`field_arrays`), or a union's arrays (:func:`union_arrays`; then grid
+    and bvh are unused); sp, sd: ``(Scratch, UnionScratch)`` arrays of the proximal and distal
+    trees; params: ``(L, band, thr, bisect tol, step, ratio, v_prox, v_full, v_break,
+    max_cycles, bisect_iters)``."""
     L, band, thr, tol, step, ratio, v_prox, v_full, v_break, max_cycles, n_bisect = params
     work = np.empty((3, 4, 4))
     for a in range(fingers.shape[0]):
@@ -351,7 +529,7 @@ def close_fingers(K, fingers, theta, qp, qd, prox_stop, done, stopped, dmin_p, d
             th1 = min(th + k * step, upper[f])
             qpe = qp[b, f] if ps else th1
             mp, md = _finger_eval(Kb, qpe, th1 * ratio, jp[f], jd[f], dh, ps, prox, dist, L, band,
-                                  grid, bvh, sp, sd, work)
+                                  grid, bvh, union, sp, sd, work)
             cp1 = (not ps) and mp < 0.0
             cd1 = md < 0.0
             touch_p, touch_d = False, False
@@ -365,7 +543,7 @@ def close_fingers(K, fingers, theta, qp, qd, prox_stop, done, stopped, dmin_p, d
                     te = th + mid * width
                     qpe = qp[b, f] if ps else te
                     mpm, mdm = _finger_eval(Kb, qpe, te * ratio, jp[f], jd[f], dh, ps, prox, dist,
-                                            L, band, grid, bvh, sp, sd, work)
+                                            L, band, grid, bvh, union, sp, sd, work)
                     cp = (not ps) and mpm < 0.0
                     cd = mdm < 0.0
                     near = False

@@ -87,8 +87,58 @@ def test_compiled_queries_equal_numpy(case, monkeypatch):
         _same_contacts(fast, slow)
 
 
-def test_scenes_with_obstacles_keep_the_numpy_path(case):
-    from ddgc_bench.geometry.fields import PlaneField, UnionField
+def _scene(field):
+    """The case's object as the target of a scene: a second object posed beside it (turned, and
+    overlapping the target's box), and the table just under the target."""
+    from ddgc_bench.geometry.fields import PlaneField, TransformedField, UnionField
+
+    other = trimesh.creation.cylinder(radius=0.025, height=0.1)
+    T = np.eye(4)
+    T[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [1.0, 0.3, 0.0])[:3, :3]
+    T[:3, 3] = [0.055, 0.02, 0.0]
+    obstacle = TransformedField(RefinedGridField.from_grid_and_mesh(compute_sdf_grid(other, resolution=32), other), T)
+    table = PlaneField(float(field.mesh.bounds[0, 2]) - 0.002)
+    return [obstacle, table], UnionField([field, obstacle, table])
+
+
+def test_compiled_closing_in_a_scene_equals_numpy(case, monkeypatch):
+    """With other objects and the table stopping the fingers (the harness's case): the compiled
+    union path makes the numpy path's decisions."""
+    field, W, spread = case
+    obstacles, union = _scene(field)
+    assert ag._compiled(union)
+    fast, slow = _both(monkeypatch, lambda: ag.autograsp(W, spread, field, obstacles))
+    for k in ("dofs", "joints", "link_contact", "proximal_stopped", "finger_stopped",
+              "start_collision", "cycles"):
+        np.testing.assert_array_equal(getattr(fast, k), getattr(slow, k), err_msg=k)
+    np.testing.assert_allclose(fast.min_distance, slow.min_distance, rtol=0, atol=1e-12)
+    _same_contacts(fast.contacts, slow.contacts)
+    plain = ag.autograsp(W, spread, field)
+    assert (fast.joints != plain.joints).any()  # the obstacles did stop some fingers
+    assert fast.start_collision.sum() > plain.start_collision.sum()
+
+
+def test_compiled_queries_in_a_scene_equal_numpy(case, monkeypatch):
+    """Minimum distances of posed links on the scene's union, bit for bit, at two bands."""
+    field, W, spread = case
+    from ddgc_bench.hand.kinematics import forward_kinematics_joints
+
+    _, union = _scene(field)
+    joints = np.zeros((len(W), 8))
+    joints[:, [0, 3]] = spread[:, None]
+    joints[:, [1, 4, 6]] = 0.9
+    joints[:, [2, 5, 7]] = 0.3
+    links = W[:, None] @ forward_kinematics_joints(joints)
+    pts = hand_points()
+    for band in (1e-3, 2e-2):
+        fast, slow = _both(monkeypatch, lambda band=band: ag.link_min_distance(links, union, pts, band))
+        np.testing.assert_array_equal(fast, slow)
+        assert (fast < band).any()
+
+
+def test_scenes_with_other_fields_keep_the_numpy_path(case):
+    from ddgc_bench.geometry.fields import MeshDistanceField, UnionField
 
     field = case[0]
-    assert not ag._compiled(UnionField([field, PlaneField(-0.1)]))
+    mesh = trimesh.creation.icosphere(2, 0.02)
+    assert not ag._compiled(UnionField([field, MeshDistanceField(mesh)]))
