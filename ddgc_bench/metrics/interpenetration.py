@@ -109,7 +109,8 @@ def hand_interpenetration(link_meshes_posed: Sequence[trimesh.Trimesh],
                 if i not in solids:
                     solids[i] = to_manifold(link_meshes_posed[i], f"link_meshes_posed[{i}]")
             parts = [solids[i] for i in links]
-            unions[links] = parts[0] if len(parts) == 1 else manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add)
+            unions[links] = (parts[0] if len(parts) == 1
+                             else manifold3d.Manifold.batch_boolean(parts, manifold3d.OpType.Add))
         return unions[links]
 
     vols = np.zeros(len(object_meshes))

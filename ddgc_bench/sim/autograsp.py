@@ -187,7 +187,8 @@ def hand_contacts(world_T_link: np.ndarray, field: DistanceField, points: HandPo
     """Contacts of posed hands with ``field``: ``world_T_link (B, L, 4, 4)`` -> :class:`Contacts`
     (every lattice point with signed distance ``< threshold``, chosen per link by the contact
     ``model``, see :func:`~ddgc_bench.sim.contacts.select_contacts`)."""
-    if model == "graspit" and type(field) is RefinedGridField and _compiled(field):  # only each link's nearest point is refined
+    if model == "graspit" and type(field) is RefinedGridField and _compiled(field):
+        # compiled on the target alone, where only each link's nearest point is refined
         return _graspit_contacts_compiled(world_T_link, field, points, threshold)
     parts = []
     for l in range(world_T_link.shape[1]):

@@ -56,8 +56,8 @@ from ddgc_bench.geometry.packed_fields import (
 )
 from ddgc_bench.jit import jit
 
-__all__ = ["field_arrays", "union_arrays", "scene_arrays", "scratch_arrays", "tree_arrays", "tree_min", "tree_min_batch", "union_min",
-           "union_min_batch", "close_fingers", "tree_contacts", "UnionScratch"]
+__all__ = ["field_arrays", "union_arrays", "scene_arrays", "scratch_arrays", "tree_arrays", "tree_min",
+           "tree_min_batch", "union_min", "union_min_batch", "close_fingers", "tree_contacts", "UnionScratch"]
 
 #: a candidate whose lower bound is this far (m) above the running minimum cannot be below it,
 #: rounding of the exact distance included (rounding is ~1e-17 m at object scale)
@@ -85,7 +85,9 @@ def union_arrays(pack) -> tuple:
     rows = real[0].table.shape[0] if real else 1
 
     def cat(get, empty, axis=0):
-        return np.ascontiguousarray(np.concatenate([get(b) for b in real], axis=axis)) if real else empty
+        if not real:
+            return empty
+        return np.ascontiguousarray(np.concatenate([get(b) for b in real], axis=axis))
 
     def offsets(size):
         return np.concatenate([[0], np.cumsum([size(b) if b is not None else 0 for b in bvhs])]).astype(np.int64)
@@ -93,15 +95,18 @@ def union_arrays(pack) -> tuple:
     i64 = np.zeros(0, np.int64)
     bvh = tuple(cat(lambda b, k=k: b.nodes[k], e) for k, e in
                 enumerate((np.zeros((0, 3)), np.zeros((0, 3)), i64, i64, i64, i64)))
-    bvh += (cat(lambda b: b.table, np.zeros((rows, 0)), axis=1), cat(lambda b: b.vertex_normals, np.zeros((0, 3, 3))),
-            cat(lambda b: b.edge_normals, np.zeros((0, 3, 3))), offsets(lambda b: len(b.nodes[0])),
-            offsets(lambda b: len(b.nodes[5])), offsets(lambda b: b.table.shape[1]))
+    bvh += (cat(lambda b: b.table, np.zeros((rows, 0)), axis=1),
+            cat(lambda b: b.vertex_normals, np.zeros((0, 3, 3))),
+            cat(lambda b: b.edge_normals, np.zeros((0, 3, 3))),
+            offsets(lambda b: len(b.nodes[0])), offsets(lambda b: len(b.nodes[5])),
+            offsets(lambda b: b.table.shape[1]))
     return pack.arrays(), bvh
 
 
 _I64 = np.zeros(0, np.int64)
 #: the unused half of :func:`scene_arrays` (the kernels take both kinds of scene, one of them empty)
-_NO_GRID = (np.zeros(3), np.ones(3), np.zeros(3), np.full(3, 2, np.int64), np.zeros(3, np.int64), np.zeros(1), 0.0, 0.0)
+_NO_GRID = (np.zeros(3), np.ones(3), np.zeros(3), np.full(3, 2, np.int64), np.zeros(3, np.int64), np.zeros(1),
+            0.0, 0.0)
 _NO_BVH = (np.zeros((0, 3)), np.zeros((0, 3)), _I64, _I64, _I64, _I64, np.zeros((1, 0)), np.zeros((0, 3, 3)),
            np.zeros((0, 3, 3)))
 _NO_UNION = ((np.zeros(0, np.bool_), np.zeros((0, 3, 3)), np.zeros((0, 3)), _I64, np.zeros(0), np.zeros((0, 3)),
@@ -224,9 +229,9 @@ def _bound_points(P, m, grid, CS, Q, IX, D, LO, UP):
 
 
 @jit
-def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP):
-    """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (:func:`_bound_points`);
-    returns the number of points."""
+def _pose_leaves(R, t, tree, nodes, n, P):
+    """The points of the leaf blocks ``nodes[:n]`` posed by ``R``, ``t`` into ``P`` (summed as
+    :func:`~ddgc_bench.sim.hand_points.leaf_points` sums them); returns the number of points."""
     pts, leaf = tree[0], tree[1]
     m = 0
     for a in range(n):
@@ -237,6 +242,14 @@ def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP):
             P[m, 1] = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
             P[m, 2] = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
             m += 1
+    return m
+
+
+@jit
+def _leaf_bounds(R, t, tree, grid, nodes, n, P, CS, Q, IX, D, LO, UP):
+    """Pose the points of ``nodes[:n]`` (into ``P``) and bound them (:func:`_bound_points`);
+    returns the number of points."""
+    m = _pose_leaves(R, t, tree, nodes, n, P)
     _bound_points(P, m, grid, CS, Q, IX, D, LO, UP)
     return m
 
@@ -400,7 +413,7 @@ def union_min(R, t, tree, L, band, union, scratch):
     ones that can lower the minimum, in increasing lower bound: the same minimum."""
     leaves, bvh = union
     rot1, tr1, low1, cur_r, cur_n, nxt_r, nxt_n, P, coarse, lo, up, val, need, ci, cm, stack = scratch
-    pts, leaf, centres, offsets, radii, fan, n_levels, _ = tree
+    _, _, centres, offsets, radii, fan, n_levels, _ = tree
     for a in range(3):
         for b in range(3):
             rot1[0, a, b] = R[a, b]
@@ -411,16 +424,7 @@ def union_min(R, t, tree, L, band, union, scratch):
     lower = low1[0]
     if n == 0:
         return lower
-    nodes = cur_n if n_levels % 2 == 0 else nxt_n
-    m = 0
-    for a in range(n):
-        base = nodes[a] * leaf
-        for p in range(leaf):
-            x, y, z = pts[base + p, 0], pts[base + p, 1], pts[base + p, 2]
-            P[m, 0] = ((R[0, 0] * x + R[0, 2] * z) + R[0, 1] * y) + t[0]
-            P[m, 1] = ((R[1, 0] * x + R[1, 2] * z) + R[1, 1] * y) + t[1]
-            P[m, 2] = ((R[2, 0] * x + R[2, 2] * z) + R[2, 1] * y) + t[2]
-            m += 1
+    m = _pose_leaves(R, t, tree, cur_n if n_levels % 2 == 0 else nxt_n, n, P)
     _kernel(P[:m], VALUE, *leaves, coarse[:m], lo[:m], up[:m], val[:m], need[:m])
     other = lower
     nc = 0
