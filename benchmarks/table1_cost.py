@@ -3,9 +3,10 @@ each run (the method's timed request for ``n_grasps``, its timed request for ``n
 the harness's scoring, as the run records them) and the projection to the paper's size.
 
     python benchmarks/table1_cost.py results/graspit-egad-val-80 results/ddgc-kit-40 ... \
-        [--targets-per-set 1000] [--sets 2] [--workers 2]
+        [--targets-per-set 1000] [--sets 3] [--workers 2]
 
-The paper's sets have 400 scenes, 100 per level of 1–4 objects, so 1000 targets per set. The
+The paper's three sets (EGAD! val, KIT, EGAD! val + KIT) have 400 scenes each, 100 per level
+of 1–4 objects, so 1000 targets per set. The
 projection is per-target compute × targets ÷ workers (it leaves out loading, start-up and the
 dataset generation, which is measured separately), from the mean and from the median per-target
 time (a busy machine's stalls inflate the mean); the runs' figures are from whatever machine and
@@ -53,7 +54,7 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("runs", nargs="+", help="run directories")
     ap.add_argument("--targets-per-set", type=int, default=1000)
-    ap.add_argument("--sets", type=int, default=2, help="object sets in the table (egad-val and kit)")
+    ap.add_argument("--sets", type=int, default=3, help="object sets in the table (egad-val, kit, egad-val+kit)")
     ap.add_argument("--workers", type=int, default=2)
     a = ap.parse_args(argv)
     per_method: dict[str, list[float]] = {}
