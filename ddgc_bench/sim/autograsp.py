@@ -156,7 +156,7 @@ def link_min_distance(world_T_link: np.ndarray, field: DistanceField, points: Ha
                                                   closing.Scratch(tree).arrays))
             else:
                 out.append(closing.union_min_batch(rot, tr, tree, L, float(band), union,
-                                                   closing.scratch_arrays(tree, union)[1]))
+                                                   closing.UnionScratch(tree, len(union[0][0])).arrays))
         return np.stack(out, axis=1) if out else np.zeros((len(world_T_link), 0))
     return np.stack([points.tree(l).query(world_T_link[:, l], field, band)[0] for l in links], axis=1)
 
