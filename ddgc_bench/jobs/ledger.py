@@ -12,6 +12,7 @@ atomically, with Ctrl-C deferred in between) and the check of a recorded unit.
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -20,7 +21,9 @@ from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_write_bytes, sha256_bytes, sha256_file
 from ddgc_bench.signals import interrupts_deferred
 
-__all__ = ["unit_problem", "commit_unit", "read_unit", "read_units", "read_document"]
+__all__ = ["unit_problem", "adopt_finished", "commit_unit", "read_unit", "read_units", "read_document"]
+
+log = logging.getLogger(__name__)
 
 
 def unit_problem(path: Path, sha256: str | None, record: str = "the record") -> str | None:
@@ -33,6 +36,22 @@ def unit_problem(path: Path, sha256: str | None, record: str = "the record") -> 
     if sha256_file(path) != sha256:
         return f"corrupt (sha256 differs from {record})"
     return None
+
+
+def adopt_finished(folder: Path, units: list[dict[str, Any]], previous: list[dict[str, Any]], key: str,
+                   record: str, redo: str = "recomputed") -> None:
+    """Resume a job: give each entry of ``units`` (the planned ones, ``sha256`` None) the checksum
+    its namesake in ``previous`` (the document's list, matched by ``entry[key]``) recorded, where
+    that unit's file in ``folder`` is intact; a recorded one that is missing or corrupt is
+    logged and left to be redone (``"<file> is corrupt (...); it will be <redo>"``)."""
+    done = {u[key]: u["sha256"] for u in previous if u.get("sha256")}
+    for u in units:
+        f = Path(folder) / u["file"]
+        problem = unit_problem(f, done.get(u[key]), record)
+        if problem is None:
+            u["sha256"] = done[u[key]]
+        elif u[key] in done:
+            log.warning("%s is %s; it will be %s", f, problem, redo)
 
 
 def commit_unit(path: Path, data: bytes, entry: dict[str, Any], save: Callable[[], None],

@@ -63,7 +63,7 @@ import numpy as np
 from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
+from ddgc_bench.jobs.ledger import adopt_finished, commit_unit, read_document, read_units
 
 log = logging.getLogger(__name__)
 
@@ -564,14 +564,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
         wanted = config.key()
         if doc["config"] != wanted:
             raise _other_clearance(out, doc["config"], wanted)
-        done = {u["scene"]: u["sha256"] for u in doc["scenes"] if u.get("sha256")}
-        for u in units:
-            f = out / u["file"]
-            problem = unit_problem(f, done.get(u["scene"]), CLEAR_FILE)
-            if problem is None:
-                u["sha256"] = done[u["scene"]]
-            elif u["scene"] in done:
-                log.warning("%s is %s; it will be recomputed", f, problem)
+        adopt_finished(out, units, doc["scenes"], "scene", CLEAR_FILE)
     else:
         check_writable(out)
         doc = new_document(CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION, config.key(), dataset_info, method_config,

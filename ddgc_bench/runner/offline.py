@@ -270,7 +270,7 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
            dataset_targets: int, executor, on_planned, on_shard) -> ScoreSummary:
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
     from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.jobs.ledger import commit_unit, unit_problem
+    from ddgc_bench.jobs.ledger import adopt_finished, commit_unit
     from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, key_changes, load_records, load_run,
                                        new_document)
 
@@ -285,13 +285,7 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
         if doc["config"] != json.loads(json.dumps(key)):
             raise InputError(f"{out}: holds results of another configuration ({key_changes(doc['config'], key)}); "
                              "choose another --out or delete the folder")
-        done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
-        for s in shards:
-            problem = unit_problem(out / s["file"], done.get(s["index"]), RUN_FILE)
-            if problem is None:
-                s["sha256"] = done[s["index"]]
-            elif s["index"] in done:
-                log.warning("%s is %s; it will be scored again", out / s["file"], problem)
+        adopt_finished(out, shards, doc["shards"], "index", RUN_FILE, redo="scored again")
     else:
         check_writable(out)
         doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, key, dataset_info,

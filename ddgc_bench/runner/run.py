@@ -41,7 +41,7 @@ import numpy as np
 from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import commit_unit, read_document, read_units, unit_problem
+from ddgc_bench.jobs.ledger import adopt_finished, commit_unit, read_document, read_units
 from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
@@ -457,14 +457,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         wanted = json.loads(json.dumps(config.key()))
         if doc["config"] != wanted:
             raise _other_configuration(out, doc["config"], wanted)
-        done = {s["index"]: s["sha256"] for s in doc["shards"] if s.get("sha256")}
-        for s in shards:
-            f = out / s["file"]
-            problem = unit_problem(f, done.get(s["index"]), RUN_FILE)
-            if problem is None:
-                s["sha256"] = done[s["index"]]
-            elif s["index"] in done:
-                log.warning("%s is %s; it will be recomputed", f, problem)
+        adopt_finished(out, shards, doc["shards"], "index", RUN_FILE)
     else:
         check_writable(out)
         doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, config.key(), dataset_info, method_config,
