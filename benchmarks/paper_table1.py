@@ -109,6 +109,21 @@ def summary(entries: list[dict]) -> dict[str, dict]:
     return out
 
 
+def _call(cmd: list[str]) -> int:
+    """Run one step; its exit status, 130 after Ctrl-C. The step gets the same Ctrl-C and is
+    given a minute to finish writing what it had (subprocess.run would kill it at once)."""
+    proc = subprocess.Popen(cmd, env={**os.environ, "PYTHONUNBUFFERED": "1"})
+    try:
+        return proc.wait()
+    except KeyboardInterrupt:
+        try:
+            proc.wait(timeout=60)
+        except (subprocess.TimeoutExpired, KeyboardInterrupt):
+            proc.kill()
+            proc.wait()
+        return 130
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
@@ -142,10 +157,7 @@ def main(argv=None) -> int:
         cmd = [sys.executable, "-m", "ddgc_bench", *args]
         print(f"== {name}: {shlex.join(['ddgc-bench', *args])}", flush=True)
         t0 = time.perf_counter()
-        try:
-            rc = subprocess.run(cmd, env={**os.environ, "PYTHONUNBUFFERED": "1"}).returncode
-        except KeyboardInterrupt:
-            rc = 130
+        rc = _call(cmd)
         entry = {"step": name, "command": shlex.join(["ddgc-bench", *args]), "rc": rc,
                  "seconds": round(time.perf_counter() - t0, 3),
                  "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
