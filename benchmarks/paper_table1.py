@@ -153,9 +153,9 @@ def main(argv=None) -> int:
             print(shlex.join(["ddgc-bench", *args]))
         return 0
     log_path = Path(a.root) / "results" / LOG_NAME
-    for name, args in plan:
+    for i, (name, args) in enumerate(plan, 1):
         cmd = [sys.executable, "-m", "ddgc_bench", *args]
-        print(f"== {name}: {shlex.join(['ddgc-bench', *args])}", flush=True)
+        print(f"== step {i}/{len(plan)}, {name}: {shlex.join(['ddgc-bench', *args])}", flush=True)
         t0 = time.perf_counter()
         rc = _call(cmd)
         entry = {"step": name, "command": shlex.join(["ddgc-bench", *args]), "rc": rc,
