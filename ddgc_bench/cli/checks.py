@@ -21,6 +21,12 @@ def dataset_exists(path: Path, label: str = "", gen_options: str = "") -> None:
         raise InputError(f"{prefix}: no dataset there; make one with `{gen}`")
 
 
+def workers_or_scheduler(workers: int | None, scheduler: str | None) -> None:
+    """InputError when both more than one local worker and a Dask scheduler are given."""
+    if workers is not None and workers > 1 and scheduler:
+        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+
+
 def scheduler_usable(scheduler: str | None) -> None:
     """InputError naming the extra to install (``[dask]``) when ``--scheduler`` is given and
     Dask is not installed (nothing is imported)."""

@@ -8,9 +8,9 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
+from ddgc_bench.cli.checks import dataset_exists, scheduler_usable, workers_or_scheduler
 from ddgc_bench.cli.command import Command
-from ddgc_bench.cli.options import friction_option
+from ddgc_bench.cli.options import dataset_options, friction_option, method_option
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.cli.run import _dataset, _options
 from ddgc_bench.signals import terminate_as_interrupt
@@ -41,8 +41,7 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
     if quality == "paper-code":
         raise InputError("--quality paper-code: the clearance protocol ranks grasps by ε; choose "
                          "exact or graspit")
-    if workers > 1 and scheduler:
-        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+    workers_or_scheduler(workers, scheduler)
     _levels(levels)
     require_method(method)
     scheduler_usable(scheduler)
@@ -50,12 +49,8 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
 
 
 @click.command("clear", cls=Command, precheck=_check)
-@click.option("--method", required=True, metavar="NAME",
-              help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via the ddgc_bench.methods entry points).")
-@click.option("--set", "set_name", default="egad-val", metavar="NAME",
-              help="Object set; the dataset defaults to datasets/<set>.")
-@click.option("--data", type=click.Path(path_type=Path), default=None,
-              help="Dataset folder made by `ddgc-bench gen`.  [default: datasets/<set>]")
+@method_option
+@dataset_options
 @click.option("--budget-factor", default=2.0, type=click.FloatRange(min=0, min_open=True),
               help="Attempts per scene = this × its objects, rounded up (paper: 2, 8 attempts for 4 objects).")
 @click.option("--grasps", "n_grasps", default=100, type=click.IntRange(1),

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import click
 
 from ddgc_bench.config import DEFAULT_QUALITY
@@ -15,3 +17,19 @@ def friction_option(used_in: str, positive: bool = False):
                         help=f"Friction coefficient μ of the hand–object contacts, used in {used_in}; "
                              "the default is the harness's (GraspIt!'s rubber on wood). Part of the "
                              "output's configuration: resuming with another μ is refused.")
+
+
+def method_option(f):
+    """``--method NAME`` (required) of a command that runs a grasp method."""
+    return click.option("--method", required=True, metavar="NAME",
+                        help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via "
+                             "the ddgc_bench.methods entry points).")(f)
+
+
+def dataset_options(f):
+    """``--set NAME`` and ``--data DIR`` (default ``datasets/<set>``) of a command that reads a
+    dataset (``--set`` listed first)."""
+    f = click.option("--data", type=click.Path(path_type=Path), default=None,
+                     help="Dataset folder made by `ddgc-bench gen`.  [default: datasets/<set>]")(f)
+    return click.option("--set", "set_name", default="egad-val", metavar="NAME",
+                        help="Object set; the dataset defaults to datasets/<set>.")(f)

@@ -9,9 +9,9 @@ import click
 from rich.console import Console
 from rich.table import Table
 
-from ddgc_bench.cli.checks import dataset_exists, scheduler_usable
+from ddgc_bench.cli.checks import dataset_exists, scheduler_usable, workers_or_scheduler
 from ddgc_bench.cli.command import Command
-from ddgc_bench.cli.options import friction_option
+from ddgc_bench.cli.options import dataset_options, friction_option, method_option
 from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.cli.progress import Counter
 from ddgc_bench.signals import terminate_as_interrupt
@@ -43,24 +43,18 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
            quality: str = "exact", friction: float | None = None, **_) -> None:
     """The names and paths, before the method's module (torch, numba...) is imported."""
     from ddgc_bench.config import quality_config
-    from ddgc_bench.errors import InputError
     from ddgc_bench.methods.registry import require_method
 
     quality_config(quality, friction=friction)
-    if workers > 1 and scheduler:
-        raise InputError(f"--workers {workers} --scheduler {scheduler}: give one of the two")
+    workers_or_scheduler(workers, scheduler)
     require_method(method)
     scheduler_usable(scheduler)
     dataset_exists(_dataset(set_name, data), "--data", f"--set {set_name}")
 
 
 @click.command("run", cls=Command, precheck=_check)
-@click.option("--method", required=True, metavar="NAME",
-              help="Grasp method (built-in: ddgc, multifingan, graspit, random; plug-ins via the ddgc_bench.methods entry points).")
-@click.option("--set", "set_name", default="egad-val", metavar="NAME",
-              help="Object set; the dataset defaults to datasets/<set>.")
-@click.option("--data", type=click.Path(path_type=Path), default=None,
-              help="Dataset folder made by `ddgc-bench gen`.  [default: datasets/<set>]")
+@method_option
+@dataset_options
 @click.option("--grasps", "n_grasps", default=100, type=click.IntRange(1), help="Grasps per target (paper: 100).")
 @click.option("--limit", default=None, type=click.IntRange(1), help="Only the first K targets.")
 @click.option("--scenes-per-level", default=None, type=click.IntRange(1),
