@@ -541,8 +541,7 @@ def clear_benchmark(out: str | os.PathLike, config: ClearConfig, executor=None,
 def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_planned) -> ClearSummary:
     from ddgc_bench.data.build import scene_config_for
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.runner.run import _configure, dataset_meshes, new_document, shipped_values
+    from ddgc_bench.runner.run import _configure, dataset_meshes, execute_units, new_document
 
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
@@ -579,19 +578,15 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     if on_planned:
         on_planned(len(units), before)
     todo = [ClearSceneJob(u["index"], config, u["scene"]) for u in units if not u["sha256"]]
-    executor = executor or SerialExecutor()
-    now = 0
-    with executor:
-        jobs, shared = todo, None
-        if todo and not getattr(executor, "shares_files", True):
-            jobs = _shipped_jobs(config, todo)
-            shared = shipped_values(input_files, config.data)
-        for job, record in executor.run(run_clear_scene, jobs, shared=shared):
-            data = json.dumps({"scene": job.scene, "record": _jsonable(record)}, sort_keys=True).encode("utf-8")
-            commit_unit(out / _scene_file(job.scene), data, units[job.index], write_doc, atomic_write_bytes)
-            now += 1
-            if on_scene:
-                on_scene(1)
+
+    def commit(job: ClearSceneJob, record: dict) -> None:
+        data = json.dumps({"scene": job.scene, "record": _jsonable(record)}, sort_keys=True).encode("utf-8")
+        commit_unit(out / _scene_file(job.scene), data, units[job.index], write_doc, atomic_write_bytes)
+        if on_scene:
+            on_scene(1)
+
+    now = execute_units(executor, run_clear_scene, todo, lambda t: _shipped_jobs(config, t), input_files,
+                        config.data, commit)
     return ClearSummary(out, len(units), before, now, time.perf_counter() - t_start)
 
 

@@ -317,6 +317,28 @@ class RunShardJob:
 INPUT_PREFIX = "input:"
 
 
+def execute_units(executor, work: Callable, todo: list, ship: Callable, input_files: dict[str, str],
+                  data: str | os.PathLike, commit: Callable) -> int:
+    """Run ``work(job, shared)`` for each job of ``todo`` on ``executor`` (serial when None) and
+    ``commit(job, result)`` each result as it comes back -> the number committed. On workers
+    without this machine's disk (``executor.shares_files`` False) the jobs go as ``ship(todo)``
+    yields them (carrying what they read) and the method's input files and the dataset's meshes
+    as shared bytes (:func:`shipped_values`)."""
+    from ddgc_bench.jobs.executors import SerialExecutor
+
+    executor = executor or SerialExecutor()
+    now = 0
+    with executor:
+        jobs, shared = todo, None
+        if todo and not getattr(executor, "shares_files", True):
+            jobs = ship(todo)
+            shared = shipped_values(input_files, data)
+        for job, result in executor.run(work, jobs, shared=shared):
+            commit(job, result)
+            now += 1
+    return now
+
+
 def shipped_values(input_files: dict[str, str], data: str | os.PathLike) -> dict:
     """The shared values of jobs on workers without this machine's disk: the method's input
     files ``{"input:<option>": (file name, bytes)}`` (``input_files``: ``{option: path}``) and
@@ -437,7 +459,6 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_shard: Callable[[int], None] | None = None,
                    on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.jobs.executors import SerialExecutor
 
     out = Path(out)
     t_start = time.perf_counter()
@@ -473,19 +494,15 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     if on_planned:
         on_planned(len(targets), sum(len(s["targets"]) for s in shards if s["sha256"]))
     todo = [RunShardJob(s["index"], config, tuple(map(tuple, s["targets"]))) for s in shards if not s["sha256"]]
-    executor = executor or SerialExecutor()
-    now = 0
-    with executor:
-        jobs, shared = todo, None
-        if todo and not getattr(executor, "shares_files", True):
-            jobs = _shipped_jobs(config, todo)
-            shared = shipped_values(input_files, config.data)
-        for job, records in executor.run(run_shard, jobs, shared=shared):
-            data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
-            commit_unit(out / _shard_file(job.index), data, shards[job.index], write_doc, atomic_write_bytes)
-            now += 1
-            if on_shard:
-                on_shard(len(job.targets))
+
+    def commit(job: RunShardJob, records: list[dict]) -> None:
+        data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
+        commit_unit(out / _shard_file(job.index), data, shards[job.index], write_doc, atomic_write_bytes)
+        if on_shard:
+            on_shard(len(job.targets))
+
+    now = execute_units(executor, run_shard, todo, lambda t: _shipped_jobs(config, t), input_files,
+                        config.data, commit)
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
