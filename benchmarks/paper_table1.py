@@ -79,6 +79,11 @@ def steps(a: argparse.Namespace) -> list[tuple[str, list[str]]]:
     return out
 
 
+def command_line(args: list[str]) -> str:
+    """The step as the user would type it (and as the log keys it)."""
+    return shlex.join(["ddgc-bench", *args])
+
+
 def _log(path: Path, entry: dict) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     with open(path, "a", encoding="utf-8") as f:  # one short line per append: whole or absent
@@ -150,28 +155,29 @@ def main(argv=None) -> int:
     plan = steps(a)
     if a.dry_run:
         for _, args in plan:
-            print(shlex.join(["ddgc-bench", *args]))
+            print(command_line(args))
         return 0
     log_path = Path(a.root) / "results" / LOG_NAME
     for i, (name, args) in enumerate(plan, 1):
-        cmd = [sys.executable, "-m", "ddgc_bench", *args]
-        print(f"== step {i}/{len(plan)}, {name}: {shlex.join(['ddgc-bench', *args])}", flush=True)
+        shown = command_line(args)
+        print(f"== step {i}/{len(plan)}, {name}: {shown}", flush=True)
         t0 = time.perf_counter()
-        rc = _call(cmd)
-        entry = {"step": name, "command": shlex.join(["ddgc-bench", *args]), "rc": rc,
+        rc = _call([sys.executable, "-m", "ddgc_bench", *args])
+        entry = {"step": name, "command": shown, "rc": rc,
                  "seconds": round(time.perf_counter() - t0, 3),
                  "finished": _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")}
         _log(log_path, entry)
         if rc != 0:
-            what = "interrupted" if rc in (130, -2) else f"failed (exit status {rc})"
+            interrupted = rc in (130, -2)  # -2: the step died of the SIGINT itself
+            what = "interrupted" if interrupted else f"failed (exit status {rc})"
             print(f"paper_table1: step '{name}' {what}; what finished is kept, and the same command "
                   f"resumes from there (log: {log_path})", file=sys.stderr)
-            return 130 if rc in (130, -2) else 1
+            return 130 if interrupted else 1
     rows = summary(read_log(log_path))
     total = 0.0
     print("\n| step | invocations | wall s, all invocations |\n|---|---|---|")
     for name, args in plan:
-        r = rows[shlex.join(["ddgc-bench", *args])]
+        r = rows[command_line(args)]
         total += r["seconds"]
         print(f"| {name} | {r['invocations']} | {r['seconds']:.0f} |")
     print(f"| **all** | | **{total:.0f}** ({total / 3600:.2f} h) |")
