@@ -6,7 +6,7 @@ commands a user would type:
     python benchmarks/paper_table1.py [--root .] [--sets egad-val,kit,egad-val+kit]
         [--configs graspit,graspit-strong,ddgc,multifingan,ddgc-untrained,multifingan-untrained]
         [--scenes-per-level 100] [--grasps 100] [--workers 1 | --scheduler ADDRESS]
-        [--report docs/report-paper-size] [--benchmark-md FILE] [--dry-run]
+        [--report docs/report-paper-size] [--benchmark-md FILE] [--dry-run | --status]
 
 The paper's size is the default: 400 scenes per set (100 per level of 1–4 objects, 1000
 targets), 100 grasps per target, the six configurations of Table I (GraspIt!-SA at its 75,000
@@ -18,7 +18,9 @@ interrupted table (Ctrl-C, a closed session) is finished by giving the same comm
 finished step costs a few seconds of checking. Each invocation of each step is appended to
 ``ROOT/results/paper-table1-log.jsonl`` (the command, its wall seconds, its exit status, the
 time); the summary at the end adds them up per step, which is the table's cost on this machine
-however many sittings it took.
+however many sittings it took. ``--status`` runs nothing: it reads each step's folder and prints
+what is done of it, the compute a finished target took (median), what is left in core-hours,
+and the wall time logged so far.
 """
 
 from __future__ import annotations
@@ -28,6 +30,7 @@ import datetime as _dt
 import json
 import os
 import shlex
+import statistics
 import subprocess
 import sys
 import time
@@ -114,6 +117,74 @@ def summary(entries: list[dict]) -> dict[str, dict]:
     return out
 
 
+def _option(args: list[str], name: str) -> str:
+    return args[args.index(name) + 1]
+
+
+def _target_seconds(folder: Path, shards: list[dict]) -> list[float]:
+    """Compute per finished target of a run (its timed 10- and N-grasp requests and the scoring)."""
+    out = []
+    for shard in shards:
+        if not shard.get("sha256"):
+            continue
+        for r in json.loads((folder / shard["file"]).read_text(encoding="utf-8"))["records"]:
+            if r.get("ok"):
+                out.append(sum(float(r.get(k) or 0.0) for k in ("time_n_timing_s", "time_n_grasps_s", "harness_s")))
+    return out
+
+
+def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[dict]:
+    """What is done of each step, read from its folder (nothing is run): ``done`` and ``total``
+    (scenes for gen, targets for run, 1 for the report), and for a run with finished targets the
+    median compute per target (``s_per_target``) and what the rest would take (``left_s``)."""
+    rows = []
+    for name, args in plan:
+        row: dict = {"step": name, "command": command_line(args), "done": 0, "total": 1,
+                     "s_per_target": None, "left_s": None}
+        if args[0] == "gen":
+            manifest = Path(_option(args, "--out")) / "manifest.json"
+            levels = _option(args, "--levels").split(",")
+            row["total"] = len(levels) * int(_option(args, "--scenes-per-level"))
+            if manifest.is_file():
+                doc = json.loads(manifest.read_text(encoding="utf-8"))
+                row["done"] = sum(b - a for a, b in (s["scenes"] for s in doc["shards"] if s.get("sha256")))
+        elif args[0] == "run":
+            folder = Path(_option(args, "--out"))
+            row["total"] = planned_targets
+            if (folder / "run.json").is_file():
+                shards = json.loads((folder / "run.json").read_text(encoding="utf-8"))["shards"]
+                row["total"] = sum(len(s["targets"]) for s in shards)
+                row["done"] = sum(len(s["targets"]) for s in shards if s.get("sha256"))
+                seconds = _target_seconds(folder, shards)
+                if seconds:
+                    row["s_per_target"] = statistics.median(seconds)
+                    row["left_s"] = row["s_per_target"] * (row["total"] - row["done"])
+        else:
+            row["done"] = int((Path(_option(args, "--out")) / "report.md").is_file())
+        rows.append(row)
+    return rows
+
+
+def print_status(rows: list[dict], log: dict[str, dict]) -> None:
+    print("| step | done | compute per target, median s | left, core-h | wall s logged |\n|---|---|---|---|---|")
+    left = 0.0
+    unknown = 0
+    for r in rows:
+        per = "—" if r["s_per_target"] is None else f"{r['s_per_target']:.2f}"
+        if r["done"] >= r["total"]:
+            rest = "0"
+        elif r["step"] == "report":
+            rest = "—"
+        elif r["left_s"] is None:
+            rest, unknown = "?", unknown + 1
+        else:
+            rest, left = f"{r['left_s'] / 3600:.2f}", left + r["left_s"]
+        logged = log.get(r["command"], {}).get("seconds", 0.0)
+        print(f"| {r['step']} | {r['done']}/{r['total']} | {per} | {rest} | {logged:.0f} |")
+    tail = f", and {unknown} unfinished step(s) not begun" if unknown else ""
+    print(f"\nleft: {left / 3600:.2f} core-hours in the steps begun{tail}")
+
+
 def _call(cmd: list[str]) -> int:
     """Run one step; its exit status, 130 after Ctrl-C. The step gets the same Ctrl-C and is
     given a minute to finish writing what it had (subprocess.run would kill it at once)."""
@@ -129,7 +200,8 @@ def _call(cmd: list[str]) -> int:
         return 130
 
 
-def main(argv=None) -> int:
+def parse_args(argv=None) -> argparse.Namespace:
+    """The driver's options (``sets`` and ``configs`` as lists); exit status 2 on a bad one."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0],
                                  formatter_class=argparse.ArgumentDefaultsHelpFormatter)
     ap.add_argument("--root", default=".", help="folder that gets datasets/ and results/")
@@ -145,19 +217,30 @@ def main(argv=None) -> int:
     ap.add_argument("--benchmark-md", default=None, help="also regenerate this file's report section")
     ap.add_argument("--bootstrap", type=int, default=2000)
     ap.add_argument("--renders", type=int, default=3)
-    ap.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    mode = ap.add_mutually_exclusive_group()
+    mode.add_argument("--dry-run", action="store_true", help="print the commands, run nothing")
+    mode.add_argument("--status", action="store_true", help="print what is done of each step, run nothing")
     a = ap.parse_args(argv)
     a.sets = [s for s in a.sets.split(",") if s]
     a.configs = [c for c in a.configs.split(",") if c]
     unknown = [c for c in a.configs if c not in CONFIGS]
     if unknown:
         ap.error(f"--configs: unknown {', '.join(unknown)}; known: {', '.join(CONFIGS)}")
+    return a
+
+
+def main(argv=None) -> int:
+    a = parse_args(argv)
     plan = steps(a)
     if a.dry_run:
         for _, args in plan:
             print(command_line(args))
         return 0
     log_path = Path(a.root) / "results" / LOG_NAME
+    if a.status:
+        targets = a.scenes_per_level * sum(int(v) for v in a.levels.split(","))
+        print_status(progress(plan, targets), summary(read_log(log_path)))
+        return 0
     for i, (name, args) in enumerate(plan, 1):
         shown = command_line(args)
         print(f"== step {i}/{len(plan)}, {name}: {shown}", flush=True)

@@ -8,7 +8,8 @@ import json
 
 import pytest
 
-from benchmarks.paper_table1 import LOG_NAME, SETS, TABLE_I, main, read_log, steps, summary
+from benchmarks.paper_table1 import (LOG_NAME, SETS, TABLE_I, main, parse_args, progress, read_log, steps,
+                                     summary)
 
 
 def _plan(*overrides):
@@ -77,6 +78,15 @@ def test_a_failing_step_stops_the_table_with_one_line_and_is_logged(tmp_path, ca
     assert not (tmp_path / "results" / "random-egad-vale-400").exists()
 
 
+def test_the_status_of_a_table_not_begun_runs_nothing_and_counts_its_work(tmp_path, capsys):
+    assert main(["--root", str(tmp_path), "--status"]) == 0
+    out = capsys.readouterr().out
+    assert "| run graspit-strong kit | 0/1000 | — | ? | 0 |" in out
+    assert "| gen egad-val+kit | 0/400 |" in out and "| report | 0/1 | — | — | 0 |" in out
+    assert "left: 0.00 core-hours in the steps begun, and 21 unfinished step(s) not begun" in out
+    assert not (tmp_path / "results").exists() and not (tmp_path / "datasets").exists()
+
+
 @pytest.mark.slow
 def test_a_tiny_table_is_made_resumed_and_reported(tmp_path):
     argv = ["--root", str(tmp_path), "--sets", "egad-val", "--configs", "random", "--levels", "1",
@@ -98,3 +108,9 @@ def test_a_tiny_table_is_made_resumed_and_reported(tmp_path):
     assert [s["sha256"] for s in again["shards"]] == shas
     s = summary(read_log(tmp_path / "results" / LOG_NAME))
     assert len(s) == 3 and all(v["invocations"] == 2 and v["ok"] for v in s.values())
+
+    rows = {r["step"]: r for r in progress(steps(parse_args(argv)), planned_targets=1)}
+    assert rows["gen egad-val"]["done"] == rows["gen egad-val"]["total"] == 1
+    run = rows["run random egad-val"]
+    assert run["done"] == run["total"] == 1 and run["s_per_target"] > 0 and run["left_s"] == 0
+    assert rows["report"]["done"] == 1
