@@ -19,8 +19,9 @@ finished step costs a few seconds of checking. Each invocation of each step is a
 ``ROOT/results/paper-table1-log.jsonl`` (the command, its wall seconds, its exit status, the
 time); the summary at the end adds them up per step, which is the table's cost on this machine
 however many sittings it took. ``--status`` runs nothing: it reads each step's folder and prints
-what is done of it, the compute a finished target took (median), what is left in core-hours,
-and the wall time logged so far.
+what is done of it, the compute a finished target took (mean), what is left in core-hours at
+that mean (low while a run is in its first scenes: they come in order of clutter, one object
+first), and the wall time logged so far.
 """
 
 from __future__ import annotations
@@ -136,7 +137,7 @@ def _target_seconds(folder: Path, shards: list[dict]) -> list[float]:
 def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[dict]:
     """What is done of each step, read from its folder (nothing is run): ``done`` and ``total``
     (scenes for gen, targets for run, 1 for the report), and for a run with finished targets the
-    median compute per target (``s_per_target``) and what the rest would take (``left_s``)."""
+    mean compute per target (``s_per_target``) and what the rest would take at it (``left_s``)."""
     rows = []
     for name, args in plan:
         row: dict = {"step": name, "command": command_line(args), "done": 0, "total": 1,
@@ -157,7 +158,7 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
                 row["done"] = sum(len(s["targets"]) for s in shards if s.get("sha256"))
                 seconds = _target_seconds(folder, shards)
                 if seconds:
-                    row["s_per_target"] = statistics.median(seconds)
+                    row["s_per_target"] = statistics.fmean(seconds)
                     row["left_s"] = row["s_per_target"] * (row["total"] - row["done"])
         else:
             row["done"] = int((Path(_option(args, "--out")) / "report.md").is_file())
@@ -166,7 +167,7 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
 
 
 def print_status(rows: list[dict], log: dict[str, dict]) -> None:
-    print("| step | done | compute per target, median s | left, core-h | wall s logged |\n|---|---|---|---|---|")
+    print("| step | done | compute per target, mean s | left, core-h | wall s logged |\n|---|---|---|---|---|")
     left = 0.0
     unknown = 0
     for r in rows:
