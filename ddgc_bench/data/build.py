@@ -20,8 +20,8 @@ from typing import Any
 
 from ddgc_bench.errors import DataError, InputError
 from ddgc_bench.io import check_writable, sha256_bytes
-from ddgc_bench.jobs.executors import SerialExecutor
-from ddgc_bench.jobs.ledger import commit_unit, unit_problem
+from ddgc_bench.jobs.executors import SerialExecutor, executor_description
+from ddgc_bench.jobs.ledger import Sitting, commit_unit, unit_problem
 from ddgc_bench.lock import folder_lock
 
 from . import schema
@@ -424,9 +424,11 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
         for note in notes:
             log.warning("%s", note)
         todo = [e["index"] for e in manifest.shards if e["index"] not in set(kept)]
+        if todo:
+            manifest.sitting = Sitting(manifest.sittings, executor_description(ex))
         manifest.save(directory)
         summary = BuildSummary(directory, manifest.n_scenes, skipped=kept, regenerated=notes,
-                               executor=getattr(ex, "description", type(ex).__name__))
+                               executor=executor_description(ex))
         done = sum(manifest.shards[i]["scenes"][1] - manifest.shards[i]["scenes"][0] for i in kept)
         for note in (_check_artifact(manifest.canonical, directory, "canonical grasps")
                      + _check_artifact(manifest.meshes, directory, "stored mesh")):
@@ -450,6 +452,8 @@ def generate_dataset(out: str | os.PathLike, config: GenConfig, executor=None, *
                     _commit_canonical(directory, manifest, oid, key, data, n)
             for oid, (mesh_entry, data) in sorted(result.meshes.items()):
                 _commit_mesh(directory, manifest, oid, mesh_entry, data)
+            if manifest.sitting is not None:
+                manifest.sitting.tick(1)
             commit_unit(directory / entry["file"], result.data, entry, lambda: manifest.save(directory),
                         write_shard, bytes=len(result.data), stats=result.stats, finished=now_iso())
             summary.made.append(job.index)

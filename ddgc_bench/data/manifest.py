@@ -244,6 +244,10 @@ class Manifest:
     schema_version: int = MANIFEST_SCHEMA_VERSION
     canonical: dict = field(default_factory=dict)
     meshes: dict = field(default_factory=dict)
+    #: the wall time of each ``gen`` that made shards here (:class:`~ddgc_bench.jobs.ledger.Sitting`)
+    sittings: list = field(default_factory=list)
+    #: the sitting in progress, brought up to date by :meth:`save`; not written
+    sitting: Any = None
     #: what :func:`load_manifest` found wrong in the file itself (digest, layout); not written
     problems: list[str] = field(default_factory=list)
     #: read from a manifest written before manifests carried their digest
@@ -276,11 +280,14 @@ class Manifest:
                 "object_set": {"name": self.set_name, "objects": self.set_manifest},
                 "n_scenes": self.n_scenes, "shards": self.shards,
                 "canonical": {k: self.canonical[k] for k in sorted(self.canonical)},
-                "meshes": {k: self.meshes[k] for k in sorted(self.meshes)}}
+                "meshes": {k: self.meshes[k] for k in sorted(self.meshes)},
+                **({"sittings": self.sittings} if self.sittings else {})}
 
     def save(self, directory: Path) -> None:
         """Write ``directory/manifest.json`` atomically."""
         self.updated = now_iso()
+        if self.sitting is not None:
+            self.sitting.tick()
         doc = self.to_json()
         doc["digest"] = manifest_digest(doc)
         atomic_write_text(Path(directory) / MANIFEST_FILE,
@@ -335,7 +342,8 @@ def load_manifest(directory: Path) -> Manifest:
                      created=d.get("created", ""), updated=d.get("updated", ""),
                      package_version=d.get("package_version", ""),
                      git_commit=d.get("git_commit", ""), schema_version=d["schema_version"],
-                     canonical=dict(d.get("canonical") or {}), meshes=dict(d.get("meshes") or {}))
+                     canonical=dict(d.get("canonical") or {}), meshes=dict(d.get("meshes") or {}),
+                     sittings=[e for e in d.get("sittings") or [] if isinstance(e, dict)])
         for oid, e in m.canonical.items():
             if not (isinstance(e, dict) and isinstance(e.get("file"), str) and isinstance(e.get("key"), str)):
                 raise TypeError(f"canonical entry {oid!r}: {e!r} is not {{file, key, sha256, grasps}}")

@@ -425,6 +425,12 @@ class DaskExecutor:
                     client.cancel(list(remote_shared.values()))
 
 
+def executor_description(executor: Any) -> str:
+    """Where an executor runs its jobs, in words (None: this process, as the jobs default)."""
+    ex = SerialExecutor() if executor is None else executor
+    return str(getattr(ex, "description", type(ex).__name__))
+
+
 def make_executor(workers: int | None = None, scheduler: str | None = None,
                   preload: Sequence[str] = ()) -> Any:
     """The executor for ``--workers N`` (``N = 1``: this process) or ``--scheduler ADDRESS``."""

@@ -7,12 +7,15 @@ when its file is present with the recorded sha256, so after Ctrl-C, kill -9 or a
 rerun keeps every finished unit and redoes the rest. The document's own format (its other
 fields, provenance) is the job's; this module keeps the part both jobs share: the order of
 writing (unit file atomically, then its checksum into the document, then the document
-atomically, with Ctrl-C deferred in between) and the check of a recorded unit.
+atomically, with Ctrl-C deferred in between), the check of a recorded unit, and the wall time of
+each invocation that worked on the folder (:class:`Sitting`).
 """
 
 from __future__ import annotations
 
+import datetime as _dt
 import logging
+import time
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -21,7 +24,8 @@ from ddgc_bench.errors import DataError
 from ddgc_bench.io import atomic_write_bytes, sha256_bytes, sha256_file
 from ddgc_bench.signals import interrupts_deferred
 
-__all__ = ["unit_problem", "adopt_finished", "commit_unit", "read_unit", "read_units", "read_document"]
+__all__ = ["unit_problem", "adopt_finished", "commit_unit", "read_unit", "read_units", "read_document",
+           "Sitting"]
 
 log = logging.getLogger(__name__)
 
@@ -103,3 +107,24 @@ def read_document(path: Path, schema: str, version: int, kind: str) -> dict | No
         raise DataError(f"{path}: {kind} schema version {doc.get('schema_version')} is not "
                         f"{version}; choose another --out")
     return doc
+
+
+class Sitting:
+    """One invocation's work on a job folder, appended to its document's list ``sittings`` as
+    ``{"started": ISO time, "seconds": wall s, "units": units finished, "on": where it ran}``.
+
+    :meth:`tick` brings ``seconds`` up to date; the job calls it before each save of the
+    document, so a sitting that is killed keeps its time up to its last finished unit (the work
+    lost with it is not counted). A job's wall time over all its sittings is the sum.
+    """
+
+    def __init__(self, sittings: list[dict[str, Any]], on: str) -> None:
+        self._t0 = time.perf_counter()
+        started = _dt.datetime.now(_dt.timezone.utc).isoformat(timespec="seconds")
+        self.entry: dict[str, Any] = {"started": started, "seconds": 0.0, "units": 0, "on": str(on)}
+        sittings.append(self.entry)
+
+    def tick(self, units: int = 0) -> None:
+        """Add ``units`` finished and set the wall time so far."""
+        self.entry["units"] += int(units)
+        self.entry["seconds"] = round(time.perf_counter() - self._t0, 1)

@@ -233,6 +233,7 @@ def render_markdown(report: dict, link_prefix: str = "", level: int = 1) -> str:
                   f"* objects: set `{o['set']}` of {o['set_objects']} ({o['set_real']} real meshes, "
                   f"{o['set_stand_in']} stand-ins); targets: {o['targets_real']} real, {o['targets_stand_in']} "
                   f"stand-in, {o['distinct_target_objects']} distinct objects",
+                  f"* time: {_time_line(r['time'])}",
                   f"* made {r['created']} at commit {r['git_commit']}",
                   "* versions: " + ", ".join(f"{k} {val}" for k, val in v.items()), ""]
     if not report["runs"]:
@@ -364,9 +365,44 @@ def _clearance(report: dict, link_prefix: str, h: str) -> list[str]:
             lines.append(f"* note: {r['command_note']}")
         lines += [f"* seeds: run {r['seed']}, dataset {ds['seed'] if ds['seed'] is not None else 'unknown'}",
                   f"* ε: quality {r['quality']}, friction μ = {r['friction']:g} (ε and the physics)",
+                  f"* time: {_wall_line(r['wall'])}",
                   f"* made {r['created']} at commit {r['git_commit']}",
                   f"* execution: {_execution_line(r.get('execution') or {})}", ""]
     return lines
+
+
+def duration(seconds: float) -> str:
+    """``"42.0 s"``, ``"36 min 50 s"``, ``"2 h 05 min"``."""
+    s = int(round(seconds))
+    if seconds < 60:
+        return f"{seconds:.1f} s"
+    if s < 3600:
+        return f"{s // 60} min {s % 60:02d} s"
+    return f"{s // 3600} h {s % 3600 // 60:02d} min"
+
+
+def _wall_line(wall: dict) -> str:
+    """A folder's recorded wall time, its sittings and where they ran."""
+    if wall["seconds"] is None:
+        return "wall time not recorded (made before ddgc-bench recorded it)"
+    n = wall["sittings"]
+    line = f"{duration(wall['seconds'])} wall in {n} sitting{'s' if n != 1 else ''} ({'; '.join(wall['on'])})"
+    if wall.get("finished") is not None and wall["units"] < wall["finished"]:
+        line += (f", which made {wall['units']} of its {wall['finished']} finished units (the others "
+                 "before ddgc-bench recorded its time)")
+    return line
+
+
+def _time_line(t: dict) -> str:
+    """A run's wall time, the compute its targets took (a sum, however parallel) and its dataset's."""
+    c = t["compute"]
+    line = _wall_line(t["wall"])
+    if c["targets"]:
+        line += (f"; compute {duration(c['method'] + c['scoring'])} over {c['targets']} targets "
+                 f"(method {c['method'] / c['targets']:.2f} s, scoring {c['scoring'] / c['targets']:.2f} s a target)")
+    if t["gen_wall"]["seconds"] is not None:
+        line += f"; the dataset: {duration(t['gen_wall']['seconds'])} wall"
+    return line
 
 
 def update_benchmark_md(path, report_markdown: str) -> bool:

@@ -84,6 +84,39 @@ def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
     return _q(*argv), config
 
 
+def wall_time(sittings: list[dict] | None, finished: int | None = None) -> dict:
+    """What a job folder records of its invocations (:class:`~ddgc_bench.jobs.ledger.Sitting`):
+    ``{"seconds": their wall seconds added up (None: none recorded, a folder made before they
+    were), "sittings": how many, "on": where they ran, each once, "units": the units they made
+    (at most ``finished``, the folder's finished units), "finished"}``; ``units < finished``
+    where some were made before sittings were recorded."""
+    items = [e for e in sittings or [] if isinstance(e, dict) and isinstance(e.get("seconds"), (int, float))]
+    units = sum(int(e.get("units") or 0) for e in items)
+    return {"seconds": float(sum(e["seconds"] for e in items)) if items else None, "sittings": len(items),
+            "on": list(dict.fromkeys(str(e.get("on", "?")) for e in items)),
+            "units": units if finished is None else min(units, finished), "finished": finished}
+
+
+def dataset_wall_time(dataset_path: str) -> dict:
+    """:func:`wall_time` of the ``gen`` sittings a dataset's manifest records."""
+    from ddgc_bench.data.schema import MANIFEST_FILE
+
+    try:
+        doc = json.loads((Path(dataset_path) / MANIFEST_FILE).read_text())
+        sittings, finished = doc.get("sittings"), sum(1 for e in doc["shards"] if e.get("sha256"))
+    except (OSError, ValueError, AttributeError, KeyError, TypeError):
+        sittings, finished = None, None
+    return wall_time(sittings, finished)
+
+
+def compute_time(records: list[dict]) -> dict:
+    """Seconds the finished targets' work took, added up over the targets whatever ran them in
+    parallel: ``method`` (its timed requests), ``scoring`` (the harness), and ``targets``."""
+    ok = [rec for rec in records if rec.get("ok")]
+    method = sum(float(rec.get("time_n_timing_s") or 0.0) + float(rec.get("time_n_grasps_s") or 0.0) for rec in ok)
+    return {"method": method, "scoring": sum(float(rec.get("harness_s") or 0.0) for rec in ok), "targets": len(ok)}
+
+
 def objects_used(r: RunResult) -> dict:
     """Real meshes vs stand-ins, in the dataset's object set and among the run's targets."""
     manifest = r.doc["dataset"].get("object_set_manifest") or []
@@ -120,4 +153,7 @@ def run_provenance(r: RunResult) -> dict:
                                      if gen_config and gen_config.get("grasps", True) else None),
                         "levels": gen_config["levels"] if gen_config else None,
                         "scenes_per_level": gen_config["scenes_per_level"] if gen_config else None},
-            "objects": objects_used(r)}
+            "objects": objects_used(r),
+            "time": {"wall": wall_time(r.doc.get("sittings"), r.shards_finished),
+                     "compute": compute_time(r.records),
+                     "gen_wall": dataset_wall_time(r.dataset_path)}}

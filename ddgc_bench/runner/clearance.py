@@ -586,7 +586,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
             on_scene(1)
 
     now = execute_units(executor, run_clear_scene, todo, lambda t: _shipped_jobs(config, t), input_files,
-                        config.data, commit)
+                        config.data, commit, doc=doc)
     return ClearSummary(out, len(units), before, now, time.perf_counter() - t_start)
 
 

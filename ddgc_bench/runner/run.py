@@ -41,7 +41,7 @@ import numpy as np
 from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.errors import DataError, DdgcBenchError, InputError
 from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-from ddgc_bench.jobs.ledger import adopt_finished, commit_unit, read_document, read_units
+from ddgc_bench.jobs.ledger import Sitting, adopt_finished, commit_unit, read_document, read_units
 from ddgc_bench.version import __version__
 
 log = logging.getLogger(__name__)
@@ -318,14 +318,18 @@ INPUT_PREFIX = "input:"
 
 
 def execute_units(executor, work: Callable, todo: list, ship: Callable, input_files: dict[str, str],
-                  data: str | os.PathLike, commit: Callable) -> int:
+                  data: str | os.PathLike, commit: Callable, doc: dict | None = None) -> int:
     """Run ``work(job, shared)`` for each job of ``todo`` on ``executor`` (serial when None) and
     ``commit(job, result)`` each result as it comes back -> the number committed. On workers
     without this machine's disk (``executor.shares_files`` False) the jobs go as ``ship(todo)``
     yields them (carrying what they read) and the method's input files and the dataset's meshes
-    as shared bytes (:func:`shipped_values`)."""
-    from ddgc_bench.jobs.executors import SerialExecutor
+    as shared bytes (:func:`shipped_values`). ``doc``: the job's document, which gets this
+    call's :class:`~ddgc_bench.jobs.ledger.Sitting` (brought up to date before each commit
+    saves it) when there is work to do."""
+    from ddgc_bench.jobs.executors import SerialExecutor, executor_description
 
+    sitting = (Sitting(doc.setdefault("sittings", []), executor_description(executor))
+               if doc is not None and todo else None)
     executor = executor or SerialExecutor()
     now = 0
     with executor:
@@ -334,6 +338,8 @@ def execute_units(executor, work: Callable, todo: list, ship: Callable, input_fi
             jobs = ship(todo)
             shared = shipped_values(input_files, data)
         for job, result in executor.run(work, jobs, shared=shared):
+            if sitting is not None:
+                sitting.tick(1)
             commit(job, result)
             now += 1
     return now
@@ -502,7 +508,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
             on_shard(len(job.targets))
 
     now = execute_units(executor, run_shard, todo, lambda t: _shipped_jobs(config, t), input_files,
-                        config.data, commit)
+                        config.data, commit, doc=doc)
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)

@@ -124,7 +124,12 @@ def test_resume_remakes_only_missing_corrupt_and_foreign_shards(reference, tmp_p
     assert after["shard-00004.h5"] == before["shard-00004.h5"]
     assert not list(path.glob(".*.tmp"))
     assert dataset_content(path) == dataset_content(reference)
-    assert make(path).made == []  # complete: a rerun does nothing
+    sittings = json.loads((path / "manifest.json").read_text())["sittings"]
+    assert [s["units"] for s in sittings] == [5, 3]  # the first gen, then the repair
+    assert all(s["on"] == "1 process (this one)" and s["seconds"] >= 0 for s in sittings)
+    assert make(path).made == []  # complete: a rerun does nothing, and records no sitting
+    assert len(json.loads((path / "manifest.json").read_text())["sittings"]) == 2
+    assert verify_dataset(path).ok  # the sittings are part of the manifest's digest
 
 
 def test_config_mismatch_is_one_line_error_and_overwrite_replaces(tmp_path):

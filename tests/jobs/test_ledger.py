@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 
 from ddgc_bench.io import sha256_bytes
-from ddgc_bench.jobs.ledger import adopt_finished, commit_unit, unit_problem
+from ddgc_bench.jobs.ledger import Sitting, adopt_finished, commit_unit, unit_problem
 
 
 def test_adopt_finished_keeps_intact_units_and_redoes_missing_or_corrupt_ones(tmp_path, caplog):
@@ -26,3 +26,16 @@ def test_adopt_finished_keeps_intact_units_and_redoes_missing_or_corrupt_ones(tm
     assert "u2.json is missing; it will be scored again" in text
     assert "u3.json" not in text and "u4.json" not in text  # never finished: nothing to say
     assert unit_problem(tmp_path / "u0.json", planned[0]["sha256"]) is None
+
+
+def test_a_sitting_is_appended_to_the_list_and_brought_up_to_date_by_each_tick():
+    sittings = [{"started": "earlier", "seconds": 12.5, "units": 3, "on": "2 local worker processes"}]
+    s = Sitting(sittings, "1 process (this one)")
+    assert len(sittings) == 2 and sittings[1] is s.entry
+    assert s.entry["units"] == 0 and s.entry["seconds"] == 0.0 and s.entry["on"] == "1 process (this one)"
+    s.tick(1)
+    s.tick(2)
+    first = s.entry["seconds"]
+    s.tick()
+    assert s.entry["units"] == 3 and 0.0 <= first <= s.entry["seconds"]
+    assert sittings[0]["seconds"] == 12.5  # the earlier sitting is left as it was

@@ -52,6 +52,7 @@ def runs(tmp_path_factory):
     shutil.copytree(a, g)
     doc = json.loads((g / "run.json").read_text())
     doc["config"]["method"], doc["dataset"]["object_set"] = "graspit", "egad-val"
+    doc.pop("sittings")  # as a run made before runs recorded their wall time
     (g / "run.json").write_text(json.dumps(doc, indent=1, sort_keys=True))
 
     def fail_one(records):
@@ -203,6 +204,37 @@ def test_provenance_command_resumes_the_same_run(runs, built):
     result = CliRunner().invoke(run_command, argv[2:])
     assert result.exit_code == 0, result.output
     assert "0 shards run now, 2 kept" in result.output  # the exact configuration: nothing redone
+
+
+def test_provenance_gives_the_wall_time_the_compute_and_the_datasets_time(runs, built):
+    out, rep = built
+    (prov,) = [r for r in rep["runs"] if r["label"] == "random"]
+    t = prov["time"]
+    assert t["wall"]["sittings"] == 1 and t["wall"]["on"] == ["1 process (this one)"]
+    assert t["wall"]["seconds"] == json.loads((runs["a"] / "run.json").read_text())["sittings"][0]["seconds"]
+    records = load_records(runs["a"])
+    assert t["compute"]["targets"] == 3
+    assert t["compute"]["scoring"] == pytest.approx(sum(r["harness_s"] for r in records))
+    assert t["compute"]["method"] == pytest.approx(sum(r["time_n_timing_s"] + r["time_n_grasps_s"] for r in records))
+    assert t["gen_wall"]["sittings"] == 1  # generate_dataset recorded its own
+    (old,) = [r for r in rep["runs"] if r["label"] == "graspit"]
+    assert old["time"]["wall"]["seconds"] is None and old["time"]["compute"]["targets"] == 2
+    md = (out / "report.md").read_text()
+    assert "wall in 1 sitting (1 process (this one)); compute " in md and "over 3 targets (method " in md
+    assert "* time: wall time not recorded (made before ddgc-bench recorded it); compute " in md
+    assert t["wall"]["units"] == t["wall"]["finished"] == 2 and "units (the others" not in md
+
+
+def test_a_run_partly_made_before_sittings_were_recorded_says_so(runs, tmp_path):
+    from ddgc_bench.report.markdown import _wall_line
+    from ddgc_bench.report.provenance import wall_time
+
+    sittings = json.loads((runs["a"] / "run.json").read_text())["sittings"]
+    wall = wall_time(sittings, finished=5)
+    assert wall["units"] == 2 and wall["seconds"] == sittings[0]["seconds"]
+    assert _wall_line(wall).endswith(", which made 2 of its 5 finished units (the others before "
+                                     "ddgc-bench recorded its time)")
+    assert wall_time(None)["seconds"] is None and wall_time([{"on": "x"}])["sittings"] == 0
 
 
 def test_bootstrap_is_seeded(runs, built):

@@ -58,6 +58,8 @@ def test_records_cover_every_target_and_match_a_direct_computation(finished):
     doc = json.loads((out / "run.json").read_text())
     assert doc["config"]["method"] == "random" and doc["versions"]["numpy"]
     assert doc["dataset"]["object_set"] == "household" and "git_commit" in doc
+    (sitting,) = doc["sittings"]  # its wall time, the shards it made, where they ran
+    assert sitting["units"] == 2 and sitting["on"] == "1 process (this one)" and sitting["seconds"] >= 0
 
 
 def test_resume_redoes_nothing_and_mismatch_is_refused(finished):
@@ -66,6 +68,7 @@ def test_resume_redoes_nothing_and_mismatch_is_refused(finished):
     again = run_benchmark(out, cfg)
     assert again.shards_done_now == 0 and again.shards_done_before == 2
     assert {p.name: p.read_bytes() for p in out.glob("targets-*.json")} == before
+    assert len(json.loads((out / "run.json").read_text())["sittings"]) == 1  # nothing to do: none added
     with pytest.raises(InputError, match="another configuration"):
         run_benchmark(out, RunConfig(method="random", data=cfg.data, n_grasps=5))
 
@@ -150,6 +153,9 @@ def test_sigkill_mid_run_then_rerun_redoes_only_unfinished_targets(dataset, fini
     assert again.returncode == 0, stderr
     assert (out / "targets-00000.json").read_bytes() == first  # finished work kept, not redone
     assert f"{3 - len(done_before)} shards run now, {len(done_before)} kept" in stdout
+    # the killed sitting kept its time up to its last finished shard; the second made the rest
+    sittings = json.loads((out / "run.json").read_text())["sittings"]
+    assert [s["units"] for s in sittings] == [len(done_before), 3 - len(done_before)]
     assert _content(load_records(out)) == _content(load_records(finished[0]))
 
 
