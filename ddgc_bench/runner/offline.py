@@ -269,8 +269,8 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
 def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_info: dict,
            dataset_targets: int, executor, on_planned, on_shard) -> ScoreSummary:
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-    from ddgc_bench.jobs.executors import SerialExecutor
-    from ddgc_bench.jobs.ledger import adopt_finished, commit_unit
+    from ddgc_bench.jobs.executors import SerialExecutor, executor_description
+    from ddgc_bench.jobs.ledger import Sitting, adopt_finished, commit_unit
     from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, key_changes, load_records, load_run,
                                        new_document)
 
@@ -303,9 +303,11 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
     todo = [ScoreShardJob(s["index"], config, tuple(items[s["index"] * per:(s["index"] + 1) * per]))
             for s in shards if not s["sha256"]]
     now = 0
+    sitting = Sitting(doc.setdefault("sittings", []), executor_description(executor)) if todo else None
     with executor or SerialExecutor() as ex:
         for job, records in ex.run(score_shard, todo):
             data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
+            sitting.tick(1)
             commit_unit(out / shards[job.index]["file"], data, shards[job.index], write_doc, atomic_write_bytes)
             now += 1
             if on_shard:

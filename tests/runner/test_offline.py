@@ -97,6 +97,8 @@ def test_scoring_the_runs_own_grasps_from_a_file_gives_the_runs_figures_exactly(
     doc = json.loads((out / "run.json").read_text())
     assert doc["schema"] == "ddgc-bench-run" and doc["config"]["method"] == "file:random"
     assert len(doc["config"]["grasps_sha256"]) == 64 and doc["config"]["top_k"] == 3
+    (sitting,) = doc["sittings"]  # scoring records its wall time as run does
+    assert sitting["units"] == len(doc["shards"]) and sitting["on"] == "1 process (this one)"
 
 
 def test_report_reads_a_scored_folder_like_a_run(run_and_file, scored):
