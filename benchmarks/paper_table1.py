@@ -21,7 +21,9 @@ time); the summary at the end adds them up per step, which is the table's cost o
 however many sittings it took. ``--status`` runs nothing: it reads each step's folder and prints
 what is done of it, the compute a finished target took (mean), what is left in core-hours at
 that mean (low while a run is in its first scenes: they come in order of clutter, one object
-first), and the wall time logged so far.
+first), and the wall time its folder records (the sittings of ``gen`` and ``run``; "(k/n)" where
+only k of its n finished units were made since they are recorded) beside the time this driver
+logged.
 """
 
 from __future__ import annotations
@@ -137,11 +139,14 @@ def _target_seconds(folder: Path, shards: list[dict]) -> list[float]:
 def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[dict]:
     """What is done of each step, read from its folder (nothing is run): ``done`` and ``total``
     (scenes for gen, targets for run, 1 for the report), and for a run with finished targets the
-    mean compute per target (``s_per_target``) and what the rest would take at it (``left_s``)."""
+    mean compute per target (``s_per_target``) and what the rest would take at it (``left_s``);
+    ``wall``: what the folder records of its sittings (:func:`ddgc_bench.report.provenance.wall_time`)."""
+    from ddgc_bench.report.provenance import wall_time
+
     rows = []
     for name, args in plan:
         row: dict = {"step": name, "command": command_line(args), "done": 0, "total": 1,
-                     "s_per_target": None, "left_s": None}
+                     "s_per_target": None, "left_s": None, "wall": wall_time(None)}
         if args[0] == "gen":
             manifest = Path(_option(args, "--out")) / "manifest.json"
             levels = _option(args, "--levels").split(",")
@@ -149,11 +154,14 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
             if manifest.is_file():
                 doc = json.loads(manifest.read_text(encoding="utf-8"))
                 row["done"] = sum(b - a for a, b in (s["scenes"] for s in doc["shards"] if s.get("sha256")))
+                row["wall"] = wall_time(doc.get("sittings"), sum(1 for s in doc["shards"] if s.get("sha256")))
         elif args[0] == "run":
             folder = Path(_option(args, "--out"))
             row["total"] = planned_targets
             if (folder / "run.json").is_file():
-                shards = json.loads((folder / "run.json").read_text(encoding="utf-8"))["shards"]
+                doc = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+                shards = doc["shards"]
+                row["wall"] = wall_time(doc.get("sittings"), sum(1 for s in shards if s.get("sha256")))
                 row["total"] = sum(len(s["targets"]) for s in shards)
                 row["done"] = sum(len(s["targets"]) for s in shards if s.get("sha256"))
                 seconds = _target_seconds(folder, shards)
@@ -167,7 +175,8 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
 
 
 def print_status(rows: list[dict], log: dict[str, dict]) -> None:
-    print("| step | done | compute per target, mean s | left, core-h | wall s logged |\n|---|---|---|---|---|")
+    print("| step | done | compute per target, mean s | left, core-h | wall s recorded | wall s logged |\n"
+          "|---|---|---|---|---|---|")
     left = 0.0
     unknown = 0
     for r in rows:
@@ -181,7 +190,11 @@ def print_status(rows: list[dict], log: dict[str, dict]) -> None:
         else:
             rest, left = f"{r['left_s'] / 3600:.2f}", left + r["left_s"]
         logged = log.get(r["command"], {}).get("seconds", 0.0)
-        print(f"| {r['step']} | {r['done']}/{r['total']} | {per} | {rest} | {logged:.0f} |")
+        w = r["wall"]
+        recorded = "—" if w["seconds"] is None else f"{w['seconds']:.0f}"
+        if w["seconds"] is not None and w["finished"] is not None and w["units"] < w["finished"]:
+            recorded += f" ({w['units']}/{w['finished']})"
+        print(f"| {r['step']} | {r['done']}/{r['total']} | {per} | {rest} | {recorded} | {logged:.0f} |")
     tail = f", and {unknown} unfinished step(s) not begun" if unknown else ""
     print(f"\nleft: {left / 3600:.2f} core-hours in the steps begun{tail}")
 
