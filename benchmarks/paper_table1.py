@@ -33,7 +33,6 @@ import datetime as _dt
 import json
 import os
 import shlex
-import statistics
 import subprocess
 import sys
 import time
@@ -124,24 +123,12 @@ def _option(args: list[str], name: str) -> str:
     return args[args.index(name) + 1]
 
 
-def _target_seconds(folder: Path, shards: list[dict]) -> list[float]:
-    """Compute per finished target of a run (its timed 10- and N-grasp requests and the scoring)."""
-    out = []
-    for shard in shards:
-        if not shard.get("sha256"):
-            continue
-        for r in json.loads((folder / shard["file"]).read_text(encoding="utf-8"))["records"]:
-            if r.get("ok"):
-                out.append(sum(float(r.get(k) or 0.0) for k in ("time_n_timing_s", "time_n_grasps_s", "harness_s")))
-    return out
-
-
 def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[dict]:
     """What is done of each step, read from its folder (nothing is run): ``done`` and ``total``
     (scenes for gen, targets for run, 1 for the report), and for a run with finished targets the
     mean compute per target (``s_per_target``) and what the rest would take at it (``left_s``);
     ``wall``: what the folder records of its sittings (:func:`ddgc_bench.report.provenance.wall_time`)."""
-    from ddgc_bench.report.provenance import wall_time
+    from ddgc_bench.report.provenance import compute_time, wall_time
 
     rows = []
     for name, args in plan:
@@ -164,9 +151,10 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
                 row["wall"] = wall_time(doc.get("sittings"), sum(1 for s in shards if s.get("sha256")))
                 row["total"] = sum(len(s["targets"]) for s in shards)
                 row["done"] = sum(len(s["targets"]) for s in shards if s.get("sha256"))
-                seconds = _target_seconds(folder, shards)
-                if seconds:
-                    row["s_per_target"] = statistics.fmean(seconds)
+                c = compute_time([r for sh in shards if sh.get("sha256")
+                                  for r in json.loads((folder / sh["file"]).read_text(encoding="utf-8"))["records"]])
+                if c["targets"]:
+                    row["s_per_target"] = (c["method"] + c["scoring"]) / c["targets"]
                     row["left_s"] = row["s_per_target"] * (row["total"] - row["done"])
         else:
             row["done"] = int((Path(_option(args, "--out")) / "report.md").is_file())
