@@ -393,7 +393,7 @@ def clear_command(r: ClearResult) -> str:
 
 def clear_provenance(r: ClearResult) -> dict:
     """Everything a reader needs to redo one clear folder."""
-    from ddgc_bench.report.provenance import gen_command, wall_time
+    from ddgc_bench.report.provenance import gen_command, shown_path, wall_time
 
     gen, gen_config = gen_command(r.dataset_path)
     c = r.config
@@ -409,6 +409,6 @@ def clear_provenance(r: ClearResult) -> dict:
             "created": r.doc.get("created"), "git_commit": r.doc.get("git_commit"),
             "versions": r.doc.get("versions", {}), "scenes_finished": r.scenes_finished,
             "scenes_total": r.scenes_total, "complete": r.scenes_finished == r.scenes_total,
-            "dataset": {"path": r.dataset_path, "gen_command": gen,
+            "dataset": {"path": shown_path(r.dataset_path), "gen_command": gen,
                         "seed": gen_config["seed"] if gen_config else None},
             "wall": wall_time(r.doc.get("sittings"), r.scenes_finished)}

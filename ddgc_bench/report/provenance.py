@@ -80,8 +80,20 @@ def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
     renderer = (config.get("scene") or {}).get("renderer")
     if renderer:
         argv += ["--renderer", renderer]
-    argv += ["--out", dataset_path]
+    argv += ["--out", shown_path(dataset_path)]
     return _q(*argv), config
+
+
+def shown_path(path: str) -> str:
+    """``path`` as the report shows it: relative to the working directory when it lies inside
+    it (``datasets/kit-400``, not this machine's absolute path), else as it is."""
+    p = Path(path)
+    if not p.is_absolute():
+        return path
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return path
 
 
 def wall_time(sittings: list[dict] | None, finished: int | None = None) -> dict:
@@ -147,7 +159,7 @@ def run_provenance(r: RunResult) -> dict:
             "complete": r.shards_finished == r.shards_total,
             "targets": len(r.records), "failures": sum(1 for rec in r.records if not rec["ok"]),
             "scenes": len({rec["scene"] for rec in r.records}),
-            "dataset": {"path": r.dataset_path, "scenes": r.doc["dataset"].get("scenes"),
+            "dataset": {"path": shown_path(r.dataset_path), "scenes": r.doc["dataset"].get("scenes"),
                         "gen_command": gen, "seed": gen_config["seed"] if gen_config else None,
                         "friction": (folder_friction(gen_config)  # the μ of its grasp labels
                                      if gen_config and gen_config.get("grasps", True) else None),

@@ -67,7 +67,13 @@ class ResultFolder:
 
     @property
     def dataset_path(self) -> str:
-        return str(self.doc["dataset"]["path"])
+        """Where the folder's dataset is: the path it records, or, where nothing is there any
+        more, the ``--data`` it was given, read from the working directory, when the dataset
+        there is the same one (:func:`~ddgc_bench.runner.dataset_ref.locate_dataset`)."""
+        from ddgc_bench.runner.dataset_ref import locate_dataset
+
+        ds = self.doc["dataset"]
+        return locate_dataset(str(ds["path"]), str(self.config.get("data") or ""), ds.get("identity"))
 
 
 @dataclass

@@ -541,15 +541,14 @@ def clear_benchmark(out: str | os.PathLike, config: ClearConfig, executor=None,
 def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_planned) -> ClearSummary:
     from ddgc_bench.data.build import scene_config_for
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.runner.run import _configure, dataset_meshes, execute_units, new_document
+    from ddgc_bench.runner.dataset_ref import dataset_record, follow_dataset
+    from ddgc_bench.runner.run import _configure, execute_units, new_document
 
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
         scenes = plan_scenes(ds, config.levels, config.scenes_per_level)
         scene_cfg = scene_config_for(ds.config)
-        dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
-                        "scenes": len(ds), "levels": ds.levels(), "object_set_manifest": ds.set_manifest,
-                        **dataset_meshes(ds)}
+        dataset_info = dataset_record(ds, config.data, levels=ds.levels())
     if not scenes:
         have = ", ".join(f"{n} of {k} object{'s' if k > 1 else ''}" for k, n in dataset_info["levels"].items() if n)
         raise DataError(f"{config.data}: no scenes of {','.join(map(str, config.levels))} objects "
@@ -561,6 +560,7 @@ def _clear_benchmark(out: Path, config: ClearConfig, executor, on_scene, on_plan
     doc = _load_clear(out)
     if doc is not None:
         wanted = config.key()
+        follow_dataset(out, doc, wanted, dataset_info, lambda: episode_placements(out, doc["scenes"]))
         if doc["config"] != wanted:
             raise _other_clearance(out, doc["config"], wanted)
         adopt_finished(out, units, doc["scenes"], "scene", CLEAR_FILE)
@@ -597,6 +597,20 @@ def _other_clearance(out: Path, there: dict, now: dict) -> InputError:
 
     return InputError(f"{out}: holds a clearance with another configuration ({key_changes(there, now)}); "
                       "choose another --out or delete the folder")
+
+
+def episode_placements(out: Path, units: list[dict]) -> list[tuple[int, int, str]]:
+    """``(scene, object index, object id)`` of the objects each intact finished episode of
+    ``units`` (``clear.json``'s list) began with: what a resume on a moved dataset checks."""
+    from ddgc_bench.jobs.ledger import unit_problem
+
+    found = []
+    for u in units:
+        if u.get("sha256") and unit_problem(out / u["file"], u["sha256"], CLEAR_FILE) is None:
+            record = json.loads((out / u["file"]).read_bytes())["record"]
+            first = (record.get("attempts") or [{}])[0]
+            found += [(u["scene"], k, oid) for k, oid in zip(first.get("remaining", []), first.get("remaining_ids", []))]
+    return found
 
 
 def load_clear(out: str | os.PathLike) -> dict:

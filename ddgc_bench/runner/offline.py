@@ -241,13 +241,14 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
     from ddgc_bench.data.verify import require_intact
     from ddgc_bench.io import sha256_file
     from ddgc_bench.lock import folder_lock
+    from ddgc_bench.runner.dataset_ref import dataset_path
 
     grasps, data = Path(grasps), Path(data)
     table = read_grasp_file(grasps)
     if closing is not None and table.closing is not None and closing != table.closing:
         raise InputError(f"{grasps}: the file says closing {table.closing!r}, --closing says {closing!r}; "
                          "give one of the two")
-    config = ScoreConfig(name=name or grasps.stem, data=str(data.resolve()), grasps_file=str(grasps.resolve()),
+    config = ScoreConfig(name=name or grasps.stem, data=dataset_path(data), grasps_file=str(grasps.resolve()),
                          grasps_sha256=sha256_file(grasps), closing=closing or table.closing or "open",
                          top_k=top_k, quality=quality, targets_per_shard=targets_per_shard,
                          friction=float(friction))
@@ -256,10 +257,9 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
     with open_dataset(config.data) as ds:
         items = plan_scoring(table, ds, config.closing, config.method)
         from ddgc_bench.data.manifest import scene_level
-        from ddgc_bench.runner.run import dataset_meshes
+        from ddgc_bench.runner.dataset_ref import dataset_record
 
-        dataset_info = {"path": config.data, "object_set": ds.object_set, "scenes": len(ds),
-                        "object_set_manifest": ds.set_manifest, **dataset_meshes(ds)}
+        dataset_info = dataset_record(ds, config.data)
 
         dataset_targets = sum(scene_level(ds.config, i) for i in ds.indices)
     with folder_lock(out, "score"):
@@ -271,8 +271,9 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
     from ddgc_bench.jobs.executors import SerialExecutor, executor_description
     from ddgc_bench.jobs.ledger import Sitting, adopt_finished, commit_unit
+    from ddgc_bench.runner.dataset_ref import follow_dataset
     from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, key_changes, load_records, load_run,
-                                       new_document)
+                                       new_document, record_placements)
 
     t_start = time.perf_counter()
     per = config.targets_per_shard
@@ -282,6 +283,8 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
               for i, s in enumerate(range(0, len(items), per))]
     if (out / RUN_FILE).exists():
         doc = load_run(out)
+        follow_dataset(out, doc, json.loads(json.dumps(key)), dataset_info,
+                       lambda: record_placements(out, doc["shards"]))
         if doc["config"] != json.loads(json.dumps(key)):
             raise InputError(f"{out}: holds results of another configuration ({key_changes(doc['config'], key)}); "
                              "choose another --out or delete the folder")

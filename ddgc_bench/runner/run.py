@@ -465,14 +465,13 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_shard: Callable[[int], None] | None = None,
                    on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
     from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.runner.dataset_ref import dataset_record, follow_dataset
 
     out = Path(out)
     t_start = time.perf_counter()
     with open_dataset(config.data) as ds:
         targets = plan_targets(ds, config.limit, config.scenes_per_level)
-        dataset_info = {"path": str(Path(config.data).resolve()), "object_set": ds.object_set,
-                        "scenes": len(ds), "object_set_manifest": ds.set_manifest,
-                        **dataset_meshes(ds)}
+        dataset_info = dataset_record(ds, config.data)
     if not targets:
         raise DataError(f"{config.data}: the dataset holds no scenes yet; run `ddgc-bench gen` first")
     config, method_config, input_files = _configure(config)
@@ -482,6 +481,7 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     doc = _load_run(out)
     if doc is not None:
         wanted = json.loads(json.dumps(config.key()))
+        follow_dataset(out, doc, wanted, dataset_info, lambda: record_placements(out, doc["shards"]))
         if doc["config"] != wanted:
             raise _other_configuration(out, doc["config"], wanted)
         adopt_finished(out, shards, doc["shards"], "index", RUN_FILE)
@@ -514,10 +514,19 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
 
 
-def dataset_meshes(ds) -> dict:
-    """``{"meshes": {object id: sha256}}`` of the meshes dataset ``ds`` stores (what a results
-    document records of the geometry its scores come from); empty when it stores none."""
-    return {"meshes": {oid: e["sha256"] for oid, e in sorted(ds.meshes.items())}} if ds.meshes else {}
+def record_placements(out: str | os.PathLike, shards: list[dict]) -> list[tuple[int, int, str]]:
+    """``(scene, target, object id)`` of every target record in the intact finished shards
+    ``shards`` (``run.json``'s list) of run folder ``out``: what a resume on a moved dataset
+    checks the dataset against."""
+    from ddgc_bench.jobs.ledger import unit_problem
+
+    out = Path(out)
+    found = []
+    for s in shards:
+        if s.get("sha256") and unit_problem(out / s["file"], s["sha256"], RUN_FILE) is None:
+            found += [(r["scene"], r["target"], r["object_id"])
+                      for r in json.loads((out / s["file"]).read_bytes())["records"]]
+    return found
 
 
 def new_document(schema: str, version: int, key: dict, dataset_info: dict, method_config: dict,

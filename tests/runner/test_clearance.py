@@ -232,6 +232,27 @@ def test_resume_keeps_finished_scenes_and_another_configuration_is_refused(finis
     assert json.loads((copy / "clear.json").read_text())["scenes"][0]["sha256"] == sha
 
 
+def test_a_moved_dataset_resumes_the_clearance_and_another_is_refused(finished, dataset, tmp_path):
+    import shutil
+
+    from ddgc_bench.runner.clearance import episode_placements
+
+    out, cfg, _ = finished
+    shutil.copytree(out, tmp_path / "c")
+    shutil.copytree(dataset, tmp_path / "moved")
+    doc = load_clear(tmp_path / "c")
+    placed = episode_placements(tmp_path / "c", doc["scenes"])
+    assert [(s, k) for s, k, _ in placed] == [(0, 0), (1, 0), (1, 1)]  # each scene's objects at the start
+    again = clear_benchmark(tmp_path / "c", _config(tmp_path / "moved"))
+    assert again.scenes_done_now == 0 and again.scenes_done_before == 2
+    ds = load_clear(tmp_path / "c")["dataset"]
+    assert ds["path"] == str(tmp_path / "moved") and ds["moves"][0]["from"] == str(dataset)
+    generate_dataset(tmp_path / "other", GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1,
+                                                   seed=3, image_size=48, scenes_per_shard=1, grasps=False))
+    with pytest.raises(InputError, match="is another dataset"):
+        clear_benchmark(tmp_path / "c", _config(tmp_path / "other"))
+
+
 def test_the_same_seed_gives_the_same_episodes_with_two_workers(finished, tmp_path):
     from ddgc_bench.jobs.executors import make_executor
 
