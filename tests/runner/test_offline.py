@@ -128,6 +128,20 @@ def test_rerun_keeps_the_folder_and_another_file_is_refused(dataset, run_and_fil
         score_file(out, other, dataset, name="random", top_k=3)
 
 
+def test_a_moved_dataset_is_followed_on_rescoring(dataset, run_and_file, scored, tmp_path):
+    import shutil
+
+    _, grasps, _ = run_and_file
+    out, _ = scored
+    shutil.copytree(out, tmp_path / "s")
+    shutil.copytree(dataset, tmp_path / "moved")
+    again = score_file(tmp_path / "s", grasps, tmp_path / "moved", top_k=3)
+    assert again.shards_done_now == 0 and again.shards_done_before == again.shards_total
+    doc = json.loads((tmp_path / "s" / "run.json").read_text())
+    assert doc["config"]["data"] == doc["dataset"]["path"] == str(tmp_path / "moved")
+    assert doc["dataset"]["moves"][0]["to"] == str(tmp_path / "moved")
+
+
 def test_csv_and_hdf5_hold_the_same_grasps_bit_for_bit(run_and_file, tmp_path):
     _, grasps, cols = run_and_file
     ref = read_grasp_file(grasps)
