@@ -141,21 +141,33 @@ def follow_dataset(out: Path, doc: dict, key: dict, now: dict,
     doc["config"]["data"] = key.get("data")
 
 
-@functools.lru_cache(maxsize=256)
 def locate_dataset(recorded: str, data: str, identity: str | None) -> str:
     """The dataset a results folder recorded at ``recorded`` (given as ``--data data``, with
     ``identity``): ``recorded`` while it exists, else ``data`` (relative to the working
     directory) when a dataset of that identity is there (a folder without an identity: any
     dataset), else ``recorded``. For reading a moved dataset's scenes and manifest in a report;
     a resume records the move itself (:func:`follow_dataset`)."""
+    from ddgc_bench.data.schema import MANIFEST_FILE
+
+    if Path(recorded).exists() or not data or same_place(recorded, dataset_path(data)):
+        return recorded
+    try:
+        stamp = (Path(data) / MANIFEST_FILE).stat().st_mtime_ns
+    except OSError:
+        return recorded
+    found = _identity_at(dataset_path(data), stamp)
+    return dataset_path(data) if found is not None and identity in (None, found) else recorded
+
+
+@functools.lru_cache(maxsize=64)
+def _identity_at(path: str, stamp: int) -> str | None:
+    """:func:`dataset_identity` of the dataset folder ``path`` whose manifest has modification
+    time ``stamp`` (the cache key), None when it cannot be read."""
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.errors import DdgcBenchError
 
-    if Path(recorded).exists() or not data or not Path(data).is_dir() or same_place(recorded, dataset_path(data)):
-        return recorded
     try:
-        with open_dataset(data) as ds:
-            found = dataset_identity(ds)
+        with open_dataset(path) as ds:
+            return dataset_identity(ds)
     except (DdgcBenchError, OSError):
-        return recorded
-    return dataset_path(data) if identity in (None, found) else recorded
+        return None

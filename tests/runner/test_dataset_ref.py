@@ -10,7 +10,7 @@ import pytest
 from ddgc_bench.data import GenConfig, generate_dataset
 from ddgc_bench.data.reader import open_dataset
 from ddgc_bench.errors import InputError
-from ddgc_bench.runner.dataset_ref import dataset_identity, dataset_path, locate_dataset
+from ddgc_bench.runner.dataset_ref import dataset_identity, dataset_path
 from ddgc_bench.runner.run import RunConfig, load_records, record_placements, run_benchmark
 
 GEN = GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1, seed=2, image_size=48,
@@ -150,7 +150,6 @@ def test_the_report_finds_a_moved_dataset_and_shows_paths_from_the_working_direc
     doc["config"]["data"] = "datasets/ds"  # as typed, relative; the recorded path is gone
     doc["dataset"]["path"] = str(tmp_path / "gone")
     (tmp_path / "run" / "run.json").write_text(json.dumps(doc))
-    locate_dataset.cache_clear()
     (r,) = load_results([tmp_path / "run"])
     assert r.dataset_path == str(tmp_path / "datasets" / "ds")
     prov = run_provenance(r)
@@ -160,5 +159,4 @@ def test_the_report_finds_a_moved_dataset_and_shows_paths_from_the_working_direc
 
     doc["dataset"]["identity"] = "0" * 64  # another dataset there: not taken for it
     (tmp_path / "run" / "run.json").write_text(json.dumps(doc))
-    locate_dataset.cache_clear()
     assert load_results([tmp_path / "run"])[0].dataset_path == str(tmp_path / "gone")
