@@ -200,6 +200,13 @@ def score_target(config: ScoreConfig, dataset, scene, item: TargetGrasps) -> dic
             "harness_s": time.perf_counter() - t0, "info": {}, **scores.summary(), "top_grasps": top}
 
 
+def _unshippable(todo: list) -> list:
+    """``score``'s jobs name the dataset and grasps file by path: they run on workers that share
+    this machine's disk only (``--workers``), never shipped to a cluster."""
+    raise InputError("score runs in this process or on local --workers only, which read the dataset "
+                     "and the grasps file from this machine's disk")
+
+
 def score_shard(job: ScoreShardJob) -> list[dict]:
     """Score every target of a shard (module level, so executors can pickle it)."""
     from ddgc_bench.data.reader import open_dataset
@@ -269,11 +276,10 @@ def score_file(out: str | os.PathLike, grasps: str | os.PathLike, data: str | os
 def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_info: dict,
            dataset_targets: int, executor, on_planned, on_shard) -> ScoreSummary:
     from ddgc_bench.io import atomic_write_bytes, atomic_write_text, check_writable
-    from ddgc_bench.jobs.executors import SerialExecutor, executor_description
-    from ddgc_bench.jobs.ledger import Sitting, adopt_finished, commit_unit
+    from ddgc_bench.jobs.ledger import adopt_finished, commit_unit
     from ddgc_bench.runner.dataset_ref import follow_dataset
-    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, key_changes, load_records, load_run,
-                                       new_document, record_placements)
+    from ddgc_bench.runner.run import (RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION, execute_units, key_changes,
+                                       load_records, load_run, new_document, record_placements)
 
     t_start = time.perf_counter()
     per = config.targets_per_shard
@@ -305,16 +311,14 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
         on_planned(len(items), sum(len(s["targets"]) for s in shards if s["sha256"]))
     todo = [ScoreShardJob(s["index"], config, tuple(items[s["index"] * per:(s["index"] + 1) * per]))
             for s in shards if not s["sha256"]]
-    now = 0
-    sitting = Sitting(doc.setdefault("sittings", []), executor_description(executor)) if todo else None
-    with executor or SerialExecutor() as ex:
-        for job, records in ex.run(score_shard, todo):
-            data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
-            sitting.tick(1)
-            commit_unit(out / shards[job.index]["file"], data, shards[job.index], write_doc, atomic_write_bytes)
-            now += 1
-            if on_shard:
-                on_shard(len(job.targets))
+
+    def commit(job: ScoreShardJob, records: list[dict]) -> None:
+        data = json.dumps({"shard": job.index, "records": records}, sort_keys=True).encode("utf-8")
+        commit_unit(out / shards[job.index]["file"], data, shards[job.index], write_doc, atomic_write_bytes)
+        if on_shard:
+            on_shard(len(job.targets))
+
+    now = execute_units(executor, score_shard, todo, _unshippable, {}, config.data, commit, doc=doc)
     records = load_records(out)
     if not records:
         raise DataError(f"{out}: no target was scored")

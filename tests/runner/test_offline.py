@@ -142,6 +142,18 @@ def test_a_moved_dataset_is_followed_on_rescoring(dataset, run_and_file, scored,
     assert doc["dataset"]["moves"][0]["to"] == str(tmp_path / "moved")
 
 
+def test_scoring_on_workers_without_this_disk_is_refused_before_any_work(dataset, run_and_file, tmp_path):
+    from ddgc_bench.jobs.executors import SerialExecutor
+
+    class FarAway(SerialExecutor):  # as a Dask cluster: its workers do not see this disk
+        shares_files = False
+
+    _, grasps, _ = run_and_file
+    with pytest.raises(InputError, match="score runs in this process or on local --workers only"):
+        score_file(tmp_path / "s", grasps, dataset, top_k=3, executor=FarAway())
+    assert not list((tmp_path / "s").glob("targets-*.json"))
+
+
 def test_csv_and_hdf5_hold_the_same_grasps_bit_for_bit(run_and_file, tmp_path):
     _, grasps, cols = run_and_file
     ref = read_grasp_file(grasps)
