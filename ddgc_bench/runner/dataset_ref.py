@@ -69,19 +69,21 @@ def record_difference(there: dict, now: dict) -> str | None:
     """How the dataset recorded as ``there`` differs from ``now`` (both :func:`dataset_record`
     dicts), None when nothing recorded differs. A folder made before identities were recorded
     has none, and is compared on the rest."""
-    from ddgc_bench.data.manifest import set_difference, set_digest
+    from ddgc_bench.data.manifest import set_digest
 
     if there.get("identity") and there["identity"] != now["identity"]:
         return (f"identity {there['identity'][:12]} there, {now['identity'][:12]} here: another gen "
                 "configuration or other objects")
     if there.get("object_set") != now["object_set"]:
         return f"object set {there.get('object_set')!r} there, {now['object_set']!r} here"
-    if set_digest(there.get("object_set_manifest") or []) != set_digest(now["object_set_manifest"]):
-        return f"the set's objects differ ({set_difference(now['object_set_manifest'], there.get('object_set_manifest') or [])})"
-    if (there.get("meshes") or {}) != (now.get("meshes") or {}):
-        changed = sorted(set(there.get("meshes") or {}) ^ set(now.get("meshes") or {})
-                         | {k for k, v in (there.get("meshes") or {}).items() if (now.get("meshes") or {}).get(k, v) != v})
-        return f"other stored meshes ({', '.join(changed[:3]) or 'their files differ'})"
+    objects = there.get("object_set_manifest") or []
+    if set_digest(objects) != set_digest(now["object_set_manifest"]):
+        ids = sorted({o.get("id") for o in objects} ^ {o.get("id") for o in now["object_set_manifest"]})
+        return f"the set's objects differ ({', '.join(map(str, ids[:3])) or 'the same ids, other sources or meshes'})"
+    a, b = there.get("meshes") or {}, now.get("meshes") or {}
+    if a != b:
+        changed = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        return f"other stored meshes ({', '.join(changed[:3])})"
     return None
 
 

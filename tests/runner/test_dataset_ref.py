@@ -160,3 +160,17 @@ def test_the_report_finds_a_moved_dataset_and_shows_paths_from_the_working_direc
     doc["dataset"]["identity"] = "0" * 64  # another dataset there: not taken for it
     (tmp_path / "run" / "run.json").write_text(json.dumps(doc))
     assert load_results([tmp_path / "run"])[0].dataset_path == str(tmp_path / "gone")
+
+
+def test_each_recorded_difference_is_named():
+    from ddgc_bench.runner.dataset_ref import record_difference
+
+    objs = [{"id": "s:a", "real": False}, {"id": "s:b", "real": False}]
+    base = {"identity": "1" * 64, "object_set": "s", "object_set_manifest": objs, "meshes": {"s:a": "x"}}
+    assert record_difference(base, dict(base)) is None
+    assert "identity 111111111111 there, 222222222222 here" in record_difference(base, {**base, "identity": "2" * 64})
+    old = {k: v for k, v in base.items() if k != "identity"}  # made before identities: the rest decides
+    assert record_difference(old, {**base, "identity": "2" * 64}) is None
+    assert "object set 's' there, 't' here" in record_difference(old, {**base, "object_set": "t"})
+    assert "objects differ (s:b)" in record_difference(old, {**base, "object_set_manifest": objs[:1]})
+    assert "other stored meshes (s:a)" in record_difference(old, {**base, "meshes": {"s:a": "y"}})
