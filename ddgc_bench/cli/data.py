@@ -21,6 +21,13 @@ def _check_path(path: Path, **_) -> None:
     dataset_exists(path)
 
 
+def _check_verify_path(path: Path, **_) -> None:
+    from ddgc_bench.runner.verify import is_results_folder
+
+    if not is_results_folder(path):
+        dataset_exists(path)
+
+
 @click.command("info", cls=Command, precheck=_check_path)
 @click.argument("path", type=_PATH)
 @click.option("--json", "as_json", is_flag=True, help="Print the summary as JSON.")
@@ -64,25 +71,41 @@ def info(path: Path, as_json: bool) -> None:
     out.print(table)
 
 
-@click.command("verify", cls=Command, precheck=_check_path)
+@click.command("verify", cls=Command, precheck=_check_verify_path)
 @click.argument("path", type=_PATH)
 def verify(path: Path) -> None:
-    """Check a dataset's schema and checksums; name each corrupt or missing shard (exit 4 if any)."""
+    """Check a dataset's schema and checksums, or a results folder's (run, score, clear) and that
+    its dataset is the one it was made on; name each corrupt or missing file (exit 4 if any)."""
     from ddgc_bench.data import verify_dataset
     from ddgc_bench.errors import DataError
+    from ddgc_bench.runner.verify import describe, is_results_folder, verify_results
 
-    report = verify_dataset(path)
-    for note in report.notes:
-        out.print(f"note: {note}", markup=False)
-    for problem in report.problems:
-        out.print(f"FAIL {problem}", markup=False)
-    if report.ok:
-        out.print(f"OK {path}: {report.shards_ok} shards, {report.scenes_ok} scenes, schema and "
-                  "checksums verified", markup=False)
+    if is_results_folder(path):
+        folder = verify_results(path)
+        ok, problems = _print_check(folder.notes, folder.problems, describe(folder))
+        if not ok:
+            raise DataError(f"{path}: {problems} problem(s); run the folder's own command again to "
+                            "redo a corrupt or missing unit (`ddgc-bench report` prints it), with --data "
+                            "naming the dataset it was made on")
         return
-    raise DataError(f"{path}: {len(report.problems)} problem(s) in "
-                    f"{report.shards - report.shards_ok} of {report.shards} shards; run the same "
-                    "`ddgc-bench gen` command again to remake them")
+    report = verify_dataset(path)
+    ok, problems = _print_check(report.notes, report.problems, f"OK {path}: {report.shards_ok} shards, "
+                                f"{report.scenes_ok} scenes, schema and checksums verified")
+    if not ok:
+        raise DataError(f"{path}: {problems} problem(s) in {report.shards - report.shards_ok} of "
+                        f"{report.shards} shards; run the same `ddgc-bench gen` command again to remake them")
+
+
+def _print_check(notes: list[str], problems: list[str], ok_line: str) -> tuple[bool, int]:
+    """Print a check's notes and problems (``FAIL ...``), and ``ok_line`` when there are none
+    -> (ok, number of problems)."""
+    for note in notes:
+        out.print(f"note: {note}", markup=False)
+    for problem in problems:
+        out.print(f"FAIL {problem}", markup=False)
+    if not problems:
+        out.print(ok_line, markup=False)
+    return not problems, len(problems)
 
 
 #: ``show``'s formats by the suffix of ``--out`` (any other suffix: the PNG montage).

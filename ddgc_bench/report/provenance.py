@@ -9,6 +9,7 @@ from pathlib import Path
 
 from ddgc_bench.config import DEFAULT_QUALITY
 from ddgc_bench.report.tables import RunResult, folder_friction
+from ddgc_bench.runner.dataset_ref import shown_path
 
 
 def friction_argv(config: dict, option: str = "--friction") -> list[str]:
@@ -82,18 +83,6 @@ def gen_command(dataset_path: str) -> tuple[str | None, dict | None]:
         argv += ["--renderer", renderer]
     argv += ["--out", shown_path(dataset_path)]
     return _q(*argv), config
-
-
-def shown_path(path: str) -> str:
-    """``path`` as the report shows it: relative to the working directory when it lies inside
-    it (``datasets/kit-400``, not this machine's absolute path), else as it is."""
-    p = Path(path)
-    if not p.is_absolute():
-        return path
-    try:
-        return str(p.relative_to(Path.cwd()))
-    except ValueError:
-        return path
 
 
 def wall_time(sittings: list[dict] | None, finished: int | None = None) -> dict:

@@ -58,6 +58,18 @@ def dataset_record(ds, data: str | os.PathLike, **extra) -> dict:
             "scenes": len(ds), "object_set_manifest": ds.set_manifest, **meshes, **extra}
 
 
+def shown_path(path: str) -> str:
+    """``path`` as a report or a check shows it: relative to the working directory when it lies
+    inside it (``datasets/kit-400``, not this machine's absolute path), else as it is."""
+    p = Path(path)
+    if not p.is_absolute():
+        return path
+    try:
+        return str(p.relative_to(Path.cwd()))
+    except ValueError:
+        return path
+
+
 def same_place(a: str | None, b: str | None) -> bool:
     """Whether two recorded dataset paths name one folder (through symlinks)."""
     if not a or not b:

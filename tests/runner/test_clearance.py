@@ -247,6 +247,11 @@ def test_a_moved_dataset_resumes_the_clearance_and_another_is_refused(finished, 
     assert again.scenes_done_now == 0 and again.scenes_done_before == 2
     ds = load_clear(tmp_path / "c")["dataset"]
     assert ds["path"] == str(tmp_path / "moved") and ds["moves"][0]["from"] == str(dataset)
+    from ddgc_bench.runner.verify import verify_results
+
+    rep = verify_results(tmp_path / "c")  # ddgc-bench verify on the clear folder
+    assert rep.ok and rep.kind == "clearance" and (rep.intact, rep.units) == (2, 2)
+    assert rep.dataset == str(tmp_path / "moved")
     generate_dataset(tmp_path / "other", GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1,
                                                    seed=3, image_size=48, scenes_per_shard=1, grasps=False))
     with pytest.raises(InputError, match="is another dataset"):

@@ -7,30 +7,16 @@ import shutil
 
 import pytest
 
-from ddgc_bench.data import GenConfig, generate_dataset
+from ddgc_bench.data import generate_dataset
 from ddgc_bench.data.reader import open_dataset
 from ddgc_bench.errors import InputError
 from ddgc_bench.runner.dataset_ref import dataset_identity, dataset_path
 from ddgc_bench.runner.run import RunConfig, load_records, record_placements, run_benchmark
-
-GEN = GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1, seed=2, image_size=48,
-                scenes_per_shard=1, grasps=False)
+from tests.runner.conftest import GEN
 
 
 def _content(records):
     return [{k: v for k, v in r.items() if not k.endswith("_s")} for r in records]
-
-
-@pytest.fixture(scope="module")
-def made(tmp_path_factory):
-    """A dataset, a finished 2-shard run on it, and another dataset of the same set (another
-    seed), kept read-only: tests copy them."""
-    root = tmp_path_factory.mktemp("ref")
-    generate_dataset(root / "ds", GEN)
-    generate_dataset(root / "other", GenConfig(**{**GEN.__dict__, "seed": 3}))
-    cfg = RunConfig(method="random", data=str(root / "ds"), n_grasps=6, n_timing=2, top_k=3, targets_per_shard=2)
-    run_benchmark(root / "run", cfg)
-    return root, cfg
 
 
 def _half_done(made, tmp_path):
