@@ -120,6 +120,22 @@ def placement_difference(data: str | os.PathLike, placements: Iterable[Placement
     return None
 
 
+def dataset_problem(recorded: dict, data: str | os.PathLike,
+                    placements: Callable[[], Iterable[Placement]]) -> str | None:
+    """How the dataset at ``data`` differs from the one a results folder recorded (its
+    ``dataset``, and ``placements()`` of its finished units), None when it is the same one;
+    an unreadable dataset is a difference too."""
+    from ddgc_bench.data.reader import open_dataset
+    from ddgc_bench.errors import DdgcBenchError
+
+    try:
+        with open_dataset(data) as ds:
+            now = dataset_record(ds, data)
+        return record_difference(recorded, now) or placement_difference(data, placements())
+    except DdgcBenchError as exc:
+        return str(exc)
+
+
 def follow_dataset(out: Path, doc: dict, key: dict, now: dict,
                    placements: Callable[[], Iterable[Placement]] | None = None) -> None:
     """Check, on resume of folder ``out`` (its document ``doc``, asked for with run key ``key``

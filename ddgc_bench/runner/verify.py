@@ -47,10 +47,8 @@ def is_results_folder(path: str | os.PathLike) -> bool:
 def verify_results(path: str | os.PathLike) -> FolderReport:
     """Check the results folder ``path`` (see the module notes). DataError when its document is
     unreadable or foreign."""
-    from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.errors import DdgcBenchError
     from ddgc_bench.jobs.ledger import read_document, unit_problem
-    from ddgc_bench.runner.dataset_ref import dataset_record, locate_dataset, placement_difference, record_difference
+    from ddgc_bench.runner.dataset_ref import dataset_problem, locate_dataset
 
     path = Path(path)
     name = next(n for n in DOCUMENTS if (path / n).is_file())
@@ -79,12 +77,7 @@ def verify_results(path: str | os.PathLike) -> FolderReport:
         report.notes.append(f"its dataset ({recorded.get('path') or config.get('data')}) is not here: the "
                             "folder's figures stand without it; renders and a resume need it (--data)")
         return report
-    try:
-        with open_dataset(where) as ds:
-            now = dataset_record(ds, where)
-        diff = record_difference(recorded, now) or placement_difference(where, _placements(path, kind, intact))
-    except DdgcBenchError as exc:
-        diff = str(exc)
+    diff = dataset_problem(recorded, where, lambda: _placements(path, kind, intact))
     if diff:
         report.problems.append(f"{where}: not the dataset this folder was made on ({diff})")
     else:

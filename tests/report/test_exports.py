@@ -208,3 +208,19 @@ def test_parquet(run_dir, tmp_path, capsys):
     assert code == 0, err
     table = pq.read_table(tmp_path / "p" / "grasps.parquet").to_pydict()
     assert len(table["epsilon"]) == 18 and table["method"][0] == "random"
+
+
+def test_graspit_worlds_of_a_run_on_its_dataset_moved_and_not_on_another(dataset, run_dir, tmp_path):
+    import shutil
+
+    from ddgc_bench.errors import InputError
+    from ddgc_bench.report.exports.graspit import export_graspit_worlds
+
+    shutil.copytree(dataset, tmp_path / "copy")  # the same dataset elsewhere will do
+    index = export_graspit_worlds(tmp_path / "a", run=run_dir, data=tmp_path / "copy", grasps_per_target=1)
+    assert index["dataset"] == str((tmp_path / "copy").resolve()) and len(index["worlds"]) == 2 + 3
+    with open_dataset(dataset) as ds:
+        cfg = ds.config
+    generate_dataset(tmp_path / "other", GenConfig(**{**cfg.__dict__, "seed": cfg.seed + 1}))
+    with pytest.raises(InputError, match=r"was made on the dataset .*, not .*other \(identity"):
+        export_graspit_worlds(tmp_path / "b", run=run_dir, data=tmp_path / "other")

@@ -167,17 +167,24 @@ def export_graspit_worlds(out, data=None, run=None, scenes=None, grasps_per_targ
     the index written to ``worlds.json``: ``{"worlds": [{"file", "scene", "target", "rank",
     "object_id", "epsilon", "score"}], "objects": {id: body file}, ...}``."""
     from ddgc_bench.data.reader import open_dataset
-    from ddgc_bench.runner.run import load_records, load_run
+    from ddgc_bench.runner.dataset_ref import dataset_path, dataset_problem, locate_dataset, same_place
+    from ddgc_bench.runner.run import load_records, load_run, record_placements
 
     if data is None and run is None:
         raise InputError("--format graspit-world: give --data (a dataset) or --run (a run folder)")
     records = []
     if run is not None:
-        made_on = load_run(run)["config"]["data"]
-        if data is not None and Path(data).resolve() != Path(made_on).resolve():
-            raise InputError(f"--run {run} was made on the dataset {made_on}, not {data}; leave --data out "
-                             "or give that dataset")
-        data = made_on
+        doc = load_run(run)
+        recorded = doc.get("dataset") or {}
+        made_on = locate_dataset(str(recorded.get("path") or doc["config"]["data"]), str(doc["config"]["data"]),
+                                 recorded.get("identity"))
+        if data is not None and not same_place(dataset_path(data), made_on):
+            # the same dataset elsewhere (moved, copied, regenerated) will do; another will not
+            problem = dataset_problem(recorded, data, lambda: record_placements(run, doc["shards"]))
+            if problem:
+                raise InputError(f"--run {run} was made on the dataset {made_on}, not {data} ({problem}); "
+                                 "leave --data out or give that dataset")
+        data = data if data is not None else made_on
         records = [r for r in load_records(run) if r["ok"]]
     out = Path(out)
     check_writable(out)
