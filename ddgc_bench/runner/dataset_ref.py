@@ -15,6 +15,10 @@ stored meshes. A resume names the dataset again with ``--data``:
   scene holding the same object at the same place (its ``object_id``);
 * anything else is refused with one line naming the difference: its results are never mixed
   with another dataset's.
+
+The same check (:func:`dataset_problem`) serves ``ddgc-bench verify RESULTS``
+(:mod:`ddgc_bench.runner.verify`) and ``export --run R --data D``; a report finds a moved
+dataset with :func:`locate_dataset`.
 """
 
 from __future__ import annotations
