@@ -6,10 +6,7 @@ import pytest
 
 from ddgc_bench.data import GenConfig, generate_dataset
 from ddgc_bench.runner.run import RunConfig, run_benchmark
-
-#: the tiny dataset of :func:`made`: one 1-object and one 2-object household scene
-GEN = GenConfig(object_set="household", levels=(1, 2), scenes_per_level=1, seed=2, image_size=48,
-                scenes_per_shard=1, grasps=False)
+from tests.runner._util import GEN
 
 
 @pytest.fixture(scope="session")

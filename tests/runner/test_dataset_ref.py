@@ -12,7 +12,7 @@ from ddgc_bench.data.reader import open_dataset
 from ddgc_bench.errors import InputError
 from ddgc_bench.runner.dataset_ref import dataset_identity, dataset_path
 from ddgc_bench.runner.run import RunConfig, load_records, record_placements, run_benchmark
-from tests.runner.conftest import GEN
+from tests.runner._util import GEN
 
 
 def _content(records):
