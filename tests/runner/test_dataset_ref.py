@@ -74,6 +74,7 @@ def test_the_same_dataset_regenerated_elsewhere_is_accepted(made, tmp_path):
     out, here = _half_done(made, tmp_path)
     generate_dataset(tmp_path / "again", GEN)  # same config and seed: the same scenes
     assert run_benchmark(out, RunConfig(**{**here.__dict__, "data": str(tmp_path / "again")})).shards_done_now == 1
+    assert _content(load_records(out)) == _content(load_records(made[0] / "run"))  # the same records
 
 
 def test_another_dataset_at_the_new_path_is_refused_and_nothing_changes(made, tmp_path):
