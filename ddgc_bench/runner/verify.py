@@ -10,9 +10,15 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-#: the documents of results folders: file name -> (schema, version, kind, unit list, unit name)
-DOCUMENTS = {"run.json": ("ddgc-bench-run", 1, "run", "shards", "shards"),
-             "clear.json": ("ddgc-bench-clear", 1, "clearance", "scenes", "scenes")}
+
+
+def documents() -> dict[str, tuple[str, int, str, str]]:
+    """The documents of results folders: file name -> (schema, version, kind, unit list)."""
+    from ddgc_bench.runner.clearance import CLEAR_FILE, CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION
+    from ddgc_bench.runner.run import RUN_FILE, RUN_SCHEMA, RUN_SCHEMA_VERSION
+
+    return {RUN_FILE: (RUN_SCHEMA, RUN_SCHEMA_VERSION, "run", "shards"),
+            CLEAR_FILE: (CLEAR_SCHEMA, CLEAR_SCHEMA_VERSION, "clearance", "scenes")}
 
 
 @dataclass
@@ -41,7 +47,7 @@ class FolderReport:
 
 def is_results_folder(path: str | os.PathLike) -> bool:
     """Whether ``path`` is a folder holding a results document (``run.json`` or ``clear.json``)."""
-    return any((Path(path) / name).is_file() for name in DOCUMENTS)
+    return any((Path(path) / name).is_file() for name in documents())
 
 
 def verify_results(path: str | os.PathLike) -> FolderReport:
@@ -51,14 +57,15 @@ def verify_results(path: str | os.PathLike) -> FolderReport:
     from ddgc_bench.runner.dataset_ref import dataset_problem, locate_dataset
 
     path = Path(path)
-    name = next(n for n in DOCUMENTS if (path / n).is_file())
-    schema, version, kind, key, unit_name = DOCUMENTS[name]
+    docs = documents()
+    name = next(n for n in docs if (path / n).is_file())
+    schema, version, kind, key = docs[name]
     doc = read_document(path / name, schema, version, kind)
     units = doc.get(key) or []
     recorded = doc.get("dataset") or {}
     config = doc.get("config") or {}
     report = FolderReport(path, kind, str(config.get("method", "?")), str(recorded.get("object_set", "?")),
-                          unit_name, len(units), sum(1 for u in units if u.get("sha256")), 0)
+                          key, len(units), sum(1 for u in units if u.get("sha256")), 0)
     intact = []
     for u in units:
         if not u.get("sha256"):
@@ -70,7 +77,7 @@ def verify_results(path: str | os.PathLike) -> FolderReport:
             report.problems.append(f"{path / u['file']}: {problem}")
     report.intact = len(intact)
     if report.finished < report.units:
-        report.notes.append(f"{report.units - report.finished} of {report.units} {unit_name} not finished; "
+        report.notes.append(f"{report.units - report.finished} of {report.units} {key} not finished; "
                             f"the same `ddgc-bench` command finishes them")
     where = locate_dataset(str(recorded.get("path", "")), str(config.get("data") or ""), recorded.get("identity"))
     if not where or not Path(where).exists():
