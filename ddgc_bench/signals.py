@@ -7,11 +7,15 @@ Signals reach only the main thread; elsewhere these helpers do nothing.
 from __future__ import annotations
 
 import contextlib
+import os
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# how long a stop signal whose KeyboardInterrupt was dropped waits before it is sent again
+_REDELIVER_S = 0.05
 
 
 def _in_main_thread() -> bool:
@@ -21,19 +25,44 @@ def _in_main_thread() -> bool:
 @contextlib.contextmanager
 def terminate_as_interrupt() -> Iterator[None]:
     """SIGTERM (a batch system ending the job, ``kill``) raises ``KeyboardInterrupt`` like
-    Ctrl-C, so the same clean-up runs: workers are ended, finished work stays recorded."""
+    Ctrl-C, so the same clean-up runs: workers are ended, finished work stays recorded.
+
+    Python drops an exception raised where nothing can receive it (a ctypes callback, a
+    ``__del__``) and hands it to ``sys.unraisablehook``. While numba compiles a kernel the main
+    thread is mostly in such places (llvmlite's callbacks and finalisers), so a stop signal's
+    ``KeyboardInterrupt`` that is dropped there is not shown: the signal is sent again shortly,
+    until it lands where it stops the command. A SIGINT that the process was started ignoring (a
+    background job) stays ignored."""
     if not _in_main_thread():
         yield
         return
+    last: list[int] = []
 
     def handler(signum, frame):
+        last[:] = [signum]
         raise KeyboardInterrupt
 
-    previous = signal.signal(signal.SIGTERM, handler)
+    previous_hook = sys.unraisablehook
+
+    def hook(info):
+        if last and isinstance(info.exc_value, KeyboardInterrupt):
+            timer = threading.Timer(_REDELIVER_S, os.kill, (os.getpid(), last[0]))
+            timer.daemon = True
+            timer.start()
+            return
+        previous_hook(info)
+
+    signums = [signal.SIGTERM]
+    if signal.getsignal(signal.SIGINT) is signal.default_int_handler:
+        signums.append(signal.SIGINT)
+    previous = {s: signal.signal(s, handler) for s in signums}
+    sys.unraisablehook = hook
     try:
         yield
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        sys.unraisablehook = previous_hook
+        for s, handler_before in previous.items():
+            signal.signal(s, handler_before)
 
 
 @contextlib.contextmanager

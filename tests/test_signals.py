@@ -1,5 +1,6 @@
 import os
 import signal
+import sys
 import threading
 
 import pytest
@@ -47,3 +48,92 @@ def test_outside_the_main_thread_the_helpers_change_nothing():
     t.start()
     t.join()
     assert seen == [signal.SIG_DFL]
+
+
+def _ctypes_callback():
+    """A ctypes callback that gets a SIGTERM: ctypes drops an exception raised inside it, as it
+    does in llvmlite's callbacks while numba compiles."""
+    import ctypes
+
+    def body():
+        os.kill(os.getpid(), signal.SIGTERM)
+        total = 0
+        for i in range(100_000):  # Python code to run the handler in, inside the callback
+            total += i
+        return 0
+
+    return ctypes.CFUNCTYPE(ctypes.c_int)(body)
+
+
+class _SignalledOnCollection:
+    """A ``__del__`` that gets a SIGTERM: an exception raised there is dropped too (llvmlite's
+    finalisers run numba code)."""
+
+    def __del__(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        total = 0
+        for i in range(100_000):
+            total += i
+
+
+@pytest.fixture
+def dropped(monkeypatch):
+    """The exceptions dropped where nothing could receive them (``sys.unraisablehook``)."""
+    seen: list = []
+    monkeypatch.setattr(sys, "unraisablehook", lambda info: seen.append(info.exc_type))
+    return seen
+
+
+def _wait_for_the_redelivery():
+    for _ in range(500):
+        threading.Event().wait(0.01)
+
+
+def test_a_signal_dropped_in_a_ctypes_callback_is_sent_again_and_stops(dropped):
+    callback = _ctypes_callback()
+    hook_before = sys.unraisablehook
+    with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
+        callback()
+        _wait_for_the_redelivery()
+    assert dropped == []  # handled, not shown
+    assert sys.unraisablehook is hook_before and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_signal_dropped_in_a_finaliser_is_sent_again_and_stops(dropped):
+    with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
+        _SignalledOnCollection()  # collected at once
+        _wait_for_the_redelivery()
+    assert dropped == []
+
+
+def test_without_the_redelivery_the_callbacks_signal_is_lost(dropped):
+    """The case above with a handler that only raises: ctypes drops the exception, and nothing
+    stops. This is why the redelivery exists."""
+    def raise_at_once(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGTERM, raise_at_once)
+    try:
+        _ctypes_callback()()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    assert dropped == [KeyboardInterrupt]
+
+
+def test_other_dropped_exceptions_still_reach_the_hook_in_place(dropped):
+    class Fails:
+        def __del__(self):
+            raise ValueError("in a finaliser")
+
+    with terminate_as_interrupt():
+        Fails()
+    assert dropped == [ValueError]
+
+
+def test_ctrl_c_is_handled_too_unless_ignored():
+    with terminate_as_interrupt():
+        assert signal.getsignal(signal.SIGINT) is not signal.default_int_handler
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    with terminate_as_interrupt():
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN
