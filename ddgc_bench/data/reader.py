@@ -190,6 +190,16 @@ class Dataset:
             scene.grasps = {}
         return scene
 
+    def object_ids(self, index: int) -> list[str]:
+        """The object ids of scene ``index`` in its order, read alone (a scene's other arrays
+        are not read)."""
+        g = self._group(index)
+        try:
+            return [s.decode() if isinstance(s, bytes) else str(s) for s in g[schema.D_OBJECT_IDS][()]]
+        except (OSError, KeyError, ValueError) as exc:
+            raise DataError(f"{self._shard_of(index).path} scene {index}: cannot read its object ids "
+                            f"({exc}); the file is corrupt, regenerate it") from None
+
     def __getitem__(self, i: int) -> Scene:
         """The ``i``-th available scene (position, not dataset index)."""
         return self.scene(self.indices[i])
@@ -226,8 +236,7 @@ class Dataset:
             if self._shard_of(i).path in failed:  # not read: its numbers would mislead
                 continue
             g = self._group(i)
-            ids = [s.decode() if isinstance(s, bytes) else str(s)
-                   for s in g[schema.D_OBJECT_IDS][()]]
+            ids = self.object_ids(i)
             real = g[schema.D_OBJECT_REAL][()]
             instances += len(ids)
             for oid, r in zip(ids, real):

@@ -599,14 +599,15 @@ def _other_clearance(out: Path, there: dict, now: dict) -> InputError:
                       "choose another --out or delete the folder")
 
 
-def episode_placements(out: Path, units: list[dict]) -> list[tuple[int, int, str]]:
+def episode_placements(out: Path, units: list[dict], verified: bool = False) -> list[tuple[int, int, str]]:
     """``(scene, object index, object id)`` of the objects each intact finished episode of
-    ``units`` (``clear.json``'s list) began with: what a resume on a moved dataset checks."""
+    ``units`` (``clear.json``'s list) began with: what a resume on a moved dataset checks.
+    ``verified``: the caller has checked the units' sha256."""
     from ddgc_bench.jobs.ledger import unit_problem
 
     found = []
     for u in units:
-        if u.get("sha256") and unit_problem(out / u["file"], u["sha256"], CLEAR_FILE) is None:
+        if u.get("sha256") and (verified or unit_problem(out / u["file"], u["sha256"], CLEAR_FILE) is None):
             record = json.loads((out / u["file"]).read_bytes())["record"]
             first = (record.get("attempts") or [{}])[0]
             found += [(u["scene"], k, oid) for k, oid in zip(first.get("remaining", []), first.get("remaining_ids", []))]

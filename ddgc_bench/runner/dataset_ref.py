@@ -116,7 +116,7 @@ def placement_difference(data: str | os.PathLike, placements: Iterable[Placement
         for scene in sorted(wanted):
             if scene not in have:
                 return f"scene {scene} of the results is not in it"
-            ids = ds.scene(scene, images=False, grasps=False).object_ids
+            ids = ds.object_ids(scene)
             for k, oid in sorted(wanted[scene].items()):
                 here = ids[k] if k < len(ids) else None
                 if here != oid:

@@ -289,9 +289,9 @@ def _score(out: Path, config: ScoreConfig, items: list[TargetGrasps], dataset_in
               for i, s in enumerate(range(0, len(items), per))]
     if (out / RUN_FILE).exists():
         doc = load_run(out)
-        follow_dataset(out, doc, json.loads(json.dumps(key)), dataset_info,
-                       lambda: record_placements(out, doc["shards"]))
-        if doc["config"] != json.loads(json.dumps(key)):
+        as_stored = json.loads(json.dumps(key))  # tuples as lists, as the document holds them
+        follow_dataset(out, doc, as_stored, dataset_info, lambda: record_placements(out, doc["shards"]))
+        if doc["config"] != as_stored:
             raise InputError(f"{out}: holds results of another configuration ({key_changes(doc['config'], key)}); "
                              "choose another --out or delete the folder")
         adopt_finished(out, shards, doc["shards"], "index", RUN_FILE, redo="scored again")

@@ -514,16 +514,17 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
 
 
-def record_placements(out: str | os.PathLike, shards: list[dict]) -> list[tuple[int, int, str]]:
+def record_placements(out: str | os.PathLike, shards: list[dict],
+                      verified: bool = False) -> list[tuple[int, int, str]]:
     """``(scene, target, object id)`` of every target record in the intact finished shards
     ``shards`` (``run.json``'s list) of run folder ``out``: what a resume on a moved dataset
-    checks the dataset against."""
+    checks the dataset against. ``verified``: the caller has checked the shards' sha256."""
     from ddgc_bench.jobs.ledger import unit_problem
 
     out = Path(out)
     found = []
     for s in shards:
-        if s.get("sha256") and unit_problem(out / s["file"], s["sha256"], RUN_FILE) is None:
+        if s.get("sha256") and (verified or unit_problem(out / s["file"], s["sha256"], RUN_FILE) is None):
             found += [(r["scene"], r["target"], r["object_id"])
                       for r in json.loads((out / s["file"]).read_bytes())["records"]]
     return found

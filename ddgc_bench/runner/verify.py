@@ -93,11 +93,13 @@ def verify_results(path: str | os.PathLike) -> FolderReport:
 
 
 def _placements(path: Path, kind: str, units: list[dict]) -> list[tuple[int, int, str]]:
-    """The intact units' :data:`~ddgc_bench.runner.dataset_ref.Placement` s."""
+    """The :data:`~ddgc_bench.runner.dataset_ref.Placement` s of ``units``, already checked."""
     from ddgc_bench.runner.clearance import episode_placements
     from ddgc_bench.runner.run import record_placements
 
-    return record_placements(path, units) if kind == "run" else episode_placements(path, units)
+    if kind == "run":
+        return record_placements(path, units, verified=True)
+    return episode_placements(path, units, verified=True)
 
 
 def describe(report: FolderReport) -> str:

@@ -69,7 +69,7 @@ def test_reader_gives_typed_scenes_equal_to_the_generator(reference):
             s = ds.scene(i)
             want = fake_scene(objset, s.level, scene_seed(5, i), index=i)
             assert s.seed == scene_seed(5, i) and s.index == i
-            assert s.object_ids == want.object_ids
+            assert s.object_ids == want.object_ids == ds.object_ids(i)
             np.testing.assert_array_equal(s.rgb, want.rgb)
             np.testing.assert_array_equal(s.depth, want.depth)
             np.testing.assert_array_equal(s.world_T_object, want.world_T_object)
