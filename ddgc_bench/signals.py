@@ -14,12 +14,32 @@ import threading
 from collections.abc import Iterator
 
 _STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
-# how long a stop signal whose KeyboardInterrupt was dropped waits before it is sent again
+# how long a stop signal that was not raised (or whose KeyboardInterrupt was dropped) waits
+# before it is sent again
 _REDELIVER_S = 0.05
+# modules whose code C calls back into while numba compiles (llvmlite's object-cache callbacks
+# and finalisers): an exception raised there is dropped, and one raised in the object-cache
+# callback also leaves the compiled library without its code ("no compiled object yet")
+_UNINTERRUPTIBLE = ("llvmlite",)
 
 
 def _in_main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
+
+
+def _uninterruptible(frame) -> bool:
+    """Whether ``frame`` or one of its callers runs code of :data:`_UNINTERRUPTIBLE`."""
+    while frame is not None:
+        if frame.f_globals.get("__name__", "").startswith(_UNINTERRUPTIBLE):
+            return True
+        frame = frame.f_back
+    return False
+
+
+def _send_again(signum: int) -> None:
+    timer = threading.Timer(_REDELIVER_S, os.kill, (os.getpid(), signum))
+    timer.daemon = True
+    timer.start()
 
 
 @contextlib.contextmanager
@@ -29,9 +49,10 @@ def terminate_as_interrupt() -> Iterator[None]:
 
     Python drops an exception raised where nothing can receive it (a ctypes callback, a
     ``__del__``) and hands it to ``sys.unraisablehook``. While numba compiles a kernel the main
-    thread is mostly in such places (llvmlite's callbacks and finalisers), so a stop signal's
-    ``KeyboardInterrupt`` that is dropped there is not shown: the signal is sent again shortly,
-    until it lands where it stops the command. A SIGINT that the process was started ignoring (a
+    thread is mostly in such places (llvmlite's callbacks and finalisers). So a stop signal that
+    arrives while llvmlite's code runs is not raised but sent again shortly, and one whose
+    ``KeyboardInterrupt`` is dropped elsewhere is sent again too (and not shown), until it
+    lands where it stops the command. A SIGINT that the process was started ignoring (a
     background job) stays ignored."""
     if not _in_main_thread():
         yield
@@ -40,15 +61,16 @@ def terminate_as_interrupt() -> Iterator[None]:
 
     def handler(signum, frame):
         last[:] = [signum]
+        if _uninterruptible(frame):
+            _send_again(signum)
+            return
         raise KeyboardInterrupt
 
     previous_hook = sys.unraisablehook
 
     def hook(info):
         if last and isinstance(info.exc_value, KeyboardInterrupt):
-            timer = threading.Timer(_REDELIVER_S, os.kill, (os.getpid(), last[0]))
-            timer.daemon = True
-            timer.start()
+            _send_again(last[0])
             return
         previous_hook(info)
 

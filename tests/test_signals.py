@@ -50,19 +50,24 @@ def test_outside_the_main_thread_the_helpers_change_nothing():
     assert seen == [signal.SIG_DFL]
 
 
-def _ctypes_callback():
-    """A ctypes callback that gets a SIGTERM: ctypes drops an exception raised inside it, as it
-    does in llvmlite's callbacks while numba compiles."""
+def _ctypes_callback(module: str = __name__, finished: list | None = None):
+    """A ctypes callback, with its code in ``module``, that gets a SIGTERM: ctypes drops an
+    exception raised inside it, as it does in llvmlite's callbacks while numba compiles.
+    ``finished`` gets an entry when the callback runs to its end."""
     import ctypes
+    import types
 
     def body():
         os.kill(os.getpid(), signal.SIGTERM)
         total = 0
         for i in range(100_000):  # Python code to run the handler in, inside the callback
             total += i
+        done.append(total)
         return 0
 
-    return ctypes.CFUNCTYPE(ctypes.c_int)(body)
+    names = {"__name__": module, "os": os, "signal": signal, "range": range,
+             "done": finished if finished is not None else []}
+    return ctypes.CFUNCTYPE(ctypes.c_int)(types.FunctionType(body.__code__, names))
 
 
 class _SignalledOnCollection:
@@ -97,6 +102,19 @@ def test_a_signal_dropped_in_a_ctypes_callback_is_sent_again_and_stops(dropped):
         _wait_for_the_redelivery()
     assert dropped == []  # handled, not shown
     assert sys.unraisablehook is hook_before and signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+def test_a_signal_is_not_raised_inside_llvmlite_but_after_it(dropped):
+    """Raised in llvmlite's object-cache callback it would also leave the compiled library
+    without its code; there the callback runs to its end, and the signal stops the command
+    after it."""
+    finished: list = []
+    callback = _ctypes_callback("llvmlite.binding.fake", finished)
+    with pytest.raises(KeyboardInterrupt), terminate_as_interrupt():
+        callback()
+        assert finished  # not cut short
+        _wait_for_the_redelivery()
+    assert dropped == []
 
 
 def test_a_signal_dropped_in_a_finaliser_is_sent_again_and_stops(dropped):
