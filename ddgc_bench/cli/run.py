@@ -80,11 +80,13 @@ def _check(method: str, set_name: str, data: Path | None, workers: int, schedule
                    "need no shared disk (one thread each: dask worker ADDRESS --nthreads 1).")
 @click.option("--out", "out_dir", type=click.Path(file_okay=False, path_type=Path), default=None,
               help="Results folder.  [default: results/<method>-<set>]")
+@click.option("--retry-failed", is_flag=True, default=False,
+              help="On a resume, also run again the finished shards that hold a failed target.")
 def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int | None,
         scenes_per_level: int | None, seed: int,
         top_k: int, targets_per_shard: int, options: tuple[str, ...], checkpoint: Path | None, workers: int,
         scheduler: str | None, out_dir: Path | None, quality: str = "exact",
-        friction: float = DEFAULT_QUALITY.mu) -> None:
+        friction: float = DEFAULT_QUALITY.mu, retry_failed: bool = False) -> None:
     """Generate N grasps per target with METHOD, close, filter, score and rank them.
 
     Results (per target: top-k epsilon, top-k interpenetration, timing for 10 and N grasps,
@@ -111,7 +113,8 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
         set_label = ds.object_set
     with terminate_as_interrupt(), Counter(f"{method}:", units={"targets": "targets"}) as bar:
         summary = run_benchmark(out_dir, config, make_executor(workers, scheduler), on_shard=bar.advance,
-                                on_planned=lambda n, done: bar.start("targets", n, done))
+                                on_planned=lambda n, done: bar.start("targets", n, done),
+                                retry_failed=retry_failed)
     agg = aggregate(load_records(out_dir))
     table = Table("figure", "value", title=f"{method} on {set_label}: {agg['ok']} targets scored, "
                                            f"{agg['failures']} failed")
@@ -122,13 +125,17 @@ def run(method: str, set_name: str, data: Path | None, n_grasps: int, limit: int
     for f in summary.failures[:10]:
         out.print(f"failed: scene {f['scene']} target {f['target']} ({f['object_id']}): {f['failure']}",
                   markup=False)
+    if summary.failures and agg["ok"]:
+        out.print("a failure with a passing cause (memory, a killed worker) is tried again by the same "
+                  "command with --retry-failed", markup=False)
     out.print(f"{out_dir}: {summary.shards_done_now} shards run now, {summary.shards_done_before} "
               f"kept from before, {summary.seconds:.1f} s", markup=False)
     if agg["targets"] and not agg["ok"]:
         from ddgc_bench.methods.contract import MethodError
 
         raise MethodError(f"{method}: all {agg['targets']} targets failed (listed above, kept in "
-                          f"{out_dir}); fix the method or its --option values and run into a new --out")
+                          f"{out_dir}); fix the method or its --option values and run into a new --out, "
+                          "or, where the cause has passed, run the same command with --retry-failed")
 
 
 def figure_labels(top_k: int, n_grasps: int, n_timing: int) -> dict[str, str]:

@@ -441,10 +441,13 @@ class RunSummary:
 
 def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                   on_shard: Callable[[int], None] | None = None,
-                  on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
+                  on_planned: Callable[[int, int], None] | None = None,
+                  retry_failed: bool = False) -> RunSummary:
     """Run (or resume) a benchmark into folder ``out``; see the module notes. ``on_planned(targets,
     done before)`` once the run is planned and its configuration checked (e.g. to start a progress
-    bar); ``on_shard(targets)`` after each shard written.
+    bar); ``on_shard(targets)`` after each shard written. ``retry_failed``: finished shards that
+    hold a failed target are run again (a failure from a passing cause: memory, a killed
+    worker), the others kept.
 
     Before anything is scored the dataset is verified (DataError naming a corrupt or foreign
     shard or an edited manifest, and the command that repairs it), and ``out`` is locked for
@@ -458,12 +461,13 @@ def run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     load_method_class(config.method)  # unknown method -> did-you-mean before any work
     require_intact(config.data)
     with folder_lock(out, "run"):
-        return _run_benchmark(out, config, executor, on_shard, on_planned)
+        return _run_benchmark(out, config, executor, on_shard, on_planned, retry_failed)
 
 
 def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
                    on_shard: Callable[[int], None] | None = None,
-                   on_planned: Callable[[int, int], None] | None = None) -> RunSummary:
+                   on_planned: Callable[[int, int], None] | None = None,
+                   retry_failed: bool = False) -> RunSummary:
     from ddgc_bench.data.reader import open_dataset
     from ddgc_bench.runner.dataset_ref import dataset_record, follow_dataset
 
@@ -485,6 +489,8 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
         if doc["config"] != wanted:
             raise _other_configuration(out, doc["config"], wanted)
         adopt_finished(out, shards, doc["shards"], "index", RUN_FILE)
+        if retry_failed:
+            _forget_failed(out, shards)
     else:
         check_writable(out)
         doc = new_document(RUN_SCHEMA, RUN_SCHEMA_VERSION, config.key(), dataset_info, method_config,
@@ -512,6 +518,17 @@ def _run_benchmark(out: str | os.PathLike, config: RunConfig, executor=None,
     records = load_records(out)
     failures = [r for r in records if not r["ok"]]
     return RunSummary(out, len(targets), len(shards), before, now, failures, time.perf_counter() - t_start)
+
+
+def _forget_failed(out: Path, shards: list[dict]) -> None:
+    """Mark the finished shards of ``shards`` that hold a failed target as unfinished (their
+    files stay until the new ones replace them)."""
+    for s in shards:
+        if s["sha256"]:
+            failed = [r for r in json.loads((out / s["file"]).read_bytes())["records"] if not r["ok"]]
+            if failed:
+                log.info("%s: %d failed target(s); running the shard again", out / s["file"], len(failed))
+                s["sha256"] = None
 
 
 def record_placements(out: str | os.PathLike, shards: list[dict],

@@ -108,6 +108,34 @@ def test_run_whose_every_target_failed_exits_non_zero(dataset, tmp_path, capsys)
     assert code != 0 and "all 1 targets failed" in stderr
 
 
+_CAUSE = {"present": True}
+
+
+class _FailsWhileTheCauseLasts(RandomApproach):
+    name = "fails-for-a-while"
+
+    def sample(self, scene, n, rng):
+        if _CAUSE["present"]:
+            raise RuntimeError("out of memory")
+        return super().sample(scene, n, rng)
+
+
+def test_retry_failed_runs_the_failed_target_again(dataset, tmp_path, capsys):
+    register("fails-for-a-while", f"{__name__}:_FailsWhileTheCauseLasts")
+    argv = _argv(dataset, None, tmp_path / "out", "fails-for-a-while")
+    try:
+        _CAUSE["present"] = True
+        code, _, stderr = run(argv, capsys)
+        assert code != 0 and "--retry-failed" in stderr
+        _CAUSE["present"] = False
+        code, stdout, _ = run(argv, capsys)
+        assert code != 0 and "0 shards run now, 1 kept from before" in stdout
+        code, stdout, _ = run(argv + ["--retry-failed"], capsys)
+    finally:
+        unregister("fails-for-a-while")
+    assert code == 0 and "1 targets scored, 0 failed" in stdout and "1 shards run now, 0 kept" in stdout
+
+
 def test_bad_option_is_the_runs_error_not_a_target_failure(dataset, tmp_path, capsys):
     code, stdout, stderr = run(_argv(dataset, None, tmp_path / "out", "random") + ["--option", "colour=3"],
                                capsys)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import numpy as np
@@ -106,6 +107,40 @@ def test_failing_method_is_recorded_and_the_run_goes_on(dataset, tmp_path):
     reasons = sorted(f["failure"] for f in s.failures)
     assert "RuntimeError: boom" in reasons[0] and "non-rigid" in reasons[1]
     assert sum(r["ok"] for r in load_records(tmp_path / "r")) == 1
+
+
+_PASSING_CAUSE = {"present": True}
+
+
+class _FailsWhileTheCauseLasts(RandomApproach):
+    name = "fails-for-a-while"
+
+    def sample(self, scene, n, rng):
+        if _PASSING_CAUSE["present"] and scene.target == 1:
+            raise RuntimeError("no compiled object yet")
+        return super().sample(scene, n, rng)
+
+
+def test_retry_failed_runs_again_only_the_shards_with_a_failed_target(dataset, finished, tmp_path):
+    out, cfg, _ = finished
+    cfg = dataclasses.replace(cfg, method="fails-for-a-while")
+    register("fails-for-a-while", f"{__name__}:_FailsWhileTheCauseLasts")
+    _PASSING_CAUSE["present"] = True
+    try:
+        first = run_benchmark(tmp_path / "r", cfg)
+        _PASSING_CAUSE["present"] = False
+        kept = {f.name: f.read_bytes() for f in (tmp_path / "r").glob("targets-*.json")}
+        plain = run_benchmark(tmp_path / "r", cfg)  # a plain resume keeps the failure
+        retried = run_benchmark(tmp_path / "r", cfg, retry_failed=True)
+    finally:
+        unregister("fails-for-a-while")
+    assert [(f["scene"], f["target"]) for f in first.failures] == [(1, 1)]
+    assert plain.shards_done_now == 0 and len(plain.failures) == 1
+    assert retried.shards_done_now == 1 and retried.failures == []
+    failed_shard = "targets-00001.json"  # target (1, 1)
+    for name, data in kept.items():
+        assert ((tmp_path / "r" / name).read_bytes() == data) == (name != failed_shard)
+    assert _content(load_records(tmp_path / "r")) == _content(load_records(out))
 
 
 def test_bad_input(dataset, tmp_path):
