@@ -125,14 +125,15 @@ def _option(args: list[str], name: str) -> str:
 
 def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[dict]:
     """What is done of each step, read from its folder (nothing is run): ``done`` and ``total``
-    (scenes for gen, targets for run, 1 for the report), and for a run with finished targets the
+    (scenes for gen, targets for run, 1 for the report), ``failed`` (a run's failed targets among
+    the done ones), and for a run with finished targets the
     mean compute per target (``s_per_target``) and what the rest would take at it (``left_s``);
     ``wall``: what the folder records of its sittings (:func:`ddgc_bench.report.provenance.wall_time`)."""
     from ddgc_bench.report.provenance import compute_time, wall_time
 
     rows = []
     for name, args in plan:
-        row: dict = {"step": name, "command": command_line(args), "done": 0, "total": 1,
+        row: dict = {"step": name, "command": command_line(args), "done": 0, "total": 1, "failed": 0,
                      "s_per_target": None, "left_s": None, "wall": wall_time(None)}
         if args[0] == "gen":
             manifest = Path(_option(args, "--out")) / "manifest.json"
@@ -151,8 +152,10 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
                 row["wall"] = wall_time(doc.get("sittings"), sum(1 for s in shards if s.get("sha256")))
                 row["total"] = sum(len(s["targets"]) for s in shards)
                 row["done"] = sum(len(s["targets"]) for s in shards if s.get("sha256"))
-                c = compute_time([r for sh in shards if sh.get("sha256")
-                                  for r in json.loads((folder / sh["file"]).read_text(encoding="utf-8"))["records"]])
+                records = [r for sh in shards if sh.get("sha256")
+                           for r in json.loads((folder / sh["file"]).read_text(encoding="utf-8"))["records"]]
+                row["failed"] = sum(1 for r in records if not r["ok"])
+                c = compute_time(records)
                 if c["targets"]:
                     row["s_per_target"] = (c["method"] + c["scoring"]) / c["targets"]
                     row["left_s"] = row["s_per_target"] * (row["total"] - row["done"])
@@ -163,8 +166,8 @@ def progress(plan: list[tuple[str, list[str]]], planned_targets: int) -> list[di
 
 
 def print_status(rows: list[dict], log: dict[str, dict]) -> None:
-    print("| step | done | compute per target, mean s | left, core-h | wall s recorded | wall s logged |\n"
-          "|---|---|---|---|---|---|")
+    print("| step | done | failed | compute per target, mean s | left, core-h | wall s recorded | wall s logged |\n"
+          "|---|---|---|---|---|---|---|")
     left = 0.0
     unknown = 0
     for r in rows:
@@ -182,9 +185,14 @@ def print_status(rows: list[dict], log: dict[str, dict]) -> None:
         recorded = "—" if w["seconds"] is None else f"{w['seconds']:.0f}"
         if w["seconds"] is not None and w["finished"] is not None and w["units"] < w["finished"]:
             recorded += f" ({w['units']}/{w['finished']})"
-        print(f"| {r['step']} | {r['done']}/{r['total']} | {per} | {rest} | {recorded} | {logged:.0f} |")
+        failed = r["failed"] if r["step"].startswith("run ") else "—"
+        print(f"| {r['step']} | {r['done']}/{r['total']} | {failed} | {per} | {rest} | {recorded} | {logged:.0f} |")
     tail = f", and {unknown} unfinished step(s) not begun" if unknown else ""
     print(f"\nleft: {left / 3600:.2f} core-hours in the steps begun{tail}")
+    failed = [r["step"] for r in rows if r["failed"]]
+    if failed:
+        print(f"failed targets in {', '.join(failed)}: where the cause has passed, that step's command "
+              "with --retry-failed runs them again")
 
 
 def _call(cmd: list[str]) -> int:

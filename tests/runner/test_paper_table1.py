@@ -81,8 +81,8 @@ def test_a_failing_step_stops_the_table_with_one_line_and_is_logged(tmp_path, ca
 def test_the_status_of_a_table_not_begun_runs_nothing_and_counts_its_work(tmp_path, capsys):
     assert main(["--root", str(tmp_path), "--status"]) == 0
     out = capsys.readouterr().out
-    assert "| run graspit-strong kit | 0/1000 | — | ? | — | 0 |" in out
-    assert "| gen egad-val+kit | 0/400 |" in out and "| report | 0/1 | — | — | — | 0 |" in out
+    assert "| run graspit-strong kit | 0/1000 | 0 | — | ? | — | 0 |" in out
+    assert "| gen egad-val+kit | 0/400 | — |" in out and "| report | 0/1 | — | — | — | — | 0 |" in out
     assert "left: 0.00 core-hours in the steps begun, and 21 unfinished step(s) not begun" in out
     assert not (tmp_path / "results").exists() and not (tmp_path / "datasets").exists()
 
@@ -113,6 +113,7 @@ def test_a_tiny_table_is_made_resumed_and_reported(tmp_path):
     assert rows["gen egad-val"]["done"] == rows["gen egad-val"]["total"] == 1
     run = rows["run random egad-val"]
     assert run["done"] == run["total"] == 1 and run["s_per_target"] > 0 and run["left_s"] == 0
+    assert run["failed"] == 0
     # each folder's own record of its time: one sitting made it, the rerun had nothing to do
     assert run["wall"]["sittings"] == 1 and run["wall"]["units"] == run["wall"]["finished"] == 1
     assert rows["gen egad-val"]["wall"]["sittings"] == 1
