@@ -185,8 +185,8 @@ def print_status(rows: list[dict], log: dict[str, dict]) -> None:
         recorded = "—" if w["seconds"] is None else f"{w['seconds']:.0f}"
         if w["seconds"] is not None and w["finished"] is not None and w["units"] < w["finished"]:
             recorded += f" ({w['units']}/{w['finished']})"
-        failed = r["failed"] if r["step"].startswith("run ") else "—"
-        print(f"| {r['step']} | {r['done']}/{r['total']} | {failed} | {per} | {rest} | {recorded} | {logged:.0f} |")
+        n_failed = r["failed"] if r["step"].startswith("run ") else "—"
+        print(f"| {r['step']} | {r['done']}/{r['total']} | {n_failed} | {per} | {rest} | {recorded} | {logged:.0f} |")
     tail = f", and {unknown} unfinished step(s) not begun" if unknown else ""
     print(f"\nleft: {left / 3600:.2f} core-hours in the steps begun{tail}")
     failed = [r["step"] for r in rows if r["failed"]]

@@ -193,7 +193,9 @@ class Dataset:
     def object_ids(self, index: int) -> list[str]:
         """The object ids of scene ``index`` in its order, read alone (a scene's other arrays
         are not read)."""
-        g = self._group(index)
+        return self._object_ids(self._group(index), index)
+
+    def _object_ids(self, g: h5py.Group, index: int) -> list[str]:
         try:
             return [s.decode() if isinstance(s, bytes) else str(s) for s in g[schema.D_OBJECT_IDS][()]]
         except (OSError, KeyError, ValueError) as exc:
@@ -236,7 +238,7 @@ class Dataset:
             if self._shard_of(i).path in failed:  # not read: its numbers would mislead
                 continue
             g = self._group(i)
-            ids = self.object_ids(i)
+            ids = self._object_ids(g, i)
             real = g[schema.D_OBJECT_REAL][()]
             instances += len(ids)
             for oid, r in zip(ids, real):
